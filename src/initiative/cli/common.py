@@ -1,0 +1,47 @@
+"""Options shared by several commands."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any, Sequence
+
+import yaml
+
+from ..errors import UsageError
+from ..sim.loop import LoopConfig
+
+
+def add_data_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", metavar="DIR", help="compact HOMER+ data root (default: $INITIATIVE_DATA, then the cache)")
+
+
+def add_loop_options(p: argparse.ArgumentParser) -> None:
+    d = LoopConfig()
+    g = p.add_argument_group("closed loop")
+    g.add_argument("--seed", type=int, default=d.seed, help=f"random seed (default {d.seed})")
+    g.add_argument("--warmup-days", type=int, default=d.warmup_days, help=f"days observed without acting (default {d.warmup_days})")
+    g.add_argument("--n-retrain", type=int, default=d.n_retrain, help=f"retrain every N days (default {d.n_retrain})")
+    g.add_argument("--max-moves", type=int, default=d.max_moves_per_tick, help=f"robot moves per tick cap (default {d.max_moves_per_tick})")
+    g.add_argument("--window", type=int, default=d.window, help=f"adaptive user's predictive window in minutes (default {d.window})")
+
+
+def loop_config(args: argparse.Namespace) -> LoopConfig:
+    for name in ("warmup_days", "n_retrain", "max_moves", "window"):
+        if getattr(args, name) < 0:
+            raise UsageError(f"--{name.replace('_', '-')} must be >= 0")
+    return LoopConfig(warmup_days=args.warmup_days, n_retrain=args.n_retrain, max_moves_per_tick=args.max_moves,
+                      window=args.window, seed=args.seed)
+
+
+def parse_kv(items: Sequence[str] | None, flag: str) -> dict[str, Any]:
+    """``["c_thresh=0.2", "curator=label"]`` -> ``{"c_thresh": 0.2, "curator": "label"}`` (values read as YAML)."""
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"{flag} expects KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip().replace("-", "_")] = yaml.safe_load(value) if value.strip() else ""
+        except yaml.YAMLError:
+            out[key.strip().replace("-", "_")] = value
+    return out

@@ -1,0 +1,71 @@
+"""``initiative data``: fetch, import, and inspect the HOMER+ data."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..data.compact import household_dirs, load_household
+from ..data.paths import default_data_dir, load_households, parse_households, resolve_data_root
+from .common import add_data_option
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("data", help="fetch, import or inspect the HOMER+ data",
+                       description="Get the HOMER+ data set and check it.")
+    dsub = p.add_subparsers(dest="data_command", metavar="ACTION", required=True)
+
+    f = dsub.add_parser("fetch", help="download the public HOMER+ archive into the user cache and verify it",
+                        description="Download the public HOMER+ repository archive, import it into the compact form "
+                        f"in the user cache ({default_data_dir()}) and verify every day by replay.")
+    f.add_argument("--url", help="archive URL (.zip or .tar.gz; default the pinned GitHub commit, or $INITIATIVE_DATA_URL)")
+    f.add_argument("--out", metavar="DIR", help=f"where to put the compact data (default {default_data_dir()})")
+    f.add_argument("--sha256", help="expected sha256 of the archive")
+    f.set_defaults(func=_fetch)
+
+    i = dsub.add_parser("import", help="convert the published layout (HouseholdX/processed_seqLM_coarse) to the compact form",
+                        description="Convert a directory in the data set's published layout (HouseholdX/"
+                        "processed_seqLM_coarse/{train,test}/NNN.pt + common_data.json, with converted_scripts_* for "
+                        "schedules) into the compact form, then re-read and verify it.")
+    i.add_argument("path", help="directory holding HouseholdX folders (or one of them)")
+    i.add_argument("out", help="output directory (gets householdX/meta.json and days/)")
+    i.set_defaults(func=_import)
+
+    s = dsub.add_parser("info", help="summarise the data that a run would use",
+                        description="Validate the data a run would use and print a summary per household.")
+    add_data_option(s)
+    s.set_defaults(func=_info)
+
+
+def _fetch(args: argparse.Namespace) -> int:
+    from ..data.fetch import fetch
+
+    households = fetch(url=args.url, out=Path(args.out) if args.out else None, sha256=args.sha256)
+    for h in households:
+        print(f"{h.name}: {len(h.days)} days, {h.num_moves} moves, {h.data_version}")
+    print(f"data ready in {Path(households[0].path).parent}")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..data.importer import import_tree
+
+    households = import_tree(Path(args.path), Path(args.out),
+                             progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False))
+    for h in households:
+        print(f"{h.name}: {len(h.days)} days, {h.num_moves} moves -> {h.path} ({h.data_version})")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    root = resolve_data_root(args.data)
+    print(f"data root: {root}")
+    for h in load_households(parse_households(None, root), root):
+        per_day = sorted(len(d.moves) for d in h.days)
+        splits = {s: sum(1 for d in h.days if d.split == s) for s in ("train", "test")}
+        print(f"  {h.name}: {splits['train']} train + {splits['test']} test days, {h.num_moves} moves "
+              f"(per day {per_day[0]}/{per_day[len(per_day)//2]}/{per_day[-1]} min/median/max), "
+              f"{sum(n.movable for n in h.nodes.values())} movable of {len(h.nodes)} nodes, {h.data_version}")
+    return 0

@@ -1,0 +1,52 @@
+"""``initiative run``: one method against one user model, printed like the paper's Table II."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..experiments.runner import RunSpec, run, write_results
+from ..experiments.tables import run_table
+from .common import add_data_option, add_loop_options, loop_config, parse_kv
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run a robot against a simulated user in the closed loop",
+        description="Run a robot against a simulated user on HOMER+ households in the closed loop, print the "
+        "metrics (mean ± std across households) and write results.json.",
+    )
+    p.add_argument("--robot", default="oracle", help="robot name (see `initiative list`) or module:factory (default oracle)")
+    p.add_argument("--user", default="scripted", help="user model (see `initiative list`; default scripted)")
+    p.add_argument("--households", default="A,B,C", help="comma-separated household keys (default A,B,C)")
+    add_data_option(p)
+    p.add_argument("--out", metavar="DIR", help="output directory for results.json (default runs/ROBOT-USER)")
+    p.add_argument("--robot-opt", action="append", metavar="KEY=VALUE", help="robot option, repeatable (e.g. c_thresh=0.2)")
+    p.add_argument("--user-opt", action="append", metavar="KEY=VALUE", help="user option, repeatable (e.g. noise=0.1)")
+    p.add_argument("--days", type=int, metavar="N", help="only the first N days of each household (quick runs)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_loop_options(p)
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    spec = RunSpec(
+        robot=args.robot,
+        user=args.user,
+        households=args.households,
+        robot_options=parse_kv(args.robot_opt, "--robot-opt"),
+        user_options=parse_kv(args.user_opt, "--user-opt"),
+        loop=loop_config(args),
+        data=args.data,
+        days=args.days,
+    )
+    results = run(spec, progress=not args.quiet)
+    out = args.out or f"runs/{results['config']['robot']}-{args.user}".replace(":", "_")
+    path = write_results(results, out)
+    cfg = results["config"]
+    n_eval = {k: h["evaluated_days"] for k, h in results["households"].items()}
+    print(f"robot={cfg['robot']}  user={cfg['user']}  evaluated days per household={n_eval}  "
+          f"wall={results['wall_seconds']:.1f}s")
+    print(run_table(results))
+    print(f"results: {path}")
+    return 0

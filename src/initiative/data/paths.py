@@ -1,0 +1,87 @@
+"""Where the data is: ``--data``, then ``$INITIATIVE_DATA``, then the user cache that ``data fetch`` fills."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+from .compact import household_dirs, load_household
+from .errors import DataError
+from .model import Household
+
+ENV_DATA = "INITIATIVE_DATA"
+ENV_CACHE = "INITIATIVE_CACHE"
+
+
+def cache_dir() -> Path:
+    """The user cache directory of the project (``$INITIATIVE_CACHE``, else the XDG cache)."""
+    if os.environ.get(ENV_CACHE):
+        return Path(os.environ[ENV_CACHE]).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "initiative"
+
+
+def default_data_dir() -> Path:
+    return cache_dir() / "homer_plus"
+
+
+def _as_root(path: Path) -> Path | None:
+    """Accept the compact root itself, its parent (holding ``homer_plus/``), or one household directory."""
+    for cand in (path, path / "homer_plus"):
+        if household_dirs(cand):
+            return cand
+    if (path / "meta.json").exists():
+        return path.parent
+    return None
+
+
+def resolve_data_root(cli_value: str | os.PathLike | None = None) -> Path:
+    """The compact data root to use, or a :class:`DataError` that tells the user what to do."""
+    tried = []
+    if cli_value:
+        p = Path(cli_value).expanduser()
+        root = _as_root(p)
+        if root is None:
+            raise DataError(p, None, "no HOMER+ households here (expected householdA/meta.json or homer_plus/householdA/...)")
+        return root
+    env = os.environ.get(ENV_DATA)
+    if env:
+        p = Path(env).expanduser()
+        root = _as_root(p)
+        if root is None:
+            raise DataError(p, None, f"${ENV_DATA} points here but no HOMER+ households were found")
+        return root
+    tried.append(f"${ENV_DATA} (unset)")
+    cached = default_data_dir()
+    root = _as_root(cached)
+    if root is not None:
+        return root
+    tried.append(str(cached))
+    raise DataError(
+        "data",
+        None,
+        "no HOMER+ data found (looked at " + ", ".join(tried) + "). "
+        "Run `initiative data fetch` to download it, or pass --data DIR / set INITIATIVE_DATA.",
+    )
+
+
+def parse_households(spec: str | Sequence[str] | None, root: Path) -> list[str]:
+    """``"A,B,C"`` -> ``["A", "B", "C"]``, checked against what exists under ``root``."""
+    available = household_dirs(root)
+    if spec is None or spec == "" or spec == "all":
+        return list(available)
+    keys = [k.strip() for k in (spec.split(",") if isinstance(spec, str) else spec) if k.strip()]
+    norm = []
+    for k in keys:
+        kk = k[len("household"):] if k.lower().startswith("household") else k
+        match = [a for a in available if a.lower() == kk.lower()]
+        if not match:
+            raise DataError(root, "households", f"unknown household {k!r} (available: {', '.join(available) or 'none'})")
+        norm.append(match[0])
+    return norm
+
+
+def load_households(keys: Sequence[str], root: Path) -> list[Household]:
+    dirs = household_dirs(root)
+    return [load_household(dirs[k], key=k) for k in keys]

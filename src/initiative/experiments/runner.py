@@ -1,0 +1,176 @@
+"""Run one method against one user model on several households and collect ``results.json``.
+
+The names in the results file are a stable interface (other tools and leaderboards parse it)::
+
+    {"config": {...}, "code_version": "...", "data_version": "...",
+     "households": {"A": {"net_saved_pct", "perturbed_pct", "precision", "recall", "f1",
+                          "counts": {...}, "days": [...], ...}, ...},
+     "summary": {"net_saved_pct": {"mean", "std"}, ...}}
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from .. import __version__
+from ..data.model import Household
+from ..data.paths import load_households, parse_households, resolve_data_root
+from ..metrics import aggregate, day_record, summarize
+from ..robots import PRIVILEGED, RobotContext, canonical, make_robot, robot_factory
+from ..sim.loop import LoopConfig, run_stream
+from ..sim.users import USERS, make_user
+
+RESULTS_SCHEMA_VERSION = 1
+
+
+def code_version() -> str:
+    """Package version plus the git commit of the checkout it runs from, when there is one."""
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                             text=True, timeout=5).stdout.strip()
+        if not sha:
+            return __version__
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return f"{__version__}+g{sha}{'.dirty' if dirty else ''}"
+    except (OSError, subprocess.SubprocessError):
+        return __version__
+
+
+def combined_data_version(households: Sequence[Household]) -> str:
+    if len(households) == 1:
+        return households[0].data_version
+    h = hashlib.sha256("|".join(f"{x.key}:{x.data_version}" for x in households).encode()).hexdigest()[:16]
+    fmt = households[0].data_version.split("+")[0] if households else "unknown"
+    return f"{fmt}+sha256:{h}"
+
+
+@dataclass
+class RunSpec:
+    """One closed-loop experiment: a robot, a user model, households and shared loop settings."""
+
+    robot: str = "oracle"
+    user: str = "scripted"
+    households: Sequence[str] | str | None = ("A", "B", "C")
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    user_options: dict[str, Any] = field(default_factory=dict)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    data: str | os.PathLike | None = None
+    days: int | None = None  # run only the first N days of each stream (quick runs)
+    llm: dict[str, Any] = field(default_factory=dict)  # LLM client settings (model, cache, ...)
+
+    def config(self, root: Path, keys: Sequence[str]) -> dict:
+        return {
+            "robot": canonical(self.robot),
+            "robot_options": dict(self.robot_options),
+            "user": self.user,
+            "user_options": dict(self.user_options),
+            "households": list(keys),
+            "loop": self.loop.to_dict(),
+            "days": self.days,
+            "data": str(root),
+            "llm": {k: v for k, v in self.llm.items() if k not in ("api_key",)},
+        }
+
+
+def make_llm_client(settings: dict[str, Any]) -> Any:
+    """The LLM client for this run, or None when no endpoint or cache is configured."""
+    try:
+        from ..llm import client_from_settings  # provided by the LLM layer
+    except ImportError:
+        return None
+    return client_from_settings(settings)
+
+
+def run_household(spec: RunSpec, household: Household, progress: Callable[[Iterable], Iterable] | None = None,
+                  on_day: Callable | None = None, llm: Any = None) -> dict:
+    """Run one household's stream and return its section of ``results.json``."""
+    if spec.days is not None:
+        household = household.subset(range(min(spec.days, len(household.days))))
+    name = canonical(spec.robot)
+    ctx = RobotContext(
+        household=household.info,
+        options=dict(spec.robot_options),
+        seed=spec.loop.seed,
+        loop=spec.loop,
+        llm=llm,
+        privileged_days=household.days if name in PRIVILEGED else None,
+    )
+    robot = make_robot(spec.robot, ctx)
+    user_opts = dict(spec.user_options)
+    if llm is not None and spec.user == "llm":
+        user_opts.setdefault("client", llm)
+    user = make_user(spec.user, **user_opts)
+    t0 = time.perf_counter()
+    ledgers = run_stream(household, robot, user, spec.loop, progress=progress, on_day=on_day)
+    wall = time.perf_counter() - t0
+    res = summarize(ledgers)
+    res["days"] = [day_record(led) for led in ledgers]
+    res["data_version"] = household.data_version
+    res["wall_seconds"] = wall
+    report = getattr(robot, "report", None)
+    res["robot_report"] = report() if callable(report) else {}
+    ureport = getattr(user, "report", None)
+    res["user_report"] = ureport() if callable(ureport) else {}
+    res["_ledgers"] = ledgers  # dropped before writing; kept for figures
+    return res
+
+
+def run(spec: RunSpec, progress: bool = True) -> dict:
+    """Run the experiment on every household of the spec; return the results dict."""
+    from tqdm import tqdm
+
+    robot_factory(spec.robot)  # fail on a bad name before loading anything
+    if spec.user not in USERS:
+        make_user(spec.user)  # raises the unknown-user error
+    root = resolve_data_root(spec.data).resolve()
+    keys = parse_households(spec.households, root)
+    households = load_households(keys, root)
+    llm = make_llm_client(spec.llm)
+    t0 = time.perf_counter()
+    per: dict[str, dict] = {}
+    total = sum(min(spec.days or len(h.days), len(h.days)) for h in households)
+    with tqdm(total=total, desc=f"{canonical(spec.robot)} / {spec.user}", unit="day",
+              disable=None if progress else True,
+              dynamic_ncols=True) as bar:
+        for h in households:
+            bar.set_postfix_str(f"household {h.key}")
+            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm)
+    results = {
+        "schema_version": RESULTS_SCHEMA_VERSION,
+        "config": spec.config(root, keys),
+        "code_version": code_version(),
+        "data_version": combined_data_version(households),
+        "households": per,
+        "summary": aggregate(per),
+        "environment": {"python": platform.python_version(), "platform": platform.platform()},
+        "wall_seconds": time.perf_counter() - t0,
+    }
+    if llm is not None and hasattr(llm, "stats"):
+        results["llm"] = llm.stats()
+    return results
+
+
+def strip_private(results: dict) -> dict:
+    """A JSON-ready copy without the in-memory ledgers."""
+    out = dict(results)
+    out["households"] = {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
+                         for k, v in results["households"].items()}
+    return out
+
+
+def write_results(results: dict, out_dir: str | os.PathLike) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.json"
+    path.write_text(json.dumps(strip_private(results), indent=1) + "\n")
+    return path

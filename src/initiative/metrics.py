@@ -1,0 +1,99 @@
+"""Closed-loop metrics (paper §4.1.2, DESIGN.md), over the evaluated days (after warm-up).
+
+- net saved %  = (skipped - undo) / baseline moves x 100
+- perturbed %  = corrected / baseline moves x 100
+- F1 with TP = skipped, FP = undo + corrected, FN = done as-is
+
+Figures of a household are pooled over its evaluated days (counts summed, then the
+ratios taken); a table reports mean and standard deviation across households (population
+standard deviation, numpy's default). A ratio whose denominator is zero is reported as 0.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .sim import ledger as L
+
+HEADLINE = ("net_saved_pct", "perturbed_pct", "f1", "precision", "recall")
+COUNT_KEYS = ("baseline", "skipped", "as_is", "corrected", "undo", "robot_moves", "rejected", "unresolved")
+
+
+def _ratio(a: float, b: float) -> float:
+    return float(a) / float(b) if b else 0.0
+
+
+def figures(counts: Mapping[str, int]) -> dict[str, float]:
+    """The headline figures from raw counts."""
+    base = counts["baseline"]
+    tp, fp, fn = counts["skipped"], counts["undo"] + counts["corrected"], counts["as_is"]
+    p, r = _ratio(tp, tp + fp), _ratio(tp, tp + fn)
+    return {
+        "net_saved_pct": 100.0 * _ratio(counts["skipped"] - counts["undo"], base),
+        "perturbed_pct": 100.0 * _ratio(counts["corrected"], base),
+        "precision": p,
+        "recall": r,
+        "f1": _ratio(2 * p * r, p + r),
+    }
+
+
+def day_record(led: L.DayLedger) -> dict:
+    c = led.counts()
+    return {"day": led.day, "name": led.day_name, "evaluated": led.evaluated, **figures(c), "counts": c}
+
+
+def summarize(ledgers: Iterable[L.DayLedger], evaluated_only: bool = True) -> dict:
+    """Pooled figures of one household run, with the break-downs a reader needs to trust them."""
+    counts: Counter = Counter({k: 0 for k in COUNT_KEYS})
+    reasons: Counter = Counter()
+    decisions: Counter = Counter()
+    fates: Counter = Counter()
+    by_tag: dict[str, Counter] = {}
+    queries = matches = days = 0
+    for led in ledgers:
+        if evaluated_only and not led.evaluated:
+            continue
+        days += 1
+        counts.update(led.counts())
+        reasons.update(r.reason for r in led.rejections)
+        decisions.update(led.decisions)
+        queries += led.queries
+        matches += led.unqueried_matches
+        for rm in led.robot_moves:
+            fates[rm.fate] += 1
+            by_tag.setdefault(rm.tag or "untagged", Counter())[rm.fate] += 1
+    tags = {}
+    for tag, fc in sorted(by_tag.items()):
+        tp = fc[L.HELPFUL]
+        fp = fc[L.UNDONE] + fc[L.REDIRECTED] + fc[L.CAUSED_CORRECTION]
+        total = sum(fc.values())
+        tags[tag] = {"moves": total, "precision": _ratio(tp, tp + fp), "helpful": tp, "harmful": fp,
+                     "fates": dict(fc)}
+    all_moves = sum(v["moves"] for v in tags.values())
+    for v in tags.values():
+        v["share"] = _ratio(v["moves"], all_moves)
+    return {
+        **figures(counts),
+        "counts": {k: int(counts[k]) for k in COUNT_KEYS},
+        "evaluated_days": days,
+        "rejected_by_reason": dict(sorted(reasons.items())),
+        "robot_move_fates": {f: int(fates[f]) for f in L.FATES if fates[f]},
+        "by_tag": tags,
+        "user": {"queries": queries, "unqueried_matches": matches, "decisions": dict(sorted(decisions.items()))},
+    }
+
+
+def aggregate(per_household: Mapping[str, Mapping], keys: Sequence[str] = HEADLINE) -> dict:
+    """Mean and population standard deviation across households, for each headline figure."""
+    out = {}
+    for k in keys:
+        vals = np.array([float(h[k]) for h in per_household.values()], dtype=float)
+        out[k] = {"mean": float(vals.mean()) if len(vals) else 0.0, "std": float(vals.std()) if len(vals) else 0.0}
+    return out
+
+
+def fmt_pm(mean: float, std: float, pct: bool) -> str:
+    return f"{mean:.1f} ± {std:.1f}" if pct else f"{mean:.3f} ± {std:.3f}"

@@ -1,0 +1,46 @@
+"""Robots (policies), by name. Each method is one module or package; ``module:factory`` also works."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Callable
+
+from ..errors import UsageError
+from .base import BaseRobot, Robot, RobotContext
+
+# name -> "module:factory". Imports are lazy so that a run of the Oracle never imports torch.
+ROBOTS: dict[str, str] = {
+    "nothing": "initiative.robots.nothing:make",
+    "oracle": "initiative.robots.oracle:make",
+}
+ALIASES = {"do-nothing": "nothing", "none": "nothing"}
+# Robots that need the baseline plan (privileged information), i.e. the Oracle.
+PRIVILEGED = {"oracle"}
+
+
+def robot_names() -> list[str]:
+    return sorted(ROBOTS)
+
+
+def canonical(name: str) -> str:
+    return ALIASES.get(name, name)
+
+
+def robot_factory(name: str) -> Callable[[RobotContext], Robot]:
+    spec = ROBOTS.get(canonical(name))
+    if spec is None:
+        if ":" not in name:
+            raise UsageError(f"unknown robot {name!r} (choose from {', '.join(robot_names())}, or give module:factory)")
+        spec = name
+    mod, _, attr = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(mod), attr)
+    except (ImportError, AttributeError) as exc:
+        raise UsageError(f"cannot load robot {name!r} from {spec!r}: {exc}") from None
+
+
+def make_robot(name: str, ctx: RobotContext) -> Robot:
+    return robot_factory(name)(ctx)
+
+
+__all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "PRIVILEGED", "make_robot", "robot_factory", "robot_names"]

@@ -1,0 +1,98 @@
+"""The robot interface every method implements, and a base class with do-nothing defaults.
+
+Adding your own robot takes one file::
+
+    # my_robot.py
+    from initiative.robots.base import BaseRobot, RobotContext
+
+    class MyRobot(BaseRobot):
+        name = "mine"
+
+        def __init__(self, ctx: RobotContext):
+            super().__init__(ctx)
+            self.last_place = {}
+
+        def observe(self, t, events):          # learn from what happened at tick t
+            for e in events:
+                if e.actor == "user":
+                    self.last_place[e.obj] = e.dst
+
+        def act(self, t, view):                # moves to make now, before the person acts at t
+            return [view.move(o, d) for o, d in self.last_place.items()
+                    if view.arrangement[o] != d][:2]
+
+    def make(ctx: RobotContext) -> MyRobot:
+        return MyRobot(ctx)
+
+and run it with ``initiative run --robot my_robot:make`` (any importable ``module:factory``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Mapping, Protocol, Sequence, runtime_checkable
+
+from ..data.model import Day, HouseholdInfo, Move
+from ..sim.events import DayLog, Event, View
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..sim.loop import LoopConfig
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """A proactive robot policy.
+
+    The loop calls, for every day: ``start_day``; then for every tick ``act`` (except on
+    warm-up days) and ``observe``; then ``end_of_day`` (retrain there when
+    ``log.retrain_due``).
+    """
+
+    name: str
+
+    def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None: ...
+
+    def act(self, t: int, view: View) -> Sequence[Move]: ...
+
+    def observe(self, t: int, events: Sequence[Event]) -> None: ...
+
+    def end_of_day(self, log: DayLog) -> None: ...
+
+
+@dataclass
+class RobotContext:
+    """What a robot factory gets. ``privileged_days`` is for the Oracle only: it is the baseline plan."""
+
+    household: HouseholdInfo
+    options: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    loop: "LoopConfig | None" = None
+    llm: Any = None  # an initiative.llm client when an endpoint or cache is configured
+    privileged_days: Sequence[Day] | None = None
+    embedder: Any = None  # optional text embedder shared by methods that need one
+
+
+class BaseRobot:
+    """Do-nothing defaults; subclasses override what they need. Also the do-nothing robot itself."""
+
+    name = "base"
+
+    def __init__(self, ctx: RobotContext):
+        self.ctx = ctx
+        self.household = ctx.household
+
+    def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
+        pass
+
+    def act(self, t: int, view: View) -> Sequence[Move]:
+        return ()
+
+    def observe(self, t: int, events: Sequence[Event]) -> None:
+        pass
+
+    def end_of_day(self, log: DayLog) -> None:
+        pass
+
+    def report(self) -> dict[str, Any]:
+        """Method-specific figures for ``results.json`` (learned state, chosen parameters, ...)."""
+        return {}

@@ -1,0 +1,104 @@
+"""The day ledger: every event of a day with its actor and outcome (hidden from robots).
+
+Every planned user move ends as exactly one of *skipped* / *as-is* / *corrected*;
+undos (and the rare unblocking move) are extra user moves. Each robot move gets a
+*fate* so that precision can be broken down by the robot's own tags.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+# Planned-move outcomes
+SKIPPED = "skipped"
+AS_IS = "as_is"
+CORRECTED = "corrected"
+OUTCOMES = (SKIPPED, AS_IS, CORRECTED)
+
+# Ledger entry kinds
+ROBOT_MOVE = "robot"
+USER_AS_IS = "as_is"  # planned move done as recorded (task-related)
+USER_CORRECTED = "corrected"  # planned move done from where the robot left the object
+USER_REDIRECT = "redirect"  # adaptive reaction: planned move done early, from the robot's spot
+USER_UNDO = "undo"  # adaptive reaction: object returned, an extra move
+USER_UNBLOCK = "unblock"  # repair: a node taken out of the way so a planned move makes no cycle
+PLAN_SKIPPED = "skipped"  # no movement: the object was already where the person wanted it
+
+# Robot move fates
+HELPFUL = "helpful"  # a planned move was skipped thanks to it
+UNDONE = "undone"
+REDIRECTED = "redirected"
+CAUSED_CORRECTION = "corrected"
+NEUTRAL = "neutral"  # the object ended up where the person picked it up anyway
+SUPERSEDED = "superseded"  # the robot moved the same object again
+UNRESOLVED = "unresolved"  # nobody touched the object again that day
+FATES = (HELPFUL, UNDONE, REDIRECTED, CAUSED_CORRECTION, NEUTRAL, SUPERSEDED, UNRESOLVED)
+
+
+@dataclass(slots=True)
+class LedgerEntry:
+    seq: int
+    t: int
+    actor: str  # "user" or "robot"
+    kind: str
+    obj: int
+    src: int
+    dst: int
+    plan_index: int | None = None  # the planned move this entry resolves, if any
+    robot_seq: int | None = None  # the robot move it responds to, if any
+    tag: str | None = None  # the robot's tag on its own moves
+
+
+@dataclass(slots=True)
+class RobotMoveRecord:
+    seq: int
+    t: int
+    obj: int
+    src: int
+    dst: int
+    tag: str | None
+    fate: str = UNRESOLVED
+    queried: bool = False
+    decision: str | None = None
+
+
+@dataclass(slots=True)
+class Rejection:
+    t: int
+    obj: int
+    dst: int
+    reason: str
+    tag: str | None = None
+
+
+@dataclass
+class DayLedger:
+    """Everything that happened on one day of one household, for metrics and figures."""
+
+    household: str
+    day: int
+    day_name: str
+    evaluated: bool  # False on warm-up days
+    baseline: int  # number of planned moves
+    outcomes: list[str | None] = field(default_factory=list)  # per planned move
+    entries: list[LedgerEntry] = field(default_factory=list)
+    robot_moves: list[RobotMoveRecord] = field(default_factory=list)
+    rejections: list[Rejection] = field(default_factory=list)
+    decisions: Counter = field(default_factory=Counter)  # allow / undo / redirect, and fallbacks
+    queries: int = 0  # times the adaptive user was asked
+    unqueried_matches: int = 0  # robot moves that matched the next planned move (no question)
+
+    def counts(self) -> dict[str, int]:
+        oc = Counter(self.outcomes)
+        kinds = Counter(e.kind for e in self.entries)
+        return {
+            "baseline": self.baseline,
+            "skipped": oc[SKIPPED],
+            "as_is": oc[AS_IS],
+            "corrected": oc[CORRECTED],
+            "undo": kinds[USER_UNDO] + kinds[USER_UNBLOCK],
+            "robot_moves": len(self.robot_moves),
+            "rejected": len(self.rejections),
+            "unresolved": sum(1 for r in self.robot_moves if r.fate == UNRESOLVED),
+        }

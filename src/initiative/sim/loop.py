@@ -1,0 +1,248 @@
+"""The closed loop of one household: the robot acts, the person reacts and follows the plan.
+
+For each day (every day starts from the household's initial arrangement)::
+
+    for t in ticks:
+        robot moves  <- robot.act(t, view)        # none on warm-up days; at most max_moves_per_tick
+        for each:  check (rejections counted), apply, let an adaptive user react
+        for each planned user move at t: resolve against the state
+            object already at dst -> skipped   (effort saved)
+            object at src         -> as-is
+            elsewhere             -> corrected (fetched from where the robot left it)
+        robot.observe(t, everything that happened at t)
+    robot.end_of_day(log)                          # log.retrain_due every n_retrain days
+
+An adaptive user is asked about a robot move of ``obj`` to ``d`` unless ``d`` is the
+destination of the person's next planned move of ``obj`` within the predictive window.
+*undo* moves the object back (an extra user move); *redirect* moves it now to the next
+planned destination, and that planned move counts as corrected and is consumed.
+
+Documented repair: a planned user move that would put an object inside its own
+descendant (only possible after a robot move, e.g. a bowl the robot set on the spoon
+that the person now puts into the bowl) is preceded by an *unblock* user move that puts
+the node in the way where the object was. It counts as an extra user move (with undos).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
+
+import numpy as np
+
+from ..data.model import Day, Household, Move
+from ..errors import InvariantError
+from . import ledger as L
+from .events import ROBOT, USER, DayLog, Event, View
+from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove, ReactionContext, User
+from .world import OVER_CAP, World
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robots.base import Robot
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Settings shared by every method so that results are comparable (DESIGN.md)."""
+
+    warmup_days: int = 5  # the robot observes but does not act on the first days
+    n_retrain: int = 5  # log.retrain_due on every n-th day
+    max_moves_per_tick: int = 8
+    window: int = 120  # the adaptive user's predictive window, minutes
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class _Day:
+    """State of one simulated day; kept in one object so the tick loop stays flat."""
+
+    def __init__(self, household: Household, day: Day, robot: Robot, user: User, cfg: LoopConfig,
+                 world: World, evaluated: bool, rng: np.random.Generator):
+        self.h, self.day, self.robot, self.user, self.cfg = household, day, robot, user, cfg
+        self.world, self.rng = world, rng
+        self.plan = day.moves
+        self.ledger = L.DayLedger(household.key, day.index, day.name, evaluated, len(self.plan),
+                                  outcomes=[None] * len(self.plan))
+        self.by_t: dict[int, list[int]] = defaultdict(list)
+        self.pending: dict[int, list[int]] = defaultdict(list)  # obj -> plan indices, in order
+        for i, m in enumerate(self.plan):
+            self.by_t[m.t].append(i)
+            self.pending[m.obj].append(i)
+        self.ptr: dict[int, int] = defaultdict(int)
+        self.last_robot: dict[int, L.RobotMoveRecord] = {}  # obj -> robot move still "holding" it
+        self.events: list[Event] = []
+        self.tick_events: list[Event] = []
+        self.seq = 0
+
+    # -- bookkeeping ---------------------------------------------------------------------
+    def _entry(self, t: int, actor: str, kind: str, obj: int, src: int, dst: int, **kw) -> L.LedgerEntry:
+        e = L.LedgerEntry(self.seq, t, actor, kind, obj, src, dst, **kw)
+        self.seq += 1
+        self.ledger.entries.append(e)
+        if src != dst:
+            ev = Event(t, obj, src, dst, actor)
+            self.events.append(ev)
+            self.tick_events.append(ev)
+        return e
+
+    def next_pending(self, obj: int) -> int | None:
+        lst = self.pending.get(obj)
+        if not lst:
+            return None
+        k = self.ptr[obj]
+        while k < len(lst) and self.ledger.outcomes[lst[k]] is not None:
+            k += 1
+        self.ptr[obj] = k
+        return lst[k] if k < len(lst) else None
+
+    def _settle_robot(self, obj: int, fate: str) -> int | None:
+        rec = self.last_robot.pop(obj, None)
+        if rec is None:
+            return None
+        rec.fate = fate
+        return rec.seq
+
+    def _user_move(self, t: int, kind: str, obj: int, dst: int, **kw) -> None:
+        """Apply a user move, first unblocking when ``dst`` lies inside ``obj``."""
+        block = self.world.blocking_child(obj, dst)
+        if block is not None:
+            here = self.world.parent(obj)
+            self._settle_robot(block, L.CAUSED_CORRECTION)
+            was = self.world.apply(block, here)
+            self._entry(t, USER, L.USER_UNBLOCK, block, was, here)
+        src = self.world.apply(obj, dst)
+        self._entry(t, USER, kind, obj, src, dst, **kw)
+
+    # -- the robot's turn ----------------------------------------------------------------
+    def robot_turn(self, t: int) -> None:
+        view = View(t, self.day.index, self.world.arrangement, self.h.info, tuple(self.events))
+        moves = list(self.robot.act(t, view) or ())
+        for k, m in enumerate(moves):
+            if k >= self.cfg.max_moves_per_tick:
+                self.ledger.rejections.append(L.Rejection(t, m.obj, m.dst, OVER_CAP, m.tag))
+                continue
+            reason = self.world.check_robot_move(m.obj, m.src, m.dst)
+            if reason is not None:
+                self.ledger.rejections.append(L.Rejection(t, m.obj, m.dst, reason, m.tag))
+                continue
+            prev = self.last_robot.get(m.obj)
+            if prev is not None:
+                prev.fate = L.SUPERSEDED
+            self.world.apply(m.obj, m.dst)
+            e = self._entry(t, ROBOT, L.ROBOT_MOVE, m.obj, m.src, m.dst, tag=m.tag)
+            rec = L.RobotMoveRecord(e.seq, t, m.obj, m.src, m.dst, m.tag)
+            self.ledger.robot_moves.append(rec)
+            self.last_robot[m.obj] = rec
+            if self.user.adaptive:
+                self.react(t, Move(t, m.obj, m.src, m.dst, m.tag), rec)
+
+    def react(self, t: int, move: Move, rec: L.RobotMoveRecord) -> None:
+        horizon = t + self.cfg.window
+        nxt = self.next_pending(move.obj)
+        nxt_pm = PlannedMove(nxt, self.plan[nxt]) if nxt is not None and self.plan[nxt].t <= horizon else None
+        if nxt_pm is not None and nxt_pm.move.dst == move.dst:
+            self.ledger.unqueried_matches += 1
+            return
+        upcoming = [PlannedMove(i, self.plan[i]) for tt in range(t, horizon + 1, self.h.dt)
+                    for i in self.by_t.get(tt, ()) if self.ledger.outcomes[i] is None]
+        k = (t - self.h.day_start) // self.h.dt
+        ctx = ReactionContext(t, move, self.h, self.day, self.world.arrangement, nxt_pm, tuple(upcoming),
+                              tuple(self.ledger.entries), self.day.activity[k] if k < len(self.day.activity) else "",
+                              self.cfg.window)
+        reaction = self.user.react(ctx)
+        self.ledger.queries += 1
+        rec.queried = True
+        decision = reaction.decision
+        if decision == REDIRECT and nxt_pm is None:
+            # Nothing planned for this object within the window: nowhere to redirect to.
+            self.ledger.decisions["redirect_without_plan"] += 1
+            decision = ALLOW
+        self.ledger.decisions[decision] += 1
+        if reaction.source not in ("rule", "llm"):
+            self.ledger.decisions[f"source:{reaction.source}"] += 1
+        rec.decision = decision
+        if decision == UNDO:
+            self._settle_robot(move.obj, L.UNDONE)
+            self._user_move(t, L.USER_UNDO, move.obj, move.src, robot_seq=rec.seq)
+        elif decision == REDIRECT:
+            assert nxt_pm is not None
+            self._settle_robot(move.obj, L.REDIRECTED)
+            self.ledger.outcomes[nxt_pm.index] = L.CORRECTED
+            self._user_move(t, L.USER_REDIRECT, move.obj, nxt_pm.move.dst, plan_index=nxt_pm.index, robot_seq=rec.seq)
+
+    # -- the person's turn ---------------------------------------------------------------
+    def user_turn(self, t: int) -> None:
+        for i in self.by_t.get(t, ()):
+            if self.ledger.outcomes[i] is not None:  # consumed by a redirect
+                continue
+            p = self.plan[i]
+            here = self.world.parent(p.obj)
+            if here == p.dst:
+                self.ledger.outcomes[i] = L.SKIPPED
+                rs = self._settle_robot(p.obj, L.HELPFUL)
+                self._entry(t, USER, L.PLAN_SKIPPED, p.obj, here, here, plan_index=i, robot_seq=rs)
+                continue
+            if here == p.src:
+                self.ledger.outcomes[i] = L.AS_IS
+                rs = self._settle_robot(p.obj, L.NEUTRAL)
+                kind = L.USER_AS_IS
+            else:
+                self.ledger.outcomes[i] = L.CORRECTED
+                rs = self._settle_robot(p.obj, L.CAUSED_CORRECTION)
+                kind = L.USER_CORRECTED
+            self._user_move(t, kind, p.obj, p.dst, plan_index=i, robot_seq=rs)
+
+    def run(self, act: bool, retrain_due: bool) -> L.DayLedger:
+        self.robot.start_day(self.day.index, self.world.arrangement)
+        self.user.start_day(self.h, self.day, self.rng)
+        for t in self.h.ticks:
+            self.tick_events = []
+            if act:
+                self.robot_turn(t)
+            self.user_turn(t)
+            self.robot.observe(t, tuple(self.tick_events))
+        self.robot.end_of_day(DayLog(self.day.index, tuple(self.events), retrain_due, dict(self.world.arrangement)))
+        check_invariants(self.ledger)
+        return self.ledger
+
+
+def check_invariants(led: L.DayLedger) -> None:
+    """Every planned move ends as exactly one outcome; fail loudly otherwise (a bug, not bad input)."""
+    if any(o is None for o in led.outcomes):
+        missing = [i for i, o in enumerate(led.outcomes) if o is None]
+        raise InvariantError(f"household {led.household} day {led.day_name}: planned moves {missing[:5]} never resolved")
+    c = led.counts()
+    if c["skipped"] + c["as_is"] + c["corrected"] != c["baseline"]:
+        raise InvariantError(f"household {led.household} day {led.day_name}: skipped + as_is + corrected "
+                             f"= {c['skipped']} + {c['as_is']} + {c['corrected']} != baseline {c['baseline']}")
+
+
+def run_day(household: Household, day: Day, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),
+            act: bool = True, retrain_due: bool = False, world: World | None = None,
+            rng: np.random.Generator | None = None) -> L.DayLedger:
+    """Simulate one day from the household's initial arrangement."""
+    world = world or World(household)
+    world.reset()
+    rng = rng if rng is not None else np.random.default_rng([cfg.seed, day.index])
+    return _Day(household, day, robot, user, cfg, world, evaluated=act, rng=rng).run(act, retrain_due)
+
+
+def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),
+               progress: Callable[[Iterable], Iterable] | None = None,
+               on_day: Callable[[L.DayLedger], None] | None = None) -> list[L.DayLedger]:
+    """Run the household's whole day stream in order; warm-up days are observed only."""
+    world = World(household)
+    ledgers = []
+    days: Sequence[Day] = household.days
+    for pos, day in enumerate(progress(days) if progress else days):
+        act = pos >= cfg.warmup_days
+        retrain_due = (pos + 1) % cfg.n_retrain == 0 if cfg.n_retrain > 0 else False
+        rng = np.random.default_rng([cfg.seed, pos])
+        led = run_day(household, day, robot, user, cfg, act=act, retrain_due=retrain_due, world=world, rng=rng)
+        ledgers.append(led)
+        if on_day:
+            on_day(led)
+    return ledgers

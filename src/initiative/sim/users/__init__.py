@@ -1,0 +1,42 @@
+"""Simulated users, by name. Add one by writing a class with ``react`` and registering it here."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable
+
+from ...errors import UsageError
+from .base import ALLOW, DECISIONS, REDIRECT, UNDO, PlannedMove, Reaction, ReactionContext, ScriptedUser, User
+
+# name -> "module:factory"; factories take keyword options and return a User.
+USERS: dict[str, str] = {
+    "scripted": "initiative.sim.users.base:ScriptedUser",
+}
+
+
+def user_names() -> list[str]:
+    return sorted(USERS)
+
+
+def make_user(name: str, **options: Any) -> User:
+    if name not in USERS:
+        raise UsageError(f"unknown user {name!r} (choose from {', '.join(user_names())})")
+    mod, _, attr = USERS[name].partition(":")
+    factory: Callable[..., User] = getattr(importlib.import_module(mod), attr)
+    return factory(**options)
+
+
+__all__ = [
+    "ALLOW",
+    "DECISIONS",
+    "REDIRECT",
+    "UNDO",
+    "PlannedMove",
+    "Reaction",
+    "ReactionContext",
+    "ScriptedUser",
+    "User",
+    "USERS",
+    "make_user",
+    "user_names",
+]
