@@ -94,3 +94,27 @@ def node_id(household: Household, cls: str) -> int:
         if n.cls == cls:
             return n.id
     raise KeyError(cls)
+
+
+PERIODIC_LOCATIONS = {"kitchen": None, "table": "kitchen", "cupboard": "kitchen", "sink": "kitchen",
+                      "study": None, "shelf": "study", "desk": "study"}
+PERIODIC_OBJECTS = {"bowl": "cupboard", "mug": "cupboard", "book": "shelf"}
+PERIODIC_DAY = (("08:00", "bowl", "table"), ("08:30", "bowl", "sink"), ("11:00", "bowl", "cupboard"),
+                ("13:00", "book", "desk"), ("15:00", "mug", "table"), ("16:00", "mug", "sink"),
+                ("17:00", "mug", "cupboard"), ("20:00", "book", "shelf"))
+
+
+def periodic_household(n_days: int = 12, test_days: int = 0) -> Household:
+    """The same day repeated ``n_days`` times: every model that learns routines must predict it.
+
+    Breakfast (bowl: cupboard -> table -> sink -> cupboard), an afternoon mug, and a book that
+    spends the afternoon on the desk (a long stay, so that even a low-order periodic model can
+    represent it). The last ``test_days`` days get split "test" (for offline evaluation).
+    """
+    hh = toy_household(PERIODIC_LOCATIONS, PERIODIC_OBJECTS, [list(PERIODIC_DAY)] * n_days,
+                       name="HouseholdPeriodic", key="Periodic")
+    if test_days:
+        days = tuple(Day(d.index, "test" if d.index >= n_days - test_days else "train", d.split_index, d.moves,
+                         d.activity, d.schedule, d.source) for d in hh.days)
+        hh = Household(**{**hh.__dict__, "days": days})
+    return hh

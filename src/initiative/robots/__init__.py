@@ -12,6 +12,10 @@ from .base import BaseRobot, Robot, RobotContext
 ROBOTS: dict[str, str] = {
     "nothing": "initiative.robots.nothing:make",
     "oracle": "initiative.robots.oracle:make",
+    "markov": "initiative.robots.simple:make_markov",
+    "fremen": "initiative.robots.simple:make_fremen",
+    "slatepro": "initiative.robots.slatepro:make",
+    "streak": "initiative.robots.streak:make",
 }
 ALIASES = {"do-nothing": "nothing", "none": "nothing"}
 # Robots that need the baseline plan (privileged information), i.e. the Oracle.

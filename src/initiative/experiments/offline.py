@@ -1,0 +1,386 @@
+"""Offline (open-loop) evaluation: train on the recorded training days, replay the test days
+without applying any robot move, and score the robot's forecasts against the record.
+
+Protocol (``initiative evaluate-offline``). The robot is fed the days exactly as the closed loop
+would feed them: for every training day ``start_day``, ``observe(t, events)`` at every tick
+(the person's recorded moves) and ``end_of_day(log)``, with ``log.retrain_due`` set on the last
+training day (and, with ``n_retrain > 0``, also every ``n_retrain`` days before it). No ``act``
+call happens on training days (they are the warm-up). On each test day, at every tick and
+before the person's recorded moves of that tick, the evaluator asks for ``predict(t, view,
+horizon)`` (robots implementing :class:`~initiative.robots.predict.Predictor`) and for
+``act(t, view)``; the moves are checked like the closed loop checks them but never applied.
+
+Two scores:
+
+* **Sliding-window metric** (SLaTe-PRO's ``get_metrics``, reproduced exactly; see
+  :func:`window_counts`). With T = ticks - 1 transitions and K = 6 roll-out steps, the anchors
+  are the current ticks c = 1 .. T-K of every test day (the state after the moves at c), the
+  prediction is the roll-out made before the moves at c+1, and for a window of w ticks
+  (w = 1..6, i.e. 10..60 min) an object counts as
+
+  - TP: predicted to move within w, really moved within w, and the predicted destination (the
+    first predicted change) equals the destination of its *first* real move in the window;
+  - FP: predicted to move within w and the predicted destination differs from the real one
+    (it did not move, or it moved elsewhere);
+  - FN: really moved within w and the predicted destination differs (missed, or wrong place).
+
+  A wrong destination is therefore both an FP and an FN, and a real move is scored from every
+  anchor whose window contains it. Counts are pooled over anchors, movable objects and days.
+  SLaTe-PRO's abstract quotes the 3-tick (30-minute) window, averaged over households.
+* **Event-level metric** (what the closed loop rewards; see :func:`event_counts`): each distinct
+  robot move proposed by ``act`` (object, destination) is scored *once* against the person's
+  next recorded move of that object at or after the proposal's tick: TP when it goes to the same
+  destination, FP otherwise (another destination, or no further move that day). FN = the
+  person's recorded moves that no proposal matched.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ..data.model import Day, Household, Move
+from ..data.paths import load_households, parse_households, resolve_data_root
+from ..errors import UsageError
+from ..robots import PRIVILEGED, RobotContext, canonical, make_robot, robot_factory
+from ..robots.predict import Rollout, TraceBuilder, supports_prediction
+from ..sim.events import USER, DayLog, Event, View
+from ..sim.loop import LoopConfig
+from ..sim.world import World
+from .runner import RESULTS_SCHEMA_VERSION, code_version, combined_data_version
+
+WINDOW_STEPS = 6  # SLaTe-PRO's lookahead_steps: windows of 1..6 ticks
+
+
+def _ratio(a: float, b: float) -> float:
+    return float(a) / float(b) if b else 0.0
+
+
+def prf(tp: float, fp: float, fn: float) -> tuple[float, float, float]:
+    p, r = _ratio(tp, tp + fp), _ratio(tp, tp + fn)
+    return p, r, _ratio(2 * p * r, p + r)
+
+
+# --------------------------------------------------------------------------------------------
+# The sliding-window metric
+
+
+def _first_change(seq: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For [A, H, O] parents and [A, O] current parents: first step with a different parent
+    (H when none) and the parent at that step (the current one when none)."""
+    changed = seq != current[:, None, :]
+    any_ = changed.any(axis=1)
+    step = np.where(any_, changed.argmax(axis=1), seq.shape[1])
+    dest = np.take_along_axis(seq, np.minimum(step, seq.shape[1] - 1)[:, None, :], axis=1)[:, 0, :]
+    return step, np.where(any_, dest, current)
+
+
+def window_counts(current: np.ndarray, predicted: np.ndarray, truth: np.ndarray,
+                  mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """TP/FP/FN per window length w = 1..H, pooled over anchors and objects.
+
+    ``current`` [A, O]: parent of each object at each anchor; ``predicted`` and ``truth``
+    [A, H, O]: predicted (most likely) and real parent after each of the next H ticks.
+    ``mask`` [O] restricts the scored objects (default: all).
+    """
+    current = np.asarray(current)
+    predicted = np.asarray(predicted)
+    truth = np.asarray(truth)
+    if predicted.shape != truth.shape or predicted.shape[0] != current.shape[0] or predicted.shape[2] != current.shape[1]:
+        raise ValueError(f"shapes differ: current {current.shape}, predicted {predicted.shape}, truth {truth.shape}")
+    H = predicted.shape[1]
+    ps, pd = _first_change(predicted, current)
+    gs, gd = _first_change(truth, current)
+    keep = np.ones(current.shape, bool) if mask is None else np.broadcast_to(np.asarray(mask, bool)[None, :], current.shape)
+    tp, fp, fn = np.zeros(H, np.int64), np.zeros(H, np.int64), np.zeros(H, np.int64)
+    for w in range(1, H + 1):
+        pc, gc = ps < w, gs < w
+        pdw = np.where(pc, pd, current)
+        gdw = np.where(gc, gd, current)
+        tp[w - 1] = (pc & gc & (pdw == gdw) & keep).sum()
+        fp[w - 1] = (pc & (pdw != gdw) & keep).sum()
+        fn[w - 1] = (gc & (pdw != gdw) & keep).sum()
+    return {"tp": tp, "fp": fp, "fn": fn}
+
+
+def window_scores(counts: Mapping[str, np.ndarray]) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {"window_precision": [], "window_recall": [], "window_f1": []}
+    for tp, fp, fn in zip(counts["tp"], counts["fp"], counts["fn"]):
+        p, r, f = prf(tp, fp, fn)
+        out["window_precision"].append(p)
+        out["window_recall"].append(r)
+        out["window_f1"].append(f)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The event-level metric
+
+
+def event_counts(user_moves: Sequence[Move], proposals: Iterable[tuple[int, int, int]]) -> dict[str, int]:
+    """Score robot proposals ``(t, obj, dst)`` of one day against the person's recorded moves.
+
+    A proposal made at tick t targets the person's first move of ``obj`` at a tick >= t (the
+    robot acts before the person within a tick). Each distinct (object, destination, target)
+    is counted once: TP when the destinations agree, FP otherwise; every recorded move left
+    without a TP is an FN.
+    """
+    by_obj: dict[int, list[int]] = defaultdict(list)
+    for i, m in enumerate(user_moves):
+        by_obj[m.obj].append(i)
+    for lst in by_obj.values():
+        lst.sort(key=lambda i: user_moves[i].t)
+    seen: set[tuple[int, int, int]] = set()
+    hit: set[int] = set()
+    fp = 0
+    for t, obj, dst in proposals:
+        target = next((i for i in by_obj.get(obj, ()) if user_moves[i].t >= t), -1)
+        key = (obj, dst, target)
+        if key in seen:
+            continue
+        seen.add(key)
+        if target >= 0 and user_moves[target].dst == dst:
+            hit.add(target)
+        else:
+            fp += 1
+    return {"tp": len(hit), "fp": fp, "fn": len(user_moves) - len(hit), "proposals": len(seen),
+            "user_moves": len(user_moves)}
+
+
+# --------------------------------------------------------------------------------------------
+# Replaying a household
+
+
+@dataclass
+class OfflineSpec:
+    """One offline evaluation: a robot, households, and how the training days are fed."""
+
+    robot: str = "markov"
+    households: Sequence[str] | str | None = ("A", "B", "C")
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    data: str | Path | None = None
+    seed: int = 0
+    horizon: int = WINDOW_STEPS
+    n_retrain: int = 0  # 0: train once, at the end of the training days; N: also every N days
+    privileged_activity: bool = False  # hand the data set's activity labels to the robot (ablation)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+
+    def config(self, root: Path, keys: Sequence[str]) -> dict:
+        return {"robot": canonical(self.robot), "robot_options": dict(self.robot_options), "households": list(keys),
+                "seed": self.seed, "horizon": self.horizon, "n_retrain": self.n_retrain,
+                "privileged_activity": self.privileged_activity, "data": str(root),
+                "variant": variant_name(self), "protocol": "offline"}
+
+
+def variant_name(spec: OfflineSpec) -> str:
+    name = canonical(spec.robot)
+    return f"{name}+activity(privileged)" if spec.privileged_activity else name
+
+
+def _replay_day(robot: Any, household: Household, day: Day, world: World, act: bool, retrain_due: bool,
+                horizon: int, privileged: bool) -> dict:
+    world.reset()
+    if privileged:
+        give = getattr(robot, "give_privileged_activity", None)
+        if give is None:
+            raise UsageError(f"robot {getattr(robot, 'name', '?')!r} takes no activity labels "
+                             "(--privileged-activity needs a robot with give_privileged_activity)")
+        give(day.index, day.activity)
+    robot.start_day(day.index, world.arrangement)
+    info = household.info
+    by_t: dict[int, list[Move]] = defaultdict(list)
+    for m in day.moves:
+        by_t[m.t].append(m)
+    predictor = act and supports_prediction(robot)
+    events: list[Event] = []
+    rollouts: dict[int, Rollout] = {}
+    proposals: list[tuple[int, int, int]] = []
+    rejected = 0
+    for t in household.ticks:
+        if act:
+            view = View(t, day.index, world.arrangement, info, tuple(events))
+            if predictor:
+                rollouts[t] = robot.predict(t, view, horizon)
+            for m in robot.act(t, view) or ():
+                if world.check_robot_move(m.obj, m.src, m.dst) is None:
+                    proposals.append((t, m.obj, m.dst))
+                else:
+                    rejected += 1
+        tick = []
+        for m in by_t.get(t, ()):
+            src = world.apply(m.obj, m.dst)
+            tick.append(Event(t, m.obj, src, m.dst, USER))
+        robot.observe(t, tuple(tick))
+        events.extend(tick)
+    robot.end_of_day(DayLog(day.index, tuple(events), retrain_due, dict(world.arrangement)))
+    return {"rollouts": rollouts, "proposals": proposals, "rejected": rejected}
+
+
+def feed_training_days(robot: Any, household: Household, days: Sequence[Day], n_retrain: int = 0,
+                       privileged: bool = False, world: World | None = None,
+                       on_day: Callable[[], None] | None = None) -> None:
+    """Feed recorded days to a robot as the closed loop feeds warm-up days (observe only, no act);
+    ``retrain_due`` on the last day (the robot retrains before the next day) and every ``n_retrain`` days."""
+    world = world or World(household)
+    for pos, day in enumerate(days):
+        due = pos == len(days) - 1 or (n_retrain > 0 and (pos + 1) % n_retrain == 0)
+        _replay_day(robot, household, day, world, act=False, retrain_due=due, horizon=1, privileged=privileged)
+        if on_day:
+            on_day()
+
+
+def split_days(household: Household, test_days: int | None = None) -> tuple[list[Day], list[Day]]:
+    """Training and test days: the data set's own split, or the last ``test_days`` days."""
+    if test_days is not None:
+        return list(household.days[:-test_days]), list(household.days[-test_days:])
+    train = [d for d in household.days if d.split == "train"]
+    test = [d for d in household.days if d.split == "test"]
+    if not train or not test:
+        raise UsageError(f"household {household.key}: offline evaluation needs train and test days "
+                         f"(found {len(train)} train, {len(test)} test)")
+    return train, test
+
+
+def evaluate_household(spec: OfflineSpec, household: Household, test_days: int | None = None,
+                       on_day: Callable[[], None] | None = None,
+                       factory: Callable[[RobotContext], Any] | None = None) -> dict:
+    """Train, replay the test days, and return this household's ``offline`` section and extras.
+
+    ``factory`` builds the robot from its context instead of ``spec.robot`` (for robots that
+    live in your own code); ``test_days`` overrides the data set's split (the last N days)."""
+    name = canonical(spec.robot)
+    ctx = RobotContext(household=household.info, options=dict(spec.robot_options), seed=spec.seed, loop=spec.loop,
+                       privileged_days=household.days if name in PRIVILEGED else None)
+    robot = factory(ctx) if factory is not None else make_robot(spec.robot, ctx)
+    train, test = split_days(household, test_days)
+    world = World(household)
+    t0 = time.perf_counter()
+    feed_training_days(robot, household, train, spec.n_retrain, spec.privileged_activity, world, on_day)
+    t_train = time.perf_counter() - t0
+
+    builder = TraceBuilder(household.info)
+    H, T = spec.horizon, len(household.ticks) - 1
+    ticks = list(household.ticks)
+    w_counts = {k: np.zeros(H, np.int64) for k in ("tp", "fp", "fn")}
+    e_counts: dict[str, int] = defaultdict(int)
+    per_day = []
+    anchors = 0
+    rejected = 0
+    has_predict = supports_prediction(robot)
+    t1 = time.perf_counter()
+    for day in test:
+        out = _replay_day(robot, household, day, world, act=True, retrain_due=False, horizon=H,
+                          privileged=spec.privileged_activity)
+        rejected += out["rejected"]
+        rec: dict[str, Any] = {"day": day.index, "name": day.name}
+        if has_predict:
+            truth = builder.from_events(day.index, [Event(m.t, m.obj, m.src, m.dst, USER) for m in day.moves]).parents
+            cs = range(1, T - H + 1)
+            cur = np.stack([truth[c] for c in cs])
+            pred = np.stack([out["rollouts"][ticks[c + 1]].parent[:H] for c in cs])
+            real = np.stack([truth[c + 1:c + 1 + H] for c in cs])
+            wc = window_counts(cur, pred, real)
+            for k in w_counts:
+                w_counts[k] += wc[k]
+            anchors += len(cs)
+            rec["window_f1"] = window_scores(wc)["window_f1"]
+        ec = event_counts(day.moves, out["proposals"])
+        for k, v in ec.items():
+            e_counts[k] += v
+        rec["event_f1"] = prf(ec["tp"], ec["fp"], ec["fn"])[2]
+        rec["event_counts"] = ec
+        per_day.append(rec)
+        if on_day:
+            on_day()
+    t_test = time.perf_counter() - t1
+
+    offline: dict[str, Any] = {}
+    if has_predict:
+        offline.update(window_scores(w_counts))
+        offline["window_counts"] = {k: v.tolist() for k, v in w_counts.items()}
+        offline["window_minutes"] = [household.dt * (w + 1) for w in range(H)]
+        offline["anchors"] = anchors
+        offline["objects"] = len(household.info.objects)
+    else:
+        offline.update({"window_f1": None, "window_precision": None, "window_recall": None,
+                        "note": "robot has no predict(): sliding-window metric not available"})
+    p, r, f = prf(e_counts["tp"], e_counts["fp"], e_counts["fn"])
+    offline.update({"event_f1": f, "event_precision": p, "event_recall": r, "event_counts": dict(e_counts),
+                    "rejected": rejected, "days": per_day})
+    report = getattr(robot, "report", None)
+    rep = report() if callable(report) else {}
+    # learned robots train at the start of the first test day (retraining is deferred): count it as training
+    fit = float(sum(rep.get("fit_seconds", []) or []))
+    return {"offline": offline, "train_days": len(train), "test_days": len(test),
+            "train_seconds": t_train + fit, "fit_seconds": fit, "test_seconds": t_test - fit,
+            "data_version": household.data_version, "robot_report": rep}
+
+
+def summarize_offline(per: Mapping[str, Mapping]) -> dict:
+    """Mean and population std across households; lists (window scores) element-wise."""
+    out: dict[str, Any] = {}
+    keys = ("window_f1", "window_precision", "window_recall", "event_f1", "event_precision", "event_recall")
+    for k in keys:
+        vals = [h["offline"][k] for h in per.values() if h["offline"].get(k) is not None]
+        if not vals:
+            out[k] = None
+            continue
+        arr = np.array(vals, dtype=float)
+        mean, std = arr.mean(axis=0), arr.std(axis=0)
+        out[k] = {"mean": mean.tolist() if arr.ndim > 1 else float(mean),
+                  "std": std.tolist() if arr.ndim > 1 else float(std)}
+    return {"offline": out}
+
+
+def run_offline(spec: OfflineSpec, progress: bool = True) -> dict:
+    from tqdm import tqdm
+
+    robot_factory(spec.robot)
+    if spec.horizon < 1:
+        raise UsageError("--horizon must be >= 1")
+    root = resolve_data_root(spec.data).resolve()
+    keys = parse_households(spec.households, root)
+    households = load_households(keys, root)
+    t0 = time.perf_counter()
+    per: dict[str, dict] = {}
+    with tqdm(total=sum(len(h.days) for h in households), desc=f"offline {variant_name(spec)}", unit="day",
+              disable=None if progress else True, dynamic_ncols=True) as bar:
+        for h in households:
+            bar.set_postfix_str(f"household {h.key}")
+            per[h.key] = evaluate_household(spec, h, on_day=lambda: bar.update(1))
+    return {
+        "schema_version": RESULTS_SCHEMA_VERSION,
+        "config": spec.config(root, keys),
+        "code_version": code_version(),
+        "data_version": combined_data_version(households),
+        "households": per,
+        "summary": summarize_offline(per),
+        "wall_seconds": time.perf_counter() - t0,
+    }
+
+
+def offline_table(results: Mapping) -> str:
+    from .tables import markdown_table
+
+    hh = results["households"]
+    first = next(iter(hh.values()))["offline"]
+    mins = first.get("window_minutes") or []
+    header = ["Household", *[f"F1@{m}min" for m in mins], "Event F1", "Event P", "Event R", "Train s"]
+    rows = []
+    for key, h in hh.items():
+        o = h["offline"]
+        wf = [f"{x:.3f}" for x in (o["window_f1"] or [])]
+        rows.append([key, *wf, f"{o['event_f1']:.3f}", f"{o['event_precision']:.3f}", f"{o['event_recall']:.3f}",
+                     f"{h['train_seconds']:.1f}"])
+    s = results["summary"]["offline"]
+    wf = s["window_f1"]
+    wcells = [f"{m:.3f} ± {d:.3f}" for m, d in zip(wf["mean"], wf["std"])] if wf else []
+    ev = s["event_f1"]
+    rows.append(["mean ± std", *wcells, f"{ev['mean']:.3f} ± {ev['std']:.3f}",
+                 f"{s['event_precision']['mean']:.3f}", f"{s['event_recall']['mean']:.3f}", ""])
+    return markdown_table(header, rows)

@@ -1,0 +1,350 @@
+"""Prediction interface for robots that forecast the person's relocations, and shared machinery.
+
+``act()`` is all the closed loop needs. Offline (open-loop) evaluation needs more: what the
+robot *believes* will happen over the next ticks, whether or not it would act on it. A robot
+that can say so implements the optional :class:`Predictor` protocol::
+
+    def predict(self, t: int, view: View, horizon: int) -> Rollout: ...
+
+called at the same moment as ``act(t, view)`` (before the person acts at ``t``). Step ``s`` of
+the returned :class:`Rollout` is the predicted arrangement *after the person's moves at tick
+t + s*dt*, so step 0 is the very next moves. Each step gives, per movable object, its most
+likely parent and that parent's probability; that is enough for SLaTe-PRO's relocation rule
+(:meth:`Rollout.relocations`) and for its sliding-window metric
+(:mod:`initiative.experiments.offline`).
+
+:class:`PredictiveRobot` is a base class for learned baselines: it records each day's
+arrangement at every tick from ``observe``/``end_of_day`` (user *and* robot moves: in the
+closed loop the robot learns from the joint sequence), retrains when the loop says so (the
+work is deferred to the next ``start_day``, so the retraining due after the last day of a
+stream is never paid for), and turns a rollout into robot moves: every object predicted to be
+relocated within ``horizon`` ticks with confidence above ``threshold`` is moved now.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from ..data.model import HouseholdInfo, Move
+from ..errors import UsageError
+from ..sim.events import DayLog, Event, View
+from .base import BaseRobot, RobotContext
+
+
+@dataclass(frozen=True)
+class PredictedMove:
+    """One object the rollout says will be relocated, by SLaTe-PRO's rule (see Rollout.relocations)."""
+
+    obj: int
+    dst: int
+    step: int  # first roll-out step at which the most likely parent differs from the current one
+    confidence: float  # the highest probability of ``dst`` from ``step`` on, while it stays the most likely
+    best_step: int  # the step with that probability
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """Predicted parents of the movable objects over the next ``horizon`` ticks.
+
+    ``parent[s, i]`` is the most likely parent of ``objects[i]`` after the person's moves at
+    tick ``t + s*dt``, ``confidence[s, i]`` its probability; ``current[i]`` is where the object
+    is when the prediction is made.
+    """
+
+    t: int
+    dt: int
+    objects: tuple[int, ...]
+    current: np.ndarray  # [O] node ids
+    parent: np.ndarray  # [H, O] node ids
+    confidence: np.ndarray  # [H, O] in [0, 1]
+
+    @property
+    def horizon(self) -> int:
+        return int(self.parent.shape[0])
+
+    @staticmethod
+    def stay(t: int, dt: int, objects: Sequence[int], current: np.ndarray, horizon: int) -> "Rollout":
+        """The no-change prediction (for ticks where a model has nothing to go on)."""
+        cur = np.asarray(current, dtype=np.int64)
+        return Rollout(t, dt, tuple(objects), cur, np.tile(cur, (horizon, 1)), np.ones((horizon, len(cur))))
+
+    def relocations(self, horizon: int | None = None) -> list[PredictedMove]:
+        """SLaTe-PRO's rule: the destination is frozen at the *first* step whose most likely parent
+        differs from the current one; the confidence is the largest probability of that destination
+        over the following steps while it remains the most likely parent (a contiguous run)."""
+        h = self.horizon if horizon is None else min(horizon, self.horizon)
+        out = []
+        changed = self.parent[:h] != self.current[None, :]
+        for i in np.flatnonzero(changed.any(axis=0)):
+            s0 = int(np.argmax(changed[:, i]))
+            dst = int(self.parent[s0, i])
+            best, best_s = float(self.confidence[s0, i]), s0
+            for s in range(s0 + 1, h):
+                if self.parent[s, i] != dst:
+                    break
+                if self.confidence[s, i] > best:
+                    best, best_s = float(self.confidence[s, i]), s
+            out.append(PredictedMove(self.objects[i], dst, s0, best, best_s))
+        return out
+
+
+@runtime_checkable
+class Predictor(Protocol):
+    """Optional: robots that can forecast relocations implement this (used by offline evaluation)."""
+
+    def predict(self, t: int, view: View, horizon: int) -> Rollout: ...
+
+
+def supports_prediction(robot: Any) -> bool:
+    return callable(getattr(robot, "predict", None))
+
+
+# --------------------------------------------------------------------------------------------
+# Day traces: what a learned model trains on
+
+
+@dataclass
+class DayTrace:
+    """The parent of every movable object at every tick of one day, as the robot saw it.
+
+    ``parents[k, i]`` is the parent of ``objects[i]`` after everything that happened at tick
+    ``day_start + k*dt`` (robot moves first, then the person's). ``activity`` is only set on the
+    privileged offline path (``--privileged-activity``); the closed loop never provides it.
+    """
+
+    day: int
+    parents: np.ndarray  # [K, O] int64 node ids
+    activity: tuple[str, ...] | None = None
+    robot_moves: int = 0
+
+
+class TraceBuilder:
+    """Builds a DayTrace from tick-by-tick observations (or from a whole DayLog)."""
+
+    def __init__(self, info: HouseholdInfo):
+        self.info = info
+        self.objects = info.objects
+        self.index = {o: i for i, o in enumerate(self.objects)}
+        self.initial = np.array([info.initial_arrangement[o] for o in self.objects], dtype=np.int64)
+        self.n_ticks = len(info.ticks)
+
+    def tick_index(self, t: int) -> int:
+        return (t - self.info.day_start) // self.info.dt
+
+    def from_events(self, day: int, events: Sequence[Event], start: np.ndarray | None = None) -> DayTrace:
+        state = (self.initial if start is None else start).copy()
+        parents = np.empty((self.n_ticks, len(self.objects)), dtype=np.int64)
+        ev = sorted(events, key=lambda e: e.t)  # stable: keeps the order within a tick
+        j = 0
+        robot = 0
+        for k, t in enumerate(self.info.ticks):
+            while j < len(ev) and ev[j].t <= t:
+                e = ev[j]
+                i = self.index.get(e.obj)
+                if i is not None:
+                    state[i] = e.dst
+                robot += e.actor == "robot"
+                j += 1
+            parents[k] = state
+        return DayTrace(day, parents, robot_moves=robot)
+
+    def state_of(self, arrangement: Mapping[int, int | None]) -> np.ndarray:
+        return np.array([arrangement[o] for o in self.objects], dtype=np.int64)
+
+
+# --------------------------------------------------------------------------------------------
+# Options
+
+
+def parse_options(cls: type, options: Mapping[str, Any], robot: str) -> Any:
+    """Build the robot's typed config from ``--robot-opt`` values; unknown keys are a UsageError."""
+    known = {f.name: f for f in fields(cls)}
+    bad = [k for k in options if k not in known]
+    if bad:
+        raise UsageError(f"robot {robot!r} has no option {bad[0]!r} (options: {', '.join(sorted(known))})")
+    values = {}
+    for k, v in options.items():
+        default = known[k].default
+        try:
+            if isinstance(default, bool):
+                if isinstance(v, str):
+                    v = v.strip().lower() in ("1", "true", "yes", "on")
+                values[k] = bool(v)
+            elif isinstance(default, int) and not isinstance(default, bool) and v is not None:
+                if isinstance(v, float) and not v.is_integer():
+                    raise ValueError(v)
+                values[k] = int(v)
+            elif isinstance(default, float) and v is not None:
+                values[k] = float(v)
+            elif isinstance(default, tuple) and v is not None:
+                values[k] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
+            else:
+                values[k] = v
+        except (TypeError, ValueError):
+            raise UsageError(f"robot {robot!r}: option {k}={v!r} is not a valid {type(default).__name__}") from None
+    cfg = cls(**values)
+    check = getattr(cfg, "check", None)
+    if callable(check):
+        check()
+    return cfg
+
+
+@dataclass
+class ActConfig:
+    """How a predictive robot turns a rollout into moves (shared by every learned baseline)."""
+
+    threshold: float = 0.5  # act on predicted relocations whose confidence exceeds this
+    horizon: int = 6  # the predictive window, in ticks (6 = 60 min, SLaTe-PRO's lookahead_steps)
+    max_moves: int = 0  # per tick; 0 = the loop's cap (8)
+    guard_children: bool = False  # never place X onto a node that has been seen inside/on X
+    hold: bool = False  # leave objects the robot placed alone until the person moves them
+
+
+# --------------------------------------------------------------------------------------------
+# Base class
+
+
+class PredictiveRobot(BaseRobot):
+    """Shared closed-loop behaviour of the learned baselines (see the module docstring).
+
+    Subclasses implement ``fit(traces, warm)`` (train on all days seen so far) and
+    ``rollout(t, today, current, horizon) -> Rollout`` (``today`` holds the parents at the
+    ticks already observed today), and set ``self.act_cfg``.
+    """
+
+    act_cfg: ActConfig
+
+    def __init__(self, ctx: RobotContext):
+        super().__init__(ctx)
+        self.builder = TraceBuilder(ctx.household)
+        self.objects = self.builder.objects
+        self.traces: list[DayTrace] = []
+        self.trained = False
+        self.fits = 0
+        self.fit_seconds: list[float] = []
+        self._retrain_pending = False
+        self._day = -1
+        self._today: list[np.ndarray] = []
+        self._today_events: list[Event] = []
+        self._cache: tuple[tuple[int, int], Rollout] | None = None
+        self._placed: dict[int, int] = {}  # obj -> where the robot put it (for ``hold``)
+        self._children: dict[int, set[int]] = {}  # node -> nodes seen with it as their parent
+        for o, parent in ctx.household.initial_arrangement.items():
+            self._children.setdefault(parent, set()).add(o)
+        self._privileged_activity: dict[int, tuple[str, ...]] = {}
+
+    # -- privileged path (offline evaluation of the activity-input variant only) -----------
+    def give_privileged_activity(self, day: int, labels: Sequence[str]) -> None:
+        """The data set's activity labels of a day. Only ``evaluate-offline --privileged-activity``
+        calls this; the closed loop never does (robots do not see activity labels there)."""
+        self._privileged_activity[day] = tuple(labels)
+
+    # -- robot protocol --------------------------------------------------------------------
+    def train_pending(self) -> bool:
+        """Run the retraining the loop asked for (normally done at the next ``start_day``); True if it ran."""
+        if not self._retrain_pending:
+            return False
+        self._retrain_pending = False
+        t0 = time.perf_counter()
+        self.fit(self.traces, warm=self.trained)
+        self.fit_seconds.append(time.perf_counter() - t0)
+        self.fits += 1
+        self.trained = True
+        return True
+
+    def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
+        self.train_pending()
+        self._day = day
+        self._today = []
+        self._today_events = []
+        self._cache = None
+        self._placed = {}
+        self._start_state = self.builder.state_of(arrangement)
+
+    def observe(self, t: int, events: Sequence[Event]) -> None:
+        state = (self._today[-1] if self._today else self._start_state).copy()
+        for e in events:
+            i = self.builder.index.get(e.obj)
+            if i is not None:
+                state[i] = e.dst
+            if e.actor == "user":
+                self._placed.pop(e.obj, None)
+            elif e.actor == "robot":
+                self._placed[e.obj] = e.dst
+            self._children.setdefault(e.dst, set()).add(e.obj)
+        self._today_events.extend(events)
+        self._today.append(state)
+
+    def end_of_day(self, log: DayLog) -> None:
+        trace = self.builder.from_events(log.day, log.events)
+        trace.activity = self._privileged_activity.get(log.day)
+        self.traces.append(trace)
+        if log.retrain_due:
+            self._retrain_pending = True
+
+    def predict(self, t: int, view: View, horizon: int) -> Rollout:
+        key = (view.day, t)
+        if self._cache is not None and self._cache[0] == key and self._cache[1].horizon >= horizon:
+            r = self._cache[1]
+            return r if r.horizon == horizon else Rollout(r.t, r.dt, r.objects, r.current, r.parent[:horizon],
+                                                          r.confidence[:horizon])
+        current = self.builder.state_of(view.arrangement)
+        k = self.builder.tick_index(t)
+        if not self.trained or k <= 0:
+            roll = Rollout.stay(t, self.household.dt, self.objects, current, horizon)
+        else:
+            seen = self._today[:k]
+            seen = seen + [seen[-1] if seen else current] * (k - len(seen))  # robust to missed observe calls
+            today = np.stack(seen)
+            roll = self.rollout(t, today, current, horizon)
+        self._cache = (key, roll)
+        return roll
+
+    def act(self, t: int, view: View) -> Sequence[Move]:
+        if not self.trained:
+            return ()
+        cfg = self.act_cfg
+        roll = self.predict(t, view, max(cfg.horizon, 1))
+        cands = [p for p in roll.relocations(cfg.horizon) if p.confidence > cfg.threshold]
+        cands.sort(key=lambda p: (-p.confidence, p.step, p.obj))
+        cap = cfg.max_moves or (self.ctx.loop.max_moves_per_tick if self.ctx.loop else 8)
+        moves = []
+        for p in cands:
+            if len(moves) >= cap:
+                break
+            if cfg.hold and p.obj in self._placed:
+                continue
+            if self._is_inside(view.arrangement, p.dst, p.obj):
+                continue  # the world would reject it: never place a node on its own descendant
+            if cfg.guard_children and p.dst in self._seen_children(p.obj):
+                continue
+            moves.append(view.move(p.obj, p.dst, tag=self.name))
+        return moves
+
+    # -- helpers ---------------------------------------------------------------------------
+    @staticmethod
+    def _is_inside(arrangement: Mapping[int, int | None], node: int, of: int) -> bool:
+        cur: int | None = node
+        while cur is not None:
+            if cur == of:
+                return True
+            cur = arrangement.get(cur)
+        return False
+
+    def _seen_children(self, node: int) -> set[int]:
+        return self._children.get(node, set())
+
+    def report(self) -> dict[str, Any]:
+        return {"fits": self.fits, "fit_seconds": [round(s, 3) for s in self.fit_seconds],
+                "act": {f.name: getattr(self.act_cfg, f.name) for f in fields(self.act_cfg)}}
+
+    # -- subclass API ----------------------------------------------------------------------
+    def fit(self, traces: Sequence[DayTrace], warm: bool) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def rollout(self, t: int, today: np.ndarray, current: np.ndarray, horizon: int) -> Rollout:  # pragma: no cover
+        raise NotImplementedError

@@ -1,0 +1,373 @@
+"""SLaTe-PRO (Patel, Prakash, Chernova, CoRL 2023), reimplemented from its description (notes/slatepro.md).
+
+Model (one day = a sequence of 10-minute transitions; latents are 16-d unit vectors):
+
+* **transition encoder**: a token per movable object [class, class of its parent before, after]
+  -> MLP (3F -> 148 -> 16) -> set encoder conditioned on the time of the transition -> max-pool
+  -> ``zg``. ``encoder=transformer`` is the paper's set encoder (1 self-attention layer, then 3
+  decoder layers attending to the time vector); the default ``deepsets`` adds the time vector
+  and applies a per-token MLP before the max-pool (see "simplifications" below).
+* **activity encoder** (optional, ``activity``): linear one-hot -> 16, fused ``z = unit(zg + za)``;
+  with an activity decoder 16 -> 16 -> A. Only on the privileged offline path: the closed loop
+  never shows activity labels to a robot, so there ``z = zg``.
+* **graph translator decoder** (:class:`~initiative.robots.graphnet.GraphTranslator`) decodes the
+  next arrangement from the current one and a latent.
+* **causal latent predictor**: a causal transformer (1 layer, 2 heads) over the day's latents,
+  each with the time vector of its tick added; position u predicts the latent of u+1.
+* **losses**: object auto-encoding (decode transition u from its own latent), latent prediction
+  and a 6-deep latent overshoot (InfoNCE, temperature 1, weights 0.9^i), object prediction
+  (decode the next arrangement from the predicted latent); with activities also the activity
+  auto-encoding, the two cross terms and the activity prediction term.
+* **roll-out**: from the observed day so far, predict latents 1..H steps ahead by re-feeding the
+  whole predicted sequence, decode each step from the previous step's *soft* arrangement.
+  Confidence and destination follow SLaTe-PRO's rule (:meth:`Rollout.relocations`).
+
+Closed loop: "executes predicted user relocations over a predictive window above a confidence
+threshold": every object whose first predicted relocation within ``horizon`` ticks (default 6
+= 60 min) has confidence above ``threshold`` (default 0.5) is moved there now.
+
+Simplifications, all for training speed on a CPU (SLaTe-PRO's own code needs ~16 s per training
+day-step here and hundreds of epochs), each switchable back: the set encoder (``encoder``),
+feed-forward width 64 instead of PyTorch's default 2048 (``ff``), tokens for movable objects
+only (static nodes give the same token at every tick), candidate destinations = locations seen
+(``candidates``), mini-batches of 4 days with early stopping on a validation split
+(``batch_days``, ``patience``); a start-of-day transition (no change, 06:00) is prepended so the
+model can predict from the first tick; the inert latent-similarity loss is left out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from ..errors import UsageError
+from .base import RobotContext
+from .graphnet import (GraphSpace, GraphTranslator, argmax_per_object, early_stopping_fit, pair_nll, set_torch_threads,
+                       sine_time, unit)
+from .predict import ActConfig, DayTrace, PredictiveRobot, Rollout, parse_options
+
+UNKNOWN = -1  # activity id of masked / unknown ticks (ignored by every activity loss)
+
+
+@dataclass
+class SlateProConfig(ActConfig):
+    encoder: str = "deepsets"  # or "transformer" (the paper's: 1 encoder + 3 decoder layers)
+    ff: int = 64  # feed-forward width of the transformer layers (PyTorch's default, used by SLaTe-PRO: 2048)
+    token_hidden: int = 148
+    latent: int = 16
+    overshoot: int = 6
+    candidates: str = "observed"  # or "all": every node but the object itself is a possible parent
+    features: str = "class"  # node features: one-hot "class" (as SLaTe-PRO) or "node" identity
+    activity: bool = True  # use activity labels when (and only when) the privileged offline path gives them
+    activity_dropout: float = 0.2
+    lr: float = 1e-2
+    batch_days: int = 4
+    max_epochs: int = 40
+    patience: int = 8
+    warm_epochs: int = 5  # closed-loop retraining continues from the previous weights
+    warm_patience: int = 2
+    val_days: int = 5
+    es_metric: str = "f1"  # early stopping on one-step relocation F1 ("f1") or SLaTe-PRO's "moved_accuracy"
+    threads: int = 1
+
+    def check(self) -> None:
+        if self.encoder not in ("deepsets", "transformer"):
+            raise UsageError(f"slatepro: encoder must be deepsets or transformer, not {self.encoder!r}")
+        if self.candidates not in ("observed", "all"):
+            raise UsageError(f"slatepro: candidates must be observed or all, not {self.candidates!r}")
+        if self.features not in ("class", "node"):
+            raise UsageError(f"slatepro: features must be class or node, not {self.features!r}")
+        if self.es_metric not in ("f1", "moved_accuracy"):
+            raise UsageError(f"slatepro: es_metric must be f1 or moved_accuracy, not {self.es_metric!r}")
+        if self.horizon < 1 or self.batch_days < 1 or self.max_epochs < 1 or self.latent < 4:
+            raise UsageError("slatepro: horizon, batch_days, max_epochs must be >= 1 and latent >= 4")
+
+
+class SlateProNet(nn.Module):
+    def __init__(self, n_feat: int, n_obj: int, cfg: SlateProConfig, n_activities: int = 32):
+        super().__init__()
+        d, hdim = cfg.latent, cfg.token_hidden
+        self.cfg = cfg
+        self.tok_self = nn.Embedding(n_feat, hdim)
+        self.tok_from = nn.Embedding(n_feat, hdim)
+        self.tok_to = nn.Embedding(n_feat, hdim)
+        self.tok_out = nn.Linear(hdim, d)
+        if cfg.encoder == "transformer":
+            self.set_enc = nn.TransformerEncoder(
+                nn.TransformerEncoderLayer(d, 2, cfg.ff, 0.3, batch_first=True), 1, enable_nested_tensor=False)
+            self.set_dec = nn.TransformerDecoder(nn.TransformerDecoderLayer(d, 2, cfg.ff, 0.3, batch_first=True), 3)
+        else:
+            self.set_time = nn.Linear(d, d)
+            self.set_mlp = nn.Sequential(nn.ReLU(), nn.Linear(d, d))
+        self.n_activities = n_activities
+        self.act_enc = nn.Linear(n_activities, d, bias=False)
+        self.act_dec = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, n_activities))
+        self.predictor = nn.TransformerEncoder(
+            nn.TransformerEncoderLayer(d, 2, cfg.ff, 0.1, batch_first=True), 1, enable_nested_tensor=False)
+        self.decoder = GraphTranslator(n_feat, context=d)
+
+    def encode(self, space: GraphSpace, prev: torch.Tensor, cur: torch.Tensor, tvec: torch.Tensor) -> torch.Tensor:
+        """Transition latents: [B, O] parent node indices before and after, [B, d] time -> [B, d].
+
+        A token depends only on (object, parent before, parent after), and few such triples
+        occur, so the token MLP runs once per distinct triple (same result, much less work)."""
+        B, O = prev.shape
+        N = space.N
+        key = (torch.arange(O)[None, :] * N + prev) * N + cur
+        uniq, inv = torch.unique(key, return_inverse=True)
+        obj, frm, to = uniq // (N * N), (uniq // N) % N, uniq % N
+        f = space.feat
+        tok = self.tok_out(torch.relu(self.tok_self(f[space.obj_node[obj]]) + self.tok_from(f[frm]) + self.tok_to(f[to])))
+        tok = tok[inv]  # [B, O, d]
+        if self.cfg.encoder == "transformer":
+            x = self.set_dec(self.set_enc(tok), tvec[:, None, :])
+        else:
+            x = self.set_mlp(tok + self.set_time(tvec)[:, None, :])
+        return unit(x.max(dim=1).values)
+
+    def encode_activity(self, ids: torch.Tensor, drop: float = 0.0) -> torch.Tensor:
+        """[...] activity ids (UNKNOWN = none) -> [..., d]; masked ticks give the zero vector."""
+        oh = F.one_hot(ids.clamp_min(0), self.n_activities).float() * (ids >= 0).float()[..., None]
+        if drop > 0 and self.training:
+            oh = oh * (torch.rand(ids.shape) >= drop).float()[..., None]
+        return unit(self.act_enc(oh))
+
+    def predict_next(self, z: torch.Tensor, tvec: torch.Tensor) -> torch.Tensor:
+        """[B, L, d] latents (+ their ticks' time vectors) -> [B, L, d]: position u predicts u+1."""
+        L = z.shape[1]
+        mask = torch.triu(torch.full((L, L), float("-inf")), diagonal=1)
+        return unit(self.predictor(z + tvec, mask=mask, is_causal=True))
+
+
+def info_nce(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Symmetric InfoNCE over the ticks of each day, temperature 1; [B, n, d] each."""
+    n = pred.shape[1]
+    if n < 2:
+        return pred.new_zeros(())
+    logits = pred @ target.transpose(1, 2)  # [B, n, n]
+    labels = torch.arange(n).expand(pred.shape[0], n)
+    return 0.5 * (F.cross_entropy(logits.transpose(1, 2), labels) + F.cross_entropy(logits, labels))
+
+
+class SlateProRobot(PredictiveRobot):
+    name = "slatepro"
+
+    def __init__(self, ctx: RobotContext):
+        super().__init__(ctx)
+        self.cfg = self.act_cfg = parse_options(SlateProConfig, ctx.options, self.name)
+        set_torch_threads(self.cfg.threads)
+        self.space = GraphSpace(ctx.household, self.cfg.candidates, self.cfg.features)
+        torch.manual_seed(ctx.seed)
+        self.net = SlateProNet(self.space.n_feat, self.space.O, self.cfg)
+        self.minutes = np.array(list(ctx.household.ticks), dtype=np.float32)
+        self.K = len(self.minutes)
+        extra = self.minutes[-1] + ctx.household.dt * np.arange(1, self.cfg.overshoot + self.cfg.horizon + 40)
+        self.tv = sine_time(np.concatenate([self.minutes, extra]), self.cfg.latent)  # [K + extra, d]
+        self.activity_ids: dict[str, int] = {}
+        self.uses_activity = False
+        self.train_log: list[dict] = []
+        self._lat_day = None
+        self._lat: list[torch.Tensor] = []
+
+    # -- data -----------------------------------------------------------------------------
+    def _act_ids(self, labels: Sequence[str] | None) -> torch.Tensor:
+        if labels is None:
+            return torch.full((self.K,), UNKNOWN, dtype=torch.long)
+        out = []
+        for a in labels[: self.K]:
+            if a in ("", "unknown"):
+                out.append(UNKNOWN)
+                continue
+            if a not in self.activity_ids:
+                if len(self.activity_ids) >= self.net.n_activities:
+                    raise UsageError(f"slatepro: more than {self.net.n_activities} activity labels")
+                self.activity_ids[a] = len(self.activity_ids)
+            out.append(self.activity_ids[a])
+        out += [UNKNOWN] * (self.K - len(out))
+        return torch.tensor(out, dtype=torch.long)
+
+    def _tensors(self, traces: Sequence[DayTrace]) -> tuple[torch.Tensor, torch.Tensor]:
+        for tr in traces:
+            self.space.add(tr.parents)
+        idx = torch.stack([self.space.to_index(tr.parents) for tr in traces])  # [D, K, O]
+        acts = torch.stack([self._act_ids(tr.activity if self.uses_activity else None) for tr in traces])
+        return idx, acts
+
+    # -- training -------------------------------------------------------------------------
+    def _forward_losses(self, idx: torch.Tensor, acts: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Losses of a batch of days. idx [B, K, O] parent node indices, acts [B, K] activity ids.
+
+        Latent u encodes the transition into tick u (u = 0 is the start-of-day transition).
+        The object terms all decode the arrangement at tick v+1 from the one at tick v: the
+        auto-encoding term from latent v+1, the prediction term from the latent predicted at v
+        (and, with activities, the cross and combined terms); so they share one decoder call.
+        Returns (total loss, next-step probabilities [B, K-1, Po], next-step targets [B, K-1, O])."""
+        net, sp, cfg = self.net, self.space, self.cfg
+        B, K, O = idx.shape
+        prev = torch.cat([idx[:, :1], idx[:, :-1]], dim=1)
+        tv = self.tv[:K].expand(B, K, -1)
+        zg = net.encode(sp, prev.reshape(B * K, O), idx.reshape(B * K, O), tv.reshape(B * K, -1)).view(B, K, -1)
+        use_act = self.uses_activity and bool((acts >= 0).any())
+        # the transition into tick u happens during the activity labelled at tick u-1
+        act_prev = torch.cat([torch.full((B, 1), UNKNOWN, dtype=torch.long), acts[:, :-1]], dim=1)
+        if use_act:
+            za = net.encode_activity(act_prev, cfg.activity_dropout)
+            z = unit(zg + za)
+        else:
+            z = zg
+        # latent prediction and overshoot
+        z1 = net.predict_next(z, tv)
+        loss = info_nce(z1[:, :-1], z[:, 1:])
+        zs = z1
+        for i in range(cfg.overshoot):
+            if K - i - 2 < 2:
+                break
+            zs = net.predict_next(zs, self.tv[1 + i:K + 1 + i].expand(B, K, -1))
+            loss = loss + (0.9 ** i) * info_nce(zs[:, :K - i - 2], z[:, i + 2:])
+        # object decoding, arrangement v -> v+1
+        ctxs = [zg[:, 1:], z1[:, :-1]]
+        if use_act:
+            ctxs += [za[:, 1:], z[:, 1:]]
+        G = len(ctxs)
+        contexts = torch.stack(ctxs, dim=2).reshape(B * (K - 1), G, -1)
+        e = sp.one_hot(idx[:, :-1]).reshape(B * (K - 1), -1)
+        probs = net.decoder(sp, contexts, e, binary=True)  # [B(K-1), G, Po]
+        tgt = sp.target_pairs(idx[:, 1:]).reshape(B * (K - 1), 1, O).expand(-1, G, -1)
+        loss = loss + G * pair_nll(probs.reshape(B * (K - 1) * G, -1), tgt.reshape(B * (K - 1) * G, O))
+        if use_act:
+            a_tgt = act_prev.reshape(-1)
+            for lat in (za, zg, z):  # activity auto-encoding, cross and combined terms
+                loss = loss + _masked_ce(net.act_dec(lat.reshape(B * K, -1)), a_tgt)
+            loss = loss + _masked_ce(net.act_dec(z1[:, :-1].reshape(B * (K - 1), -1)), acts[:, :-1].reshape(-1))
+        return loss, probs[:, 1].reshape(B, K - 1, -1), idx[:, 1:]
+
+    def _validation_score(self, idx: torch.Tensor, acts: torch.Tensor) -> tuple[float, float]:
+        """Early-stopping score from the teacher-forced one-step predictions of the validation days.
+
+        ``moved_accuracy`` is SLaTe-PRO's (destination accuracy on objects that really moved); it
+        ignores false alarms, so with our short training it picks move-happy early epochs. The
+        default ``f1`` is the one-tick relocation F1 (the sliding-window metric at w = 1)."""
+        self.net.eval()
+        hit = tot = tp = fp = fn = 0
+        total_loss = 0.0
+        bd = self.cfg.batch_days
+        with torch.no_grad():
+            for b in range(0, idx.shape[0], bd):
+                loss, probs, nxt = self._forward_losses(idx[b:b + bd], acts[b:b + bd])
+                total_loss += float(loss) * len(nxt)
+                cur = idx[b:b + bd, :-1]
+                B, T = probs.shape[:2]
+                pred = argmax_per_object(self.space, probs.reshape(B * T, -1))[0].view(B, T, -1)
+                moved, said = nxt != cur, pred != cur
+                hit += int((pred[moved] == nxt[moved]).sum())
+                tot += int(moved.sum())
+                right = pred == nxt
+                tp += int((said & moved & right).sum())
+                fp += int((said & ~right).sum())
+                fn += int((moved & ~right).sum())
+        tie = -total_loss / max(idx.shape[0], 1)  # breaks ties (e.g. while nothing is predicted yet)
+        if self.cfg.es_metric == "moved_accuracy":
+            return (hit / tot if tot else 0.0, tie)
+        return (2 * tp / (2 * tp + fp + fn) if tp else 0.0, tie)
+
+    def fit(self, traces: Sequence[DayTrace], warm: bool) -> None:
+        cfg = self.cfg
+        set_torch_threads(cfg.threads)
+        self.uses_activity = cfg.activity and any(tr.activity is not None for tr in traces)
+        idx, acts = self._tensors(traces)
+        D = idx.shape[0]
+        n_val = min(cfg.val_days, max(1, D // 13)) if D > 1 else 0
+        tr_idx, tr_act = idx[: D - n_val], acts[: D - n_val]
+        va_idx, va_act = (idx[D - n_val:], acts[D - n_val:]) if n_val else (tr_idx, tr_act)
+        gen = torch.Generator().manual_seed(self.ctx.seed * 1000 + len(traces))
+        torch.manual_seed(self.ctx.seed * 1000 + len(traces))
+        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+
+        def epoch() -> float:
+            self.net.train()
+            order = torch.randperm(tr_idx.shape[0], generator=gen)
+            total = 0.0
+            for b in range(0, len(order), cfg.batch_days):
+                sel = order[b:b + cfg.batch_days]
+                loss, _, _ = self._forward_losses(tr_idx[sel], tr_act[sel])
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * len(sel)
+            return total / max(len(order), 1)
+
+        log = early_stopping_fit(epoch, lambda: self._validation_score(va_idx, va_act), self.net.state_dict,
+                                 self.net.load_state_dict, cfg.warm_epochs if warm else cfg.max_epochs,
+                                 cfg.warm_patience if warm else cfg.patience)
+        log.update({"days": D, "val_days": n_val, "warm": warm})
+        self.train_log.append(log)
+        self.net.eval()
+        self._lat_day = None
+
+    # -- inference ------------------------------------------------------------------------
+    def _latents(self, today: np.ndarray) -> torch.Tensor:
+        """Latents of the day's transitions so far (cached: only new ticks are encoded)."""
+        if self._lat_day != self._day:
+            self._lat_day, self._lat = self._day, []
+        k = today.shape[0]
+        if len(self._lat) > k:
+            self._lat = self._lat[:k]
+        if len(self._lat) < k:
+            self.space.add(today)
+            idx = self.space.to_index(today)
+            start = len(self._lat)
+            prev = torch.cat([idx[:1], idx[:-1]])[start:k]
+            cur = idx[start:k]
+            zg = self.net.encode(self.space, prev, cur, self.tv[start:k])
+            if self.uses_activity:
+                labels = self._privileged_activity.get(self._day)
+                ids = self._act_ids(labels)
+                ids = torch.cat([torch.full((1,), UNKNOWN, dtype=torch.long), ids[:-1]])[start:k]
+                zg = unit(zg + self.net.encode_activity(ids))
+            self._lat.extend(zg)
+        return torch.stack(self._lat)
+
+    @torch.no_grad()
+    def rollout(self, t: int, today: np.ndarray, current: np.ndarray, horizon: int) -> Rollout:
+        self.net.eval()
+        k = today.shape[0]  # ticks 0..k-1 observed; the current state is today[k-1]
+        self.space.add(current[None])
+        z = self._latents(today)[None]  # [1, k, d]
+        e = self.space.one_hot(self.space.to_index(current)[None])
+        parents, confs = [], []
+        for s in range(horizon):
+            z = self.net.predict_next(z, self.tv[s:k + s][None])
+            probs = self.net.decoder(self.space, z[:, -1], e)
+            p, c = argmax_per_object(self.space, probs)
+            parents.append(p[0])
+            confs.append(c[0])
+            e = probs
+        node_ids = np.array(self.space.node_ids)
+        return Rollout(t, self.household.dt, self.objects, current, node_ids[torch.stack(parents).numpy()],
+                       torch.stack(confs).numpy().astype(float))
+
+    def report(self) -> dict[str, Any]:
+        rep = super().report()
+        rep.update({"variant": "slatepro+activity(privileged)" if self.uses_activity else "slatepro (no activity input)",
+                    "parameters": sum(p.numel() for p in self.net.parameters()),
+                    "candidates": sum(len(c) for c in self.space.cands),
+                    "config": {k: v for k, v in self.cfg.__dict__.items()},
+                    "training": self.train_log})
+        return rep
+
+
+def _masked_ce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    keep = target >= 0
+    if not bool(keep.any()):
+        return logits.new_zeros(())
+    return F.cross_entropy(logits[keep], target[keep])
+
+
+def make(ctx: RobotContext) -> SlateProRobot:
+    return SlateProRobot(ctx)

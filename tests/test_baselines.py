@@ -1,0 +1,216 @@
+"""The learned and statistical baselines on a strictly periodic toy routine, their masks, determinism,
+options, and their behaviour in the closed loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from initiative.data.model import HOME_ID
+from initiative.data.toy import node_id, periodic_household
+from initiative.errors import UsageError
+from initiative.experiments.offline import feed_training_days
+from initiative.robots import ROBOTS, make_robot
+from initiative.robots.base import RobotContext
+from initiative.robots.predict import supports_prediction
+from initiative.sim.events import USER, Event, View
+from initiative.sim.loop import LoopConfig, run_stream
+from initiative.sim.users import ScriptedUser
+from initiative.sim.world import World
+
+N_DAYS = 12
+# Small budgets: the toy routine is learned in a few epochs; keep the suite fast.
+FAST = {
+    "markov": {},
+    "fremen": {"periods": [1440, 720, 480, 360]},  # STOT's two periods cannot resolve a 2-hour event
+    "streak": {"max_epochs": 80, "patience": 80, "lr": 0.02, "fisher_samples": 16},
+    "slatepro": {"max_epochs": 30, "patience": 30, "lr": 0.01, "batch_days": 1},
+}
+EXACT_TIMING = {"markov", "streak", "slatepro"}  # predict the move at the very next tick
+
+
+def make(name, household, seed=0, **extra):
+    return make_robot(name, RobotContext(household.info, options={**FAST[name], **extra}, seed=seed,
+                                         loop=LoopConfig()))
+
+
+@pytest.fixture(scope="module")
+def periodic():
+    return periodic_household(N_DAYS)
+
+
+@pytest.fixture(scope="module")
+def trained(periodic):
+    out = {}
+    for name in FAST:
+        robot = make(name, periodic)
+        feed_training_days(robot, periodic, periodic.days[:-1])
+        assert robot.train_pending()
+        out[name] = robot
+    return out
+
+
+def replay_with_predictions(robot, household, day, horizon=6):
+    """Replay a recorded day (robot moves not applied); yield (move, rollout made just before it)."""
+    world = World(household)
+    robot.start_day(day.index, world.arrangement)
+    events = []
+    for t in household.ticks:
+        view = View(t, day.index, world.arrangement, household.info, tuple(events))
+        roll = robot.predict(t, view, horizon)
+        tick = []
+        for m in day.moves:
+            if m.t == t:
+                yield m, roll
+                tick.append(Event(t, m.obj, world.apply(m.obj, m.dst), m.dst, USER))
+        robot.observe(t, tuple(tick))
+        events.extend(tick)
+
+
+@pytest.mark.parametrize("name", list(FAST))
+def test_periodic_routine_next_move_is_predicted(name, periodic, trained):
+    robot = trained[name]
+    assert supports_prediction(robot) and robot.trained
+    book = node_id(periodic, "book")
+    checked = 0
+    for m, roll in replay_with_predictions(robot, periodic, periodic.days[-1]):
+        if name == "fremen" and m.obj != book:
+            continue  # a low-order periodic model only resolves the book's afternoon on the desk
+        first = {p.obj: p for p in roll.relocations()}
+        assert m.obj in first, f"{name}: no relocation predicted for move {m}"
+        assert first[m.obj].dst == m.dst, f"{name}: wrong destination for {m}"
+        if name in EXACT_TIMING:
+            assert first[m.obj].step == 0, f"{name}: {m} predicted {first[m.obj].step} ticks late"
+        checked += 1
+    assert checked == (2 if name == "fremen" else len(periodic.days[-1].moves))
+
+
+@pytest.mark.parametrize("name", ["slatepro", "streak"])
+def test_shapes_and_masks(name, periodic, trained):
+    robot = trained[name]
+    sp = robot.space
+    static = {n for n, node in periodic.nodes.items() if not node.movable}
+    # rollouts cover the movable objects only, and every predicted parent is an allowed destination
+    world = World(periodic)
+    view = View(periodic.day_start + 120, 99, world.arrangement, periodic.info, ())
+    robot.start_day(99, world.arrangement)
+    for t in range(periodic.day_start, periodic.day_start + 130, 10):
+        robot.observe(t, ())
+    roll = robot.predict(view.t, view, 6)
+    assert roll.parent.shape == roll.confidence.shape == (6, len(periodic.info.objects))
+    assert set(roll.objects) == set(periodic.info.objects) and not static & set(roll.objects)
+    assert np.all((roll.confidence >= 0) & (roll.confidence <= 1 + 1e-6))
+    for i, o in enumerate(roll.objects):
+        assert o not in roll.parent[:, i] and HOME_ID not in roll.parent[:, i]
+        cands = {sp.node_ids[j] for j in sp.cands[i]}
+        assert set(roll.parent[:, i].tolist()) <= cands
+    # the decoder puts all probability on candidates: rows sum to one, and a non-candidate has none
+    pr = sp.pairs
+    e = sp.one_hot(sp.to_index(robot.builder.state_of(world.arrangement))[None])
+    probs = robot.net(sp, torch_time(robot), e) if name == "streak" else robot.net.decoder(sp, torch_rand_context(), e)
+    sums = np.zeros(sp.O)
+    np.add.at(sums, pr.obj_of_pair.numpy(), probs[0].detach().numpy())
+    assert np.allclose(sums, 1.0, atol=1e-5)
+    with pytest.raises(ValueError):
+        bowl = robot.builder.index[node_id(periodic, "bowl")]
+        bad = sp.to_index(robot.builder.state_of(world.arrangement))[None].clone()
+        bad[0, bowl] = sp.index[node_id(periodic, "desk")]  # the bowl has never been on the desk
+        sp.one_hot(bad)
+
+
+def torch_time(robot):
+    return robot.tv[20][None]
+
+
+def torch_rand_context():
+    import torch
+
+    return torch.nn.functional.normalize(torch.randn(1, 16), dim=-1)
+
+
+def test_all_candidates_mode_allows_every_node_but_itself_and_home(periodic):
+    robot = make("streak", periodic, candidates="all", max_epochs=1)
+    sp = robot.space
+    for i, o in enumerate(periodic.info.objects):
+        nodes = {sp.node_ids[j] for j in sp.cands[i]}
+        assert nodes == set(periodic.nodes) - {o, HOME_ID}
+
+
+@pytest.mark.parametrize("name", ["slatepro", "streak"])
+def test_same_seed_same_model(name, periodic):
+    rolls = []
+    for _ in range(2):
+        robot = make(name, periodic, seed=3, max_epochs=2, patience=2)
+        feed_training_days(robot, periodic, periodic.days[:4])
+        world = World(periodic)
+        robot.start_day(50, world.arrangement)
+        robot.observe(periodic.day_start, ())
+        robot.observe(periodic.day_start + 10, ())
+        view = View(periodic.day_start + 20, 50, world.arrangement, periodic.info, ())
+        rolls.append(robot.predict(view.t, view, 6))
+    assert np.array_equal(rolls[0].parent, rolls[1].parent)
+    assert np.array_equal(rolls[0].confidence, rolls[1].confidence)
+
+
+def test_unknown_option_is_a_usage_error(periodic):
+    for name in FAST:
+        with pytest.raises(UsageError, match="no_such_option"):
+            make(name, periodic, no_such_option=1)
+    with pytest.raises(UsageError, match="threshold"):
+        make("markov", periodic, threshold="high")
+
+
+def test_registered():
+    for name in ("slatepro", "streak", "markov", "fremen"):
+        assert name in ROBOTS
+
+
+@pytest.mark.parametrize("name", ["markov", "slatepro"])
+def test_closed_loop_on_the_periodic_routine(name, periodic):
+    """No moves on warm-up days, retraining on the loop's schedule, and the routine gets taken over."""
+    robot = make(name, periodic)
+    cfg = LoopConfig(warmup_days=5, n_retrain=5)
+    ledgers = run_stream(periodic, robot, ScriptedUser(), cfg)
+    assert all(led.counts()["robot_moves"] == 0 for led in ledgers[:5])
+    assert robot.fits == 2  # trained before days 5 and 10; the retraining due after the last day is never paid
+    last = ledgers[-1].counts()
+    # markov has the routine after 5 days; slatepro, trained briefly on 4 days, at least helps
+    assert last["skipped"] >= (len(periodic.days[-1].moves) // 2 if name == "markov" else 1)
+    for led in ledgers:
+        for rm in led.robot_moves:
+            assert periodic.nodes[rm.obj].movable and rm.dst != rm.obj
+        assert not led.rejections
+
+
+def test_act_rule_and_safeguards(periodic, monkeypatch):
+    """Moves above the threshold, most confident first, capped per tick; never onto a node seen inside
+    the object (the STREAK footnote guard), never into the object's own descendants."""
+    from initiative.robots.predict import Rollout
+
+    h = periodic
+    bowl, mug, book = node_id(h, "bowl"), node_id(h, "mug"), node_id(h, "book")
+    table, desk = node_id(h, "table"), node_id(h, "desk")
+    robot = make("streak", h, max_moves=2, guard_children=True, threshold=0.5, horizon=6)
+    robot.trained = True
+    world = World(h)
+    robot.start_day(0, world.arrangement)
+    objs = robot.objects
+    cur = robot.builder.state_of(world.arrangement)
+    target = {bowl: mug, mug: table, book: desk}
+    conf = {bowl: 0.99, mug: 0.9, book: 0.6}
+    parent = np.array([[target[o] for o in objs]] * 6)
+    c = np.array([[conf[o] for o in objs]] * 6)
+    monkeypatch.setattr(robot, "predict", lambda t, view, hz: Rollout(t, 10, objs, cur, parent[:hz], c[:hz]))
+    view = View(h.day_start + 60, 0, world.arrangement, h.info, ())
+    robot._children.setdefault(bowl, set()).add(mug)  # the mug has been seen in the bowl
+    moves = robot.act(view.t, view)
+    assert [(m.obj, m.dst) for m in moves] == [(mug, table), (book, desk)]  # bowl->mug guarded; cap 2
+    robot.act_cfg.threshold = 0.7
+    assert [(m.obj, m.dst) for m in robot.act(view.t, view)] == [(mug, table)]
+    # into its own descendant: with the mug in the bowl, the bowl may not go onto the mug
+    robot.act_cfg.guard_children = False
+    robot.act_cfg.threshold = 0.5
+    world.apply(mug, bowl)
+    cur[objs.index(mug)] = bowl
+    moves = robot.act(view.t, view)
+    assert (bowl, mug) not in [(m.obj, m.dst) for m in moves]
