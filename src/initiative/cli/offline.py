@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--privileged-activity", action="store_true",
                    help="hand the data set's activity labels to the robot (SLaTe-PRO's activity-input variant; "
                    "never available in the closed loop)")
+    p.add_argument("--days", type=int, metavar="N", help="quick run: only the first N days of each household, "
+                   "the last N*10/75 of them as test days")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
@@ -39,7 +41,7 @@ def main(args: argparse.Namespace) -> int:
     spec = OfflineSpec(robot=args.robot, households=args.households, robot_options=parse_kv(args.robot_opt, "--robot-opt"),
                        data=args.data, seed=args.seed, horizon=args.horizon, n_retrain=max(0, args.n_retrain),
                        privileged_activity=args.privileged_activity)
-    results = run_offline(spec, progress=not args.quiet)
+    results = run_offline(spec, progress=not args.quiet, days=args.days)
     cfg = results["config"]
     out = args.out or f"runs/offline-{cfg['variant']}".replace(":", "_").replace("+", "_").replace("(", "").replace(")", "")
     path = write_results(results, out)

@@ -186,11 +186,10 @@ def _replay_day(robot: Any, household: Household, day: Day, world: World, act: b
                 horizon: int, privileged: bool) -> dict:
     world.reset()
     if privileged:
-        give = getattr(robot, "give_privileged_activity", None)
-        if give is None:
-            raise UsageError(f"robot {getattr(robot, 'name', '?')!r} takes no activity labels "
-                             "(--privileged-activity needs a robot with give_privileged_activity)")
-        give(day.index, day.activity)
+        if not getattr(robot, "accepts_activity_labels", False):
+            raise UsageError(f"robot {getattr(robot, 'name', '?')!r} has no activity input "
+                             "(--privileged-activity is for SLaTe-PRO's activity-input variant)")
+        robot.give_privileged_activity(day.index, day.activity)
     robot.start_day(day.index, world.arrangement)
     info = household.info
     by_t: dict[int, list[Move]] = defaultdict(list)
@@ -322,7 +321,8 @@ def evaluate_household(spec: OfflineSpec, household: Household, test_days: int |
 
 
 def summarize_offline(per: Mapping[str, Mapping]) -> dict:
-    """Mean and population std across households; lists (window scores) element-wise."""
+    """Mean and population std across households: ``{"mean", "std"}`` per figure, and for the
+    window scores a list of them (one per window length)."""
     out: dict[str, Any] = {}
     keys = ("window_f1", "window_precision", "window_recall", "event_f1", "event_precision", "event_recall")
     for k in keys:
@@ -332,27 +332,41 @@ def summarize_offline(per: Mapping[str, Mapping]) -> dict:
             continue
         arr = np.array(vals, dtype=float)
         mean, std = arr.mean(axis=0), arr.std(axis=0)
-        out[k] = {"mean": mean.tolist() if arr.ndim > 1 else float(mean),
-                  "std": std.tolist() if arr.ndim > 1 else float(std)}
+        if arr.ndim > 1:
+            out[k] = [{"mean": float(m), "std": float(d)} for m, d in zip(mean, std)]
+        else:
+            out[k] = {"mean": float(mean), "std": float(std)}
     return {"offline": out}
 
 
-def run_offline(spec: OfflineSpec, progress: bool = True) -> dict:
+def quick_split(n_days: int) -> int:
+    """Test days for a quick run on the first ``n_days`` days: the data set's 10-of-75 proportion."""
+    return max(1, round(n_days * 10 / 75))
+
+
+def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = None) -> dict:
+    """Offline evaluation on every household of the spec. ``days`` (quick runs): only the first N
+    days of each stream, the last :func:`quick_split` of them held out as test days."""
     from tqdm import tqdm
 
     robot_factory(spec.robot)
     if spec.horizon < 1:
         raise UsageError("--horizon must be >= 1")
+    if days is not None and days < 2:
+        raise UsageError("offline evaluation needs at least 2 days (--days)")
     root = resolve_data_root(spec.data).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
+    if days is not None:
+        households = [h.subset(range(min(days, len(h.days)))) for h in households]
     t0 = time.perf_counter()
     per: dict[str, dict] = {}
     with tqdm(total=sum(len(h.days) for h in households), desc=f"offline {variant_name(spec)}", unit="day",
               disable=None if progress else True, dynamic_ncols=True) as bar:
         for h in households:
             bar.set_postfix_str(f"household {h.key}")
-            per[h.key] = evaluate_household(spec, h, on_day=lambda: bar.update(1))
+            per[h.key] = evaluate_household(spec, h, test_days=quick_split(len(h.days)) if days else None,
+                                            on_day=lambda: bar.update(1))
     return {
         "schema_version": RESULTS_SCHEMA_VERSION,
         "config": spec.config(root, keys),
@@ -361,7 +375,15 @@ def run_offline(spec: OfflineSpec, progress: bool = True) -> dict:
         "households": per,
         "summary": summarize_offline(per),
         "wall_seconds": time.perf_counter() - t0,
+        "days": days,
     }
+
+
+def evaluate_offline(robot: str, households: Sequence[str] | str | None = ("A", "B", "C"), data: Any = None,
+                     progress: bool = True, days: int | None = None, **spec: Any) -> dict:
+    """Programmatic entry point (used by ``initiative reproduce``): ``run_offline`` with keyword settings
+    (``robot_options``, ``seed``, ``horizon``, ``n_retrain``, ``privileged_activity``)."""
+    return run_offline(OfflineSpec(robot=robot, households=households, data=data, **spec), progress=progress, days=days)
 
 
 def offline_table(results: Mapping) -> str:
@@ -378,8 +400,7 @@ def offline_table(results: Mapping) -> str:
         rows.append([key, *wf, f"{o['event_f1']:.3f}", f"{o['event_precision']:.3f}", f"{o['event_recall']:.3f}",
                      f"{h['train_seconds']:.1f}"])
     s = results["summary"]["offline"]
-    wf = s["window_f1"]
-    wcells = [f"{m:.3f} ± {d:.3f}" for m, d in zip(wf["mean"], wf["std"])] if wf else []
+    wcells = [f"{w['mean']:.3f} ± {w['std']:.3f}" for w in s["window_f1"] or []]
     ev = s["event_f1"]
     rows.append(["mean ± std", *wcells, f"{ev['mean']:.3f} ± {ev['std']:.3f}",
                  f"{s['event_precision']['mean']:.3f}", f"{s['event_recall']['mean']:.3f}", ""])

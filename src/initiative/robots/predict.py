@@ -217,6 +217,7 @@ class PredictiveRobot(BaseRobot):
     """
 
     act_cfg: ActConfig
+    accepts_activity_labels = False  # True for models with an activity input (the privileged offline path)
 
     def __init__(self, ctx: RobotContext):
         super().__init__(ctx)

@@ -157,6 +157,7 @@ def info_nce(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 class SlateProRobot(PredictiveRobot):
     name = "slatepro"
+    accepts_activity_labels = True
 
     def __init__(self, ctx: RobotContext):
         super().__init__(ctx)

@@ -44,9 +44,9 @@ class StreakConfig(ActConfig):
     candidates: str = "observed"
     features: str = "class"
     hidden: int = 8
-    lr: float = 3e-3
+    lr: float = 1e-2
     batch: int = 256  # transitions per step
-    max_epochs: int = 60
+    max_epochs: int = 40
     patience: int = 5
     warm_epochs: int = 20
     warm_patience: int = 3

@@ -1,0 +1,68 @@
+"""``initiative evaluate-offline`` on the real data: result names, and figures that a broken replay cannot reach."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from initiative.cli import main
+
+
+def run_cli(tmp_path, *args):
+    out = tmp_path / "out"
+    assert main(["evaluate-offline", *args, "--out", str(out), "--quiet"]) == 0
+    return json.loads((out / "results.json").read_text())
+
+
+def test_markov_offline_results(data_root, tmp_path, capsys):
+    res = run_cli(tmp_path, "--robot", "markov", "--households", "A,C", "--data", str(data_root))
+    printed = capsys.readouterr().out
+    assert "F1@30min" in printed and "mean ± std" in printed
+    for key in ("A", "C"):
+        off = res["households"][key]["offline"]
+        for name in ("window_f1", "window_precision", "window_recall"):
+            assert len(off[name]) == 6 and all(0 <= x <= 1 for x in off[name])
+        assert 0 <= off["event_f1"] <= 1
+        assert off["anchors"] == 10 * 102  # 10 test days x anchors 1..102
+        # a time-of-day Markov chain is far from useless on routines; a broken replay scores ~0
+        assert off["window_f1"][2] > 0.3 and off["event_f1"] > 0.3
+        c = off["window_counts"]
+        assert off["window_f1"][2] == pytest.approx(2 * c["tp"][2] / (2 * c["tp"][2] + c["fp"][2] + c["fn"][2]))
+    s = res["summary"]["offline"]
+    assert len(s["window_f1"]) == 6 and all(set(w) == {"mean", "std"} for w in s["window_f1"])
+    assert s["window_f1"][2]["mean"] == pytest.approx(
+        (res["households"]["A"]["offline"]["window_f1"][2] + res["households"]["C"]["offline"]["window_f1"][2]) / 2)
+    assert set(s["event_f1"]) == {"mean", "std"}
+    assert res["config"]["protocol"] == "offline" and res["config"]["variant"] == "markov"
+
+
+def test_quick_run_and_programmatic_entry(data_root):
+    from initiative.experiments.offline import evaluate_offline
+
+    res = evaluate_offline("markov", households="B", data=str(data_root), progress=False, days=15)
+    h = res["households"]["B"]
+    assert (h["train_days"], h["test_days"]) == (13, 2)
+    assert h["offline"]["anchors"] == 2 * 102 and res["days"] == 15
+
+
+def test_privileged_activity_needs_an_activity_model(data_root, tmp_path, capsys):
+    assert main(["evaluate-offline", "--robot", "markov", "--households", "A", "--data", str(data_root),
+                 "--privileged-activity", "--quiet", "--out", str(tmp_path)]) == 2
+    assert "no activity input" in capsys.readouterr().err
+
+
+def test_bad_robot_option_is_reported(data_root, tmp_path, capsys):
+    assert main(["evaluate-offline", "--robot", "markov", "--households", "A", "--data", str(data_root),
+                 "--robot-opt", "bandwith=2", "--quiet", "--out", str(tmp_path)]) == 2
+    assert "bandwith" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_slatepro_offline_with_activity_short(data_root, tmp_path):
+    res = run_cli(tmp_path, "--robot", "slatepro", "--households", "B", "--data", str(data_root),
+                  "--privileged-activity", "--robot-opt", "max_epochs=1")
+    assert res["config"]["variant"] == "slatepro+activity(privileged)"
+    rep = res["households"]["B"]["robot_report"]
+    assert rep["variant"] == "slatepro+activity(privileged)" and rep["fits"] == 1
+    assert len(res["households"]["B"]["offline"]["window_f1"]) == 6
