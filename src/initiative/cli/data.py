@@ -53,7 +53,7 @@ def _import(args: argparse.Namespace) -> int:
     from ..data.importer import import_tree
 
     households = import_tree(Path(args.path), Path(args.out),
-                             progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False))
+                             progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False, disable=None))
     for h in households:
         print(f"{h.name}: {len(h.days)} days, {h.num_moves} moves -> {h.path} ({h.data_version})")
     return 0

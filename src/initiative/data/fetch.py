@@ -53,7 +53,7 @@ def download(url: str, dest: Path, timeout: float = 60.0) -> str:
             "then run `initiative data import ARCHIVE_OR_DIR OUT` here, or point --data / INITIATIVE_DATA at a copy.",
         ) from None
     total = int(resp.headers.get("Content-Length") or 0) or None
-    with resp, open(dest, "wb") as f, tqdm(total=total, unit="B", unit_scale=True, desc="download", leave=False) as bar:
+    with resp, open(dest, "wb") as f, tqdm(total=total, unit="B", unit_scale=True, desc="download", leave=False, disable=None) as bar:
         while True:
             chunk = resp.read(1 << 20)
             if not chunk:
@@ -99,7 +99,7 @@ def fetch(url: str | None = None, out: Path | None = None, sha256: str | None = 
             raise DataError(url, "sha256", f"archive checksum {digest} does not match the expected {sha256}")
         extract(archive, tmpd / "src")
         staged = tmpd / "homer_plus"
-        households = import_tree(tmpd / "src", staged, progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False))
+        households = import_tree(tmpd / "src", staged, progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False, disable=None))
         for hh in households:  # verification: the loader re-reads and replays every written day
             if not hh.days:
                 raise DataError(staged, hh.name, "imported no days")

@@ -45,7 +45,8 @@ def _load_pt(path: Path) -> dict:
     try:
         data = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many types for a corrupt file
-        raise DataError(path, None, f"cannot read as a torch file ({type(exc).__name__}: {exc})") from None
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        raise DataError(path, None, f"cannot read as a torch file ({type(exc).__name__}: {first})") from None
     for key in ("edges", "times", "activity", "node_ids"):
         if key not in data:
             raise DataError(path, key, "missing field")

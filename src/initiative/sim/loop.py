@@ -56,10 +56,10 @@ class LoopConfig:
         return asdict(self)
 
 
-class _Day:
+class DaySim:
     """State of one simulated day; kept in one object so the tick loop stays flat."""
 
-    def __init__(self, household: Household, day: Day, robot: Robot, user: User, cfg: LoopConfig,
+    def __init__(self, household: Household, day: Day, robot: "Robot | None", user: User, cfg: LoopConfig,
                  world: World, evaluated: bool, rng: np.random.Generator):
         self.h, self.day, self.robot, self.user, self.cfg = household, day, robot, user, cfg
         self.world, self.rng = world, rng
@@ -119,7 +119,9 @@ class _Day:
     # -- the robot's turn ----------------------------------------------------------------
     def robot_turn(self, t: int) -> None:
         view = View(t, self.day.index, self.world.arrangement, self.h.info, tuple(self.events))
-        moves = list(self.robot.act(t, view) or ())
+        self.apply_robot_moves(t, list(self.robot.act(t, view) or ()))
+
+    def apply_robot_moves(self, t: int, moves: Sequence[Move]) -> None:
         for k, m in enumerate(moves):
             if k >= self.cfg.max_moves_per_tick:
                 self.ledger.rejections.append(L.Rejection(t, m.obj, m.dst, OVER_CAP, m.tag))
@@ -195,18 +197,35 @@ class _Day:
                 kind = L.USER_CORRECTED
             self._user_move(t, kind, p.obj, p.dst, plan_index=i, robot_seq=rs)
 
-    def run(self, act: bool, retrain_due: bool) -> L.DayLedger:
-        self.robot.start_day(self.day.index, self.world.arrangement)
+    def begin(self) -> None:
+        if self.robot is not None:
+            self.robot.start_day(self.day.index, self.world.arrangement)
         self.user.start_day(self.h, self.day, self.rng)
-        for t in self.h.ticks:
-            self.tick_events = []
-            if act:
-                self.robot_turn(t)
-            self.user_turn(t)
-            self.robot.observe(t, tuple(self.tick_events))
-        self.robot.end_of_day(DayLog(self.day.index, tuple(self.events), retrain_due, dict(self.world.arrangement)))
+
+    def tick(self, t: int, act: bool, moves: Sequence[Move] | None = None) -> tuple[Event, ...]:
+        """One tick: robot moves (from the robot, or given), reactions, then the person's planned moves."""
+        self.tick_events = []
+        if moves is not None:
+            self.apply_robot_moves(t, moves)
+        elif act and self.robot is not None:
+            self.robot_turn(t)
+        self.user_turn(t)
+        events = tuple(self.tick_events)
+        if self.robot is not None:
+            self.robot.observe(t, events)
+        return events
+
+    def finish(self, retrain_due: bool) -> L.DayLedger:
+        if self.robot is not None:
+            self.robot.end_of_day(DayLog(self.day.index, tuple(self.events), retrain_due, dict(self.world.arrangement)))
         check_invariants(self.ledger)
         return self.ledger
+
+    def run(self, act: bool, retrain_due: bool) -> L.DayLedger:
+        self.begin()
+        for t in self.h.ticks:
+            self.tick(t, act)
+        return self.finish(retrain_due)
 
 
 def check_invariants(led: L.DayLedger) -> None:
@@ -227,7 +246,7 @@ def run_day(household: Household, day: Day, robot: Robot, user: User, cfg: LoopC
     world = world or World(household)
     world.reset()
     rng = rng if rng is not None else np.random.default_rng([cfg.seed, day.index])
-    return _Day(household, day, robot, user, cfg, world, evaluated=act, rng=rng).run(act, retrain_due)
+    return DaySim(household, day, robot, user, cfg, world, evaluated=act, rng=rng).run(act, retrain_due)
 
 
 def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),

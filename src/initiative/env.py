@@ -1,0 +1,116 @@
+"""A Gymnasium view of the closed loop, for learners that want ``reset``/``step``.
+
+One episode is one day of one household. At each step the agent gives the robot moves
+for the current tick (a tuple of ``(object_index, destination_index)`` pairs, at most
+``max_moves_per_tick`` applied), the simulated person reacts and follows the plan, and
+the observation is the state at the next tick. Indices refer to ``env.node_ids``.
+
+The reward of a tick is ``skipped - undo - corrected`` (the net moves the robot saved the
+person minus the perturbations it caused), so the return of a day is
+``baseline x (net saved % - perturbed %) / 100``. ``info`` carries the raw counts so that
+any other weighting can be computed. The observation holds exactly what a robot may
+see: the time, the arrangement and the events (with their actor), never the plan.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .data.model import Household, Move
+from .sim.events import ROBOT
+from .sim.loop import DaySim, LoopConfig
+from .sim.users import make_user
+from .sim.world import World
+
+
+class ProactiveHomeEnv(gym.Env):
+    metadata = {"render_modes": ["ansi"]}
+
+    def __init__(self, household: Household, user: str = "scripted", user_options: dict | None = None,
+                 loop: LoopConfig = LoopConfig(), render_mode: str | None = None):
+        self.household = household
+        self.user = make_user(user, **(user_options or {}))
+        self.cfg = loop
+        self.render_mode = render_mode
+        self.node_ids = list(household.nodes)
+        self.index = {nid: i for i, nid in enumerate(self.node_ids)}
+        n = len(self.node_ids)
+        self.ticks = list(household.ticks)
+        event = spaces.Dict({"obj": spaces.Discrete(n), "src": spaces.Discrete(n), "dst": spaces.Discrete(n),
+                             "actor": spaces.Discrete(2)})  # actor 0 = user, 1 = robot
+        self.observation_space = spaces.Dict({
+            "t": spaces.Box(0, 24 * 60, shape=(), dtype=np.int64),
+            "day": spaces.Discrete(len(household.days)),
+            "arrangement": spaces.MultiDiscrete(np.full(n, n)),  # parent index of every node (home: itself)
+            "events": spaces.Sequence(event, stack=False),  # what happened during the previous tick
+        })
+        self.action_space = spaces.Sequence(spaces.Tuple((spaces.Discrete(n), spaces.Discrete(n))), stack=False)
+        self._world = World(household)
+        self._sim: DaySim | None = None
+        self._k = 0
+
+    def _obs(self, events) -> dict[str, Any]:
+        arr = np.array([self.index[p] if p is not None else i
+                        for i, p in enumerate(self._world.arrangement[nid] for nid in self.node_ids)], dtype=np.int64)
+        evs = tuple({"obj": self.index[e.obj], "src": self.index[e.src], "dst": self.index[e.dst],
+                     "actor": int(e.actor == ROBOT)} for e in events)
+        t = self.ticks[min(self._k, len(self.ticks) - 1)]
+        return {"t": np.array(t, dtype=np.int64), "day": self._sim.day.index if self._sim else 0,
+                "arrangement": arr, "events": evs}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """``options={"day": k}`` picks the day; otherwise a day is drawn with the env's seeded generator."""
+        super().reset(seed=seed)
+        day_index = (options or {}).get("day")
+        if day_index is None:
+            day_index = int(self.np_random.integers(len(self.household.days)))
+        day = self.household.days[int(day_index)]
+        self._world.reset()
+        self._sim = DaySim(self.household, day, None, self.user, self.cfg, self._world, evaluated=True,
+                           rng=np.random.default_rng(self.np_random.integers(2**63)))
+        self._sim.begin()
+        self._k = 0
+        return self._obs(()), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        assert self._sim is not None
+        c = self._sim.ledger.counts()
+        c["rejected_by_reason"] = {}
+        for r in self._sim.ledger.rejections:
+            c["rejected_by_reason"][r.reason] = c["rejected_by_reason"].get(r.reason, 0) + 1
+        return c
+
+    def step(self, action):
+        if self._sim is None:
+            raise RuntimeError("call reset() before step()")
+        t = self.ticks[self._k]
+        moves = []
+        for pair in action or ():
+            oi, di = int(pair[0]), int(pair[1])
+            obj, dst = self.node_ids[oi], self.node_ids[di]
+            moves.append(Move(t, obj, self._world.arrangement[obj], dst))  # type: ignore[arg-type]
+        before = self._sim.ledger.counts()
+        events = self._sim.tick(t, act=True, moves=moves)
+        after = self._sim.ledger.counts()
+        reward = float((after["skipped"] - before["skipped"]) - (after["undo"] - before["undo"])
+                       - (after["corrected"] - before["corrected"]))
+        self._k += 1
+        terminated = self._k >= len(self.ticks)
+        if terminated:
+            self._sim.finish(retrain_due=False)
+        return self._obs(events), reward, terminated, False, self._info()
+
+    def render(self):
+        if self.render_mode != "ansi" or self._sim is None:
+            return None
+        c = self._sim.ledger.counts()
+        t = self.ticks[min(self._k, len(self.ticks) - 1)]
+        return (f"day {self._sim.day.name} {t // 60:02d}:{t % 60:02d}  skipped {c['skipped']}  as-is {c['as_is']}  "
+                f"corrected {c['corrected']}  undo {c['undo']}  robot moves {c['robot_moves']}")
+
+
+__all__ = ["ProactiveHomeEnv"]
