@@ -1,0 +1,288 @@
+"""Grids of closed-loop runs (methods x users x households x seeds x options), resumable and parallel.
+
+A sweep is described by a small YAML file::
+
+    name: cthresh
+    robots: [gap]                 # or robot: gap
+    users: [scripted]
+    households: [A, B, C]
+    seeds: [0]
+    robot_options: {curator: offline}   # fixed options
+    grid:                         # robot options to vary (Cartesian product)
+      c_thresh: [0.05, 0.1, 0.2]
+    user_grid:                    # user options to vary
+      noise: [0.0]
+    loop: {warmup_days: 5}        # LoopConfig fields
+    days: null                    # only the first N days of each household (quick runs)
+
+Each *cell* (one robot, user, household, seed and option set) is run in its own worker
+process and written to ``OUT/cells/<id>.json`` as soon as it completes (atomically), so
+a killed sweep resumes where it stopped and never recomputes or loses finished cells.
+The id is a hash of the cell's full configuration; the seed and the code version are
+stored in every cell. Workers run with joblib (processes, ``--jobs N``) or, with
+``backend="ray"``, on a Ray cluster through joblib's Ray backend: the same code path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import time
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import yaml
+
+from ..errors import UsageError
+from ..metrics import HEADLINE, aggregate
+
+CELL_FORMAT = 1
+
+
+@dataclass
+class SweepConfig:
+    name: str = "sweep"
+    robots: list[str] = field(default_factory=lambda: ["oracle"])
+    users: list[str] = field(default_factory=lambda: ["scripted"])
+    households: list[str] = field(default_factory=lambda: ["A", "B", "C"])
+    seeds: list[int] = field(default_factory=lambda: [0])
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    user_options: dict[str, Any] = field(default_factory=dict)
+    grid: dict[str, list] = field(default_factory=dict)
+    user_grid: dict[str, list] = field(default_factory=dict)
+    loop: dict[str, Any] = field(default_factory=dict)
+    days: int | None = None
+    llm: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "config") -> "SweepConfig":
+        if not isinstance(d, dict):
+            raise UsageError(f"{source}: expected a mapping at the top level")
+        d = dict(d)
+        if "robot" in d:
+            d.setdefault("robots", [d.pop("robot")])
+        if "user" in d:
+            d.setdefault("users", [d.pop("user")])
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise UsageError(f"{source}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+        for k in ("robots", "users", "households", "seeds"):
+            if k in d and not isinstance(d[k], list):
+                d[k] = [d[k]] if not isinstance(d[k], str) else [x.strip() for x in d[k].split(",")]
+        for k in ("grid", "user_grid"):
+            for key, vals in (d.get(k) or {}).items():
+                if not isinstance(vals, list) or not vals:
+                    raise UsageError(f"{source}: {k}.{key} must be a non-empty list of values")
+        from ..sim.loop import LoopConfig
+
+        lk = {f.name for f in fields(LoopConfig)}
+        bad = sorted(set(d.get("loop") or {}) - lk)
+        if bad:
+            raise UsageError(f"{source}: unknown loop setting(s) {', '.join(bad)} (known: {', '.join(sorted(lk))})")
+        return cls(**d)
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike) -> "SweepConfig":
+        p = Path(path)
+        try:
+            data = yaml.safe_load(p.read_text())
+        except FileNotFoundError:
+            raise UsageError(f"{p}: file not found") from None
+        except yaml.YAMLError as exc:
+            raise UsageError(f"{p}: not valid YAML ({exc})") from None
+        return cls.from_dict(data or {}, str(p))
+
+    def cells(self, data_root: str) -> list[dict]:
+        """Every cell of the grid, in a stable order."""
+        def product(grid: dict) -> list[dict]:
+            keys = sorted(grid)
+            return [dict(zip(keys, vals)) for vals in itertools.product(*(grid[k] for k in keys))] or [{}]
+
+        out = []
+        for robot, user, ro, uo, seed, hh in itertools.product(self.robots, self.users, product(self.grid),
+                                                               product(self.user_grid), self.seeds, self.households):
+            loop = {**self.loop, "seed": int(seed)}
+            cell = {
+                "robot": robot,
+                "user": user,
+                "household": hh,
+                "seed": int(seed),
+                "robot_options": {**self.robot_options, **ro},
+                "user_options": {**self.user_options, **uo},
+                "loop": loop,
+                "days": self.days,
+                "llm": self.llm,
+                "data": str(data_root),
+            }
+            cell["id"] = cell_id(cell)
+            out.append(cell)
+        return out
+
+
+def cell_id(cell: dict) -> str:
+    """A stable id from everything that changes a cell's figures (not where the data lives)."""
+    key = {k: v for k, v in cell.items() if k not in ("id", "data")}
+    blob = json.dumps(key, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def run_cell(cell: dict, out_dir: str) -> dict:
+    """Run one cell in this process and write its file; the unit of work of every backend."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    from ..data.paths import load_households
+    from ..sim.loop import LoopConfig
+    from .runner import RunSpec, code_version, make_llm_client, run_household
+
+    spec = RunSpec(robot=cell["robot"], user=cell["user"], households=[cell["household"]],
+                   robot_options=dict(cell["robot_options"]), user_options=dict(cell["user_options"]),
+                   loop=LoopConfig(**cell["loop"]), data=cell["data"], days=cell["days"], llm=dict(cell["llm"] or {}))
+    (h,) = load_households([cell["household"]], Path(cell["data"]))
+    llm = make_llm_client(spec.llm)
+    t0 = time.perf_counter()
+    res = run_household(spec, h, llm=llm)
+    res.pop("_ledgers", None)
+    record = {
+        "format": CELL_FORMAT,
+        "cell": cell,
+        "code_version": code_version(),
+        "data_version": h.data_version,
+        "result": res,
+        "wall_seconds": time.perf_counter() - t0,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    if llm is not None and hasattr(llm, "stats"):
+        record["llm"] = llm.stats()
+    path = Path(out_dir) / "cells" / f"{cell['id']}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(record) + "\n")
+    os.replace(tmp, path)  # atomic: a killed worker never leaves a half-written cell
+    return {"id": cell["id"], "wall_seconds": record["wall_seconds"]}
+
+
+def finished_cells(out_dir: str | os.PathLike) -> dict[str, dict]:
+    """Cells already on disk (unreadable or foreign files are ignored and recomputed)."""
+    found = {}
+    for p in sorted((Path(out_dir) / "cells").glob("*.json")):
+        try:
+            rec = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if rec.get("format") == CELL_FORMAT and rec.get("cell", {}).get("id") == p.stem:
+            found[p.stem] = rec
+    return found
+
+
+def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, backend: str = "loky",
+              ray_address: str | None = None, progress: bool = True,
+              on_done: Callable[[dict], None] | None = None) -> dict[str, dict]:
+    """Run the cells not yet on disk; return every finished cell record (old and new)."""
+    import joblib
+    from tqdm import tqdm
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    done = finished_cells(out)
+    todo = [c for c in cells if c["id"] not in done]
+    if todo:
+        if backend == "ray":
+            _init_ray(ray_address, jobs)
+            backend_ctx = joblib.parallel_config(backend="ray")
+            n_jobs = jobs if jobs > 0 else -1
+            return_as = "list"  # the Ray backend returns results only at the end (cells are still written as they finish)
+        elif backend in ("loky", "threading", "sequential"):
+            backend_ctx = joblib.parallel_config(backend=backend if jobs != 1 else "sequential")
+            n_jobs = jobs
+            return_as = "generator_unordered"  # cells reported as they finish
+        else:
+            raise UsageError(f"unknown backend {backend!r} (choose loky or ray)")
+        with backend_ctx, tqdm(total=len(todo), desc="cells", unit="cell", disable=None if progress else True) as bar:
+            par = joblib.Parallel(n_jobs=n_jobs, return_as=return_as)
+            for info in par(joblib.delayed(run_cell)(c, str(out)) for c in todo):
+                bar.update(1)
+                if on_done:
+                    on_done(info)
+        done = finished_cells(out)
+    return {c["id"]: done[c["id"]] for c in cells if c["id"] in done}
+
+
+def _init_ray(address: str | None, jobs: int) -> None:
+    try:
+        import ray
+        from ray.util.joblib import register_ray
+    except ImportError:
+        raise UsageError("the ray backend needs the optional extra: pip install 'initiative[ray]'") from None
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if not ray.is_initialized():
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if address:
+            kwargs["address"] = address
+        else:
+            kwargs["num_cpus"] = jobs if jobs > 0 else None
+        ray.init(**kwargs)
+    register_ray()
+
+
+def group_results(records: Iterable[dict]) -> list[dict]:
+    """Group cells that differ only by household into rows with mean ± std (like the paper's tables)."""
+    groups: dict[str, dict] = {}
+    for rec in records:
+        c = rec["cell"]
+        key = json.dumps({k: c[k] for k in ("robot", "user", "seed", "robot_options", "user_options", "loop", "days")},
+                         sort_keys=True, default=str)
+        g = groups.setdefault(key, {"robot": c["robot"], "user": c["user"], "seed": c["seed"],
+                                    "robot_options": c["robot_options"], "user_options": c["user_options"],
+                                    "loop": c["loop"], "days": c["days"], "households": {}})
+        g["households"][c["household"]] = rec["result"]
+    rows = []
+    for g in groups.values():
+        g["households"] = dict(sorted(g["households"].items()))
+        g["summary"] = aggregate(g["households"], HEADLINE)
+        rows.append(g)
+    return rows
+
+
+def write_summary(rows: Sequence[dict], out_dir: str | os.PathLike) -> tuple[Path, Path]:
+    """``summary.csv`` (one line per row and household, plus the mean) and ``summary.md``."""
+    import csv
+
+    from .tables import markdown_table
+
+    out = Path(out_dir)
+    csv_path, md_path = out / "summary.csv", out / "summary.md"
+    varying = sorted({k for r in rows for k in r["robot_options"]})
+    uvarying = sorted({k for r in rows for k in r["user_options"]})
+    with open(csv_path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["robot", "user", "seed", *[f"robot.{k}" for k in varying], *[f"user.{k}" for k in uvarying],
+                    "household", *HEADLINE, "skipped", "as_is", "corrected", "undo", "robot_moves", "rejected"])
+        for r in rows:
+            opts = [r["robot_options"].get(k, "") for k in varying] + [r["user_options"].get(k, "") for k in uvarying]
+            for hk, h in r["households"].items():
+                c = h["counts"]
+                w.writerow([r["robot"], r["user"], r["seed"], *opts, hk, *[f"{h[k]:.6g}" for k in HEADLINE],
+                            c["skipped"], c["as_is"], c["corrected"], c["undo"], c["robot_moves"], c["rejected"]])
+            w.writerow([r["robot"], r["user"], r["seed"], *opts, "mean",
+                        *[f"{r['summary'][k]['mean']:.6g}" for k in HEADLINE], "", "", "", "", "", ""])
+    header = ["robot", "user", "seed", *varying, *[f"user.{k}" for k in uvarying], "households",
+              "Net Saved (%)", "Perturbed (%)", "F1"]
+    body = []
+    for r in rows:
+        s = r["summary"]
+        body.append([r["robot"], r["user"], str(r["seed"]), *[str(r["robot_options"].get(k, "")) for k in varying],
+                     *[str(r["user_options"].get(k, "")) for k in uvarying], ",".join(r["households"]),
+                     f"{s['net_saved_pct']['mean']:.1f} ± {s['net_saved_pct']['std']:.1f}",
+                     f"{s['perturbed_pct']['mean']:.1f} ± {s['perturbed_pct']['std']:.1f}",
+                     f"{s['f1']['mean']:.3f} ± {s['f1']['std']:.3f}"])
+    md_path.write_text(markdown_table(header, body) + "\n")
+    return csv_path, md_path
