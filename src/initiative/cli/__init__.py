@@ -13,6 +13,7 @@ from ..errors import InitiativeError
 # Modules that add a subcommand (each has register(subparsers)). Order = order in --help.
 COMMANDS = [
     "initiative.cli.run",
+    "initiative.cli.reproduce",
     "initiative.cli.sweep",
     "initiative.cli.data",
     "initiative.cli.info",

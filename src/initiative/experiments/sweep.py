@@ -56,6 +56,7 @@ class SweepConfig:
     loop: dict[str, Any] = field(default_factory=dict)
     days: int | None = None
     llm: dict[str, Any] = field(default_factory=dict)
+    keep_days: list[int] = field(default_factory=list)  # day indices whose full ledger is kept (for timelines)
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "config") -> "SweepConfig":
@@ -118,6 +119,8 @@ class SweepConfig:
                 "llm": self.llm,
                 "data": str(data_root),
             }
+            if self.keep_days:
+                cell["keep_days"] = sorted(int(x) for x in self.keep_days)
             cell["id"] = cell_id(cell)
             out.append(cell)
         return out
@@ -150,7 +153,10 @@ def run_cell(cell: dict, out_dir: str) -> dict:
     llm = make_llm_client(spec.llm)
     t0 = time.perf_counter()
     res = run_household(spec, h, llm=llm)
-    res.pop("_ledgers", None)
+    ledgers = res.pop("_ledgers", [])
+    keep = set(cell.get("keep_days") or ())
+    if keep:
+        res["ledgers"] = {str(led.day): led.to_dict() for led in ledgers if led.day in keep}
     record = {
         "format": CELL_FORMAT,
         "cell": cell,

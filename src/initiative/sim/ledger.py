@@ -8,7 +8,7 @@ undos (and the rare unblocking move) are extra user moves. Each robot move gets 
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 # Planned-move outcomes
 SKIPPED = "skipped"
@@ -102,3 +102,18 @@ class DayLedger:
             "rejected": len(self.rejections),
             "unresolved": sum(1 for r in self.robot_moves if r.fate == UNRESOLVED),
         }
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (kept in sweep cells for the days a figure needs)."""
+        d = asdict(self)
+        d["decisions"] = dict(self.decisions)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "DayLedger":
+        d = dict(d)
+        d["entries"] = [LedgerEntry(**e) for e in d.get("entries", [])]
+        d["robot_moves"] = [RobotMoveRecord(**r) for r in d.get("robot_moves", [])]
+        d["rejections"] = [Rejection(**r) for r in d.get("rejections", [])]
+        d["decisions"] = Counter(d.get("decisions", {}))
+        return cls(**d)

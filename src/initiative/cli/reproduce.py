@@ -1,0 +1,42 @@
+"""``initiative reproduce``: the paper's tables and figures in one command, with a report directory."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..experiments.reproduce import ReproduceOptions, reproduce
+from .common import add_data_option
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="run every experiment of the paper that can run here and write a report",
+        description="Run Table I (offline vs closed-loop F1), Table II (all methods x users), Table III "
+        "(distribution shift at test time only), the c_thresh sweep, GAP's current/future split, the accepted-only "
+        "ablation, a per-day timeline figure and a Monte Carlo check of Theorem 1; write report.md, figures/*.png, "
+        "results.json and results.csv. Resumable: finished runs are kept in OUT/cells. LLM rows run only with an "
+        "endpoint or a filled cache.",
+    )
+    p.add_argument("--quick", action="store_true", help="smoke test: household A, 20 days, a smaller sweep (minutes)")
+    p.add_argument("--out", metavar="DIR", default="report", help="report directory (default report/)")
+    p.add_argument("--jobs", type=int, default=0, help="worker processes (default: all cores)")
+    p.add_argument("--backend", choices=("loky", "ray"), default="loky", help="local processes (default) or Ray")
+    p.add_argument("--ray-address", metavar="ADDR", help="existing Ray cluster address")
+    p.add_argument("--households", help="comma-separated households (default A,B,C; --quick: A)")
+    p.add_argument("--days", type=int, help="only the first N days of each household")
+    p.add_argument("--timeline-day", type=int, help="day index drawn in the timeline figure (default 65 = test/000)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_data_option(p)
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    opts = ReproduceOptions(out=Path(args.out), data=args.data, quick=args.quick, jobs=args.jobs,
+                            backend=args.backend, ray_address=args.ray_address, households=args.households,
+                            days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
+                            llm=getattr(args, "llm_settings", None) or {})
+    rep = reproduce(opts)
+    print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
+    return 0

@@ -1,0 +1,455 @@
+"""``initiative reproduce``: every experiment of the paper that can run here, in one resumable command.
+
+All closed-loop runs are cells of one pool (``OUT/cells``, see :mod:`.sweep`), run in parallel
+and resumable; the report is assembled from the cells, so a rerun after an interruption only
+computes what is missing. Methods or users that this installation lacks (or that need an LLM
+endpoint that is not configured) are listed in the report as not run, never silently dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from ..data.paths import load_households, parse_households, resolve_data_root
+from ..metrics import HEADLINE, aggregate, figures
+from ..robots import ROBOTS
+from ..sim.users import USERS
+from . import paper
+from .runner import code_version, combined_data_version, make_llm_client
+from .sweep import SweepConfig, group_results, run_cells
+from .tables import markdown_table
+
+TABLE2_METHODS = ("slatepro", "streak", "plain-llm", "gap", "oracle", "nothing")
+NEEDS_LLM_ROBOTS = {"plain-llm"}
+C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+METHOD_NAMES = {"slatepro": "SLaTe-PRO", "streak": "STREAK", "plain-llm": "Plain LLM", "gap": "GAP",
+                "oracle": "Oracle", "nothing": "do nothing", "markov": "time-of-day Markov", "fremen": "FreMEn"}
+
+
+@dataclass
+class ReproduceOptions:
+    out: Path = Path("report")
+    data: str | None = None
+    quick: bool = False
+    jobs: int = 0  # 0 = all cores
+    backend: str = "loky"
+    ray_address: str | None = None
+    llm: dict[str, Any] = field(default_factory=dict)
+    households: str | None = None  # default A,B,C (quick: A)
+    days: int | None = None  # default all (quick: 20)
+    timeline_day: int | None = None  # default: the first test day (quick: the last day)
+    progress: bool = True
+
+
+def _fmt(mean: float, std: float, pct: bool) -> str:
+    return f"{mean:.1f} ± {std:.1f}" if pct else f"{mean:.3f} ± {std:.3f}"
+
+
+class Plan:
+    """The experiments to run, built from what this installation has."""
+
+    def __init__(self, opts: ReproduceOptions, households: list[str], n_days: int, have_llm: bool):
+        self.opts = opts
+        self.households = households
+        self.n_days = n_days
+        self.have_llm = have_llm
+        self.skipped: list[str] = []
+        self.robots = [m for m in TABLE2_METHODS if self._robot_ok(m)]
+        self.users = [u for u in ("scripted", "adaptive", "llm") if self._user_ok(u)]
+        if opts.quick:
+            self.timeline_day = n_days - 1
+        else:
+            self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
+        self.sweeps: dict[str, SweepConfig] = {}
+        base = dict(households=households, days=opts.days, llm=opts.llm)
+        self.sweeps["table2"] = SweepConfig(name="table2", robots=self.robots, users=self.users,
+                                            keep_days=[self.timeline_day], **base)
+        shift = [m for m in ("slatepro", "streak", "gap") if m in self.robots]
+        if shift:
+            self.sweeps["table3"] = SweepConfig(name="table3", robots=shift, users=["scripted"],
+                                                loop={"warmup_days": max(0, n_days - 5)}, **base)
+        if "gap" in self.robots:
+            grid = (0.05, 0.1, 0.3) if opts.quick else C_THRESH_GRID
+            self.sweeps["cthresh"] = SweepConfig(name="cthresh", robots=["gap"], users=["scripted"],
+                                                 grid={"c_thresh": list(grid)}, **base)
+            self.sweeps["accepted_only"] = SweepConfig(name="accepted_only", robots=["gap"], users=["scripted"],
+                                                       robot_options={"train_on": "accepted"}, **base)
+            self.sweeps["label_curator"] = SweepConfig(name="label_curator", robots=["gap"], users=["scripted"],
+                                                       robot_options={"curator": "label"}, **base)
+        else:
+            self.skipped.append("c_thresh sweep, GAP split, accepted-only ablation: the `gap` robot is not installed")
+
+    def _robot_ok(self, m: str) -> bool:
+        if m not in ROBOTS:
+            self.skipped.append(f"{METHOD_NAMES.get(m, m)}: robot `{m}` is not installed")
+            return False
+        if m in NEEDS_LLM_ROBOTS and not self.have_llm:
+            self.skipped.append(f"{METHOD_NAMES.get(m, m)}: needs an LLM endpoint or a filled cache (--llm-*)")
+            return False
+        return True
+
+    def _user_ok(self, u: str) -> bool:
+        if u not in USERS:
+            self.skipped.append(f"user `{u}` is not installed")
+            return False
+        if u == "llm" and not self.have_llm:
+            self.skipped.append("LLM user: needs an LLM endpoint or a filled cache (--llm-*); the rule-based "
+                                "`adaptive` user stands in for it")
+            return False
+        return True
+
+    def cells(self, root: str) -> dict[str, list[dict]]:
+        return {name: cfg.cells(root) for name, cfg in self.sweeps.items()}
+
+
+def _order(cells: list[dict]) -> list[dict]:
+    """Longest first, so that parallel workers finish together."""
+    cost = {"gap": 0, "slatepro": 1, "streak": 2, "plain-llm": 3}
+    return sorted(cells, key=lambda c: (cost.get(c["robot"], 9), c["user"], c["household"]))
+
+
+def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dict:
+    t0 = time.perf_counter()
+    root = resolve_data_root(opts.data).resolve()
+    keys = parse_households(opts.households or ("A" if opts.quick else "A,B,C"), root)
+    if opts.quick and opts.days is None:
+        opts.days = 20
+    households = load_households(keys, root)
+    n_days = min(len(h.days) for h in households)
+    if opts.days is not None:
+        n_days = min(n_days, opts.days)
+    llm = make_llm_client(opts.llm)
+    plan = Plan(opts, keys, n_days, have_llm=llm is not None)
+    out = Path(opts.out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    by_exp = plan.cells(str(root))
+    pool: dict[str, dict] = {}
+    for cells in by_exp.values():
+        for c in cells:
+            pool.setdefault(c["id"], c)
+    jobs = opts.jobs if opts.jobs else (os.cpu_count() or 1)
+    log(f"reproduce: {len(pool)} closed-loop cells over households {','.join(keys)} ({n_days} days each), "
+        f"{jobs} worker(s); results in {out}")
+    records = run_cells(_order(list(pool.values())), out, jobs=jobs, backend=opts.backend,
+                        ray_address=opts.ray_address, progress=opts.progress)
+    wall_cells = time.perf_counter() - t0
+    rows = {name: group_results([records[c["id"]] for c in cells if c["id"] in records])
+            for name, cells in by_exp.items()}
+
+    offline = _offline_table(plan, keys, root, out, log)
+    report = _assemble(plan, rows, offline, households, out, records, by_exp)
+    report["wall_seconds"] = time.perf_counter() - t0
+    report["wall_seconds_closed_loop"] = wall_cells
+    report["jobs"] = jobs
+    _write_report(report, out)
+    return report
+
+
+def _offline_table(plan: Plan, keys, root, out: Path, log) -> dict:
+    """Table I's offline column, from the offline evaluation when this installation has it."""
+    methods = [m for m in ("slatepro", "streak") if m in ROBOTS]
+    try:
+        from .offline import evaluate_offline  # provided by the offline-evaluation module
+    except ImportError:
+        return {"available": False, "why": "offline evaluation (`initiative evaluate-offline`) is not installed"}
+    res = {}
+    for m in methods:
+        path = out / "offline" / f"{m}.json"
+        if path.exists():
+            res[m] = json.loads(path.read_text())
+            continue
+        log(f"offline evaluation of {m} ...")
+        r = evaluate_offline(m, households=keys, data=str(root), progress=plan.opts.progress,
+                             days=plan.opts.days)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        r = {k: v for k, v in r.items() if not k.startswith("_")}
+        path.write_text(json.dumps(r, indent=1, default=str))
+        res[m] = r
+    return {"available": True, "results": res}
+
+
+def _row(rows: list[dict], robot: str, user: str, **opts) -> dict | None:
+    for r in rows:
+        if r["robot"] == robot and r["user"] == user and all(r["robot_options"].get(k) == v for k, v in opts.items()):
+            return r
+    return None
+
+
+def _last_days_summary(row: dict, n: int) -> dict:
+    """Mean ± std across households of the figures pooled over the last n days (for Table III's comparison)."""
+    per = {}
+    for hk, h in row["households"].items():
+        days = [d for d in h["days"] if d["evaluated"]][-n:]
+        counts = {k: sum(d["counts"][k] for d in days) for k in days[0]["counts"]} if days else {}
+        per[hk] = figures(counts) if counts else {k: 0.0 for k in HEADLINE}
+    return aggregate(per)
+
+
+def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, records: dict, by_exp: dict) -> dict:
+    from .figures import threshold_figure, timeline
+    from .theory import check_theorem, theorem_figure
+
+    md: list[str] = []
+    rep: dict[str, Any] = {"households": plan.households, "days": plan.n_days, "quick": plan.opts.quick,
+                           "not_run": plan.skipped,
+                           "code_version": code_version(), "data_version": combined_data_version(households),
+                           "environment": {"python": platform.python_version(), "platform": platform.platform(),
+                                           "cpus": os.cpu_count()}}
+    t2 = rows.get("table2", [])
+    users = plan.users
+
+    # ---- Table II -----------------------------------------------------------------------------
+    header = ["Method"]
+    for u in users:
+        header += [f"{u}: Net Saved (%) ↑", f"{u}: Perturbed (%) ↓", f"{u}: F1 ↑"]
+    body, table2 = [], {}
+    for m in plan.robots:
+        line = [METHOD_NAMES.get(m, m)]
+        for u in users:
+            r = _row(t2, m, u)
+            if r is None:
+                line += ["–"] * 3
+                continue
+            s = r["summary"]
+            table2.setdefault(m, {})[u] = s
+            line += [_fmt(s["net_saved_pct"]["mean"], s["net_saved_pct"]["std"], True),
+                     _fmt(s["perturbed_pct"]["mean"], s["perturbed_pct"]["std"], True),
+                     _fmt(s["f1"]["mean"], s["f1"]["std"], False)]
+        body.append(line)
+    rep["table2"] = table2
+    paper_rows = []
+    for m, per_user in paper.TABLE2.items():
+        line = [f"{METHOD_NAMES.get(m, m)} (paper)"]
+        for u in ("llm", "scripted"):
+            p = per_user[u]
+            line += [_fmt(*p["net_saved_pct"], True), _fmt(*p["perturbed_pct"], True), _fmt(*p["f1"], False)]
+        paper_rows.append(line)
+    md += ["## Table II: closed-loop performance", "",
+           f"Mean ± std across households {', '.join(plan.households)}; {plan.n_days} days each, the first 5 "
+           "observed without acting.", "", markdown_table(header, body), "",
+           "The paper's Table II (LLM user, then scripted user):", "",
+           markdown_table(["Method", "LLM: Net Saved (%)", "LLM: Perturbed (%)", "LLM: F1", "scripted: Net Saved (%)",
+                           "scripted: Perturbed (%)", "scripted: F1"], paper_rows), ""]
+    if "llm" not in users:
+        md += ["Our `adaptive` column is the rule-based stand-in for the paper's LLM user (no endpoint or cache "
+               "was configured); it follows the LLM prompt's rules without an LLM, so compare its *direction*, not "
+               "its exact figures, with the paper's LLM-user column.", ""]
+
+    # ---- decisions of the adaptive user -------------------------------------------------------
+    dec_rows = []
+    for m in plan.robots:
+        for u in users:
+            if u == "scripted":
+                continue
+            r = _row(t2, m, u)
+            if r is None:
+                continue
+            agg: dict[str, int] = {}
+            q = 0
+            for h in r["households"].values():
+                q += h["user"]["queries"]
+                for k, v in h["user"]["decisions"].items():
+                    agg[k] = agg.get(k, 0) + v
+            dec_rows.append([METHOD_NAMES.get(m, m), u, str(q), str(agg.get("allow", 0)), str(agg.get("undo", 0)),
+                             str(agg.get("redirect", 0))])
+    if dec_rows:
+        md += ["### Adaptive user decisions (all households)", "",
+               markdown_table(["Method", "user", "queries", "allow", "undo", "redirect"], dec_rows), ""]
+
+    # ---- Table I --------------------------------------------------------------------------------
+    md += ["## Table I: offline vs closed-loop F1", ""]
+    t1 = {}
+    if offline.get("available"):
+        body = []
+        for m, res in offline["results"].items():
+            off = res.get("summary", {}).get("offline", {})
+            ev = off.get("event_f1", {})
+            win = off.get("window_f1", [])
+            w3 = win[2] if len(win) >= 3 else None
+            line = [METHOD_NAMES.get(m, m),
+                    _fmt(w3["mean"], w3["std"], False) if isinstance(w3, dict) else "–",
+                    _fmt(ev["mean"], ev["std"], False) if ev else "–"]
+            for u in users:
+                s = table2.get(m, {}).get(u)
+                line.append(_fmt(s["f1"]["mean"], s["f1"]["std"], False) if s else "–")
+            p = paper.TABLE1.get(m, {})
+            line.append(f"{p.get('offline', '–')} / {p.get('llm', '–')} / {p.get('scripted', '–')}")
+            body.append(line)
+            t1[m] = {"offline": off, "closed_loop": {u: table2.get(m, {}).get(u) for u in users}}
+        md += [markdown_table(["Method", "offline window F1 (30 min)", "offline event F1",
+                               *[f"closed loop F1 ({u})" for u in users], "paper: offline / LLM / scripted"], body), ""]
+    else:
+        md += [f"Not run: {offline.get('why')}.", ""]
+    rep["table1"] = t1
+
+    # ---- Table III ----------------------------------------------------------------------------
+    t3rows = rows.get("table3", [])
+    if t3rows:
+        body, t3 = [], {}
+        for r in t3rows:
+            m = r["robot"]
+            main = _row(t2, m, "scripted")
+            last5 = _last_days_summary(main, 5) if main else None
+            s = r["summary"]
+            p = paper.TABLE3.get(m, {})
+            t3[m] = {"test_only": s, "training": main["summary"] if main else None, "training_last5": last5}
+            body.append([METHOD_NAMES.get(m, m),
+                         *[_fmt(s[k]["mean"], s[k]["std"], k != "f1") for k in ("net_saved_pct", "perturbed_pct", "f1")],
+                         *([_fmt(main["summary"][k]["mean"], main["summary"][k]["std"], k != "f1")
+                            for k in ("net_saved_pct", "perturbed_pct", "f1")] if main else ["–"] * 3),
+                         *([_fmt(last5[k]["mean"], last5[k]["std"], k != "f1")
+                            for k in ("net_saved_pct", "perturbed_pct", "f1")] if last5 else ["–"] * 3),
+                         f"{_fmt(*p['test_only']['net_saved_pct'], True)} / {_fmt(*p['training']['net_saved_pct'], True)}"
+                         if p else "–"])
+        rep["table3"] = t3
+        md += ["## Table III: distribution shift at test time only vs during training (scripted user)", "",
+               f"*Test time only*: the robot observes without acting for all but the last 5 days ("
+               f"{max(0, plan.n_days - 5)} warm-up days), so it trains on data free of robot actions; its figures are "
+               "over those 5 days. *During training* is the main setting (Table II); its figures are given over all "
+               "evaluated days and over the same last 5 days.", "",
+               markdown_table(["Method", "test only: Net Saved", "test only: Perturbed", "test only: F1",
+                               "training: Net Saved", "training: Perturbed", "training: F1",
+                               "training, last 5 days: Net Saved", "… Perturbed", "… F1",
+                               "paper net saved: test only / training"], body), ""]
+
+    # ---- c_thresh sweep -----------------------------------------------------------------------
+    cth = rows.get("cthresh", [])
+    if cth:
+        fig = threshold_figure(cth, "c_thresh", out / "figures" / "cthresh.png",
+                               title="GAP, scripted user: effect of the confidence threshold c_thresh")
+        body = [[f"{r['robot_options']['c_thresh']:g}",
+                 *[_fmt(r["summary"][k]["mean"], r["summary"][k]["std"], k in ("net_saved_pct", "perturbed_pct"))
+                   for k in ("net_saved_pct", "perturbed_pct", "f1", "precision", "recall")]]
+                for r in sorted(cth, key=lambda r: r["robot_options"]["c_thresh"])]
+        best = max(cth, key=lambda r: r["summary"]["f1"]["mean"])
+        rep["cthresh"] = {str(r["robot_options"]["c_thresh"]): r["summary"] for r in cth}
+        md += ["## Confidence threshold sweep (GAP, scripted user)", "",
+               f"![c_thresh sweep](figures/{fig.name})", "",
+               markdown_table(["c_thresh", "Net Saved (%)", "Perturbed (%)", "F1", "precision", "recall"], body), "",
+               f"Best F1 at c_thresh = {best['robot_options']['c_thresh']:g} (the paper chose {paper.C_THRESH}).", ""]
+
+    # ---- GAP split ------------------------------------------------------------------------------
+    split_rows = []
+    for u in users:
+        r = _row(t2, "gap", u)
+        if r is None:
+            continue
+        tags: dict[str, dict[str, float]] = {}
+        for h in r["households"].values():
+            for tag, v in h["by_tag"].items():
+                t = tags.setdefault(tag, {"moves": 0, "helpful": 0, "harmful": 0})
+                for k in t:
+                    t[k] += v[k]
+        total = sum(t["moves"] for t in tags.values()) or 1
+        for tag, t in sorted(tags.items()):
+            prec = t["helpful"] / (t["helpful"] + t["harmful"]) if t["helpful"] + t["harmful"] else 0.0
+            p = paper.GAP_SPLIT.get("llm" if u != "scripted" else "scripted", {})
+            pp = {"current": (1 - p.get("future_share", 0), p.get("precision_current")),
+                  "future": (p.get("future_share"), p.get("precision_future"))}.get(tag)
+            split_rows.append([u, tag, str(t["moves"]), f"{100 * t['moves'] / total:.1f}", f"{prec:.2f}",
+                               f"{100 * pp[0]:.1f} / {pp[1]:.2f}" if pp and pp[0] is not None else "–"])
+    if split_rows:
+        rep["gap_split"] = split_rows
+        md += ["## GAP: current-goal vs future-goal assistance", "",
+               markdown_table(["user", "source", "robot moves", "share (%)", "precision", "paper: share / precision"],
+                              split_rows), "",
+               "Precision here counts a move as right when it made the person skip a planned move, wrong when it was "
+               "undone, redirected or caused a correction (moves that were superseded, neutral or left unresolved "
+               "count neither way).", ""]
+
+    # ---- accepted-only and curator ablations ---------------------------------------------------
+    abl = []
+    main = _row(t2, "gap", "scripted")
+    for name, exp in (("accepted-only training", "accepted_only"), ("label curator (upper bound on grounding)",
+                                                                     "label_curator")):
+        rr = rows.get(exp, [])
+        if not rr or main is None:
+            continue
+        s, m0 = rr[0]["summary"], main["summary"]
+        abl.append([name, *[_fmt(s[k]["mean"], s[k]["std"], k != "f1") for k in ("net_saved_pct", "perturbed_pct", "f1")],
+                    f"{s['net_saved_pct']['mean'] - m0['net_saved_pct']['mean']:+.1f}",
+                    f"{s['perturbed_pct']['mean'] - m0['perturbed_pct']['mean']:+.1f}",
+                    f"{paper.ACCEPTED_ONLY['net_saved_pct_delta']:+.1f} / {paper.ACCEPTED_ONLY['perturbed_pct_delta']:+.1f}"
+                    if exp == "accepted_only" else "–"])
+    if abl:
+        rep["ablations"] = abl
+        md += ["## GAP ablations (scripted user)", "",
+               markdown_table(["variant", "Net Saved (%)", "Perturbed (%)", "F1", "Δ net saved", "Δ perturbed",
+                               "paper Δ net saved / Δ perturbed"], abl), ""]
+
+    # ---- timeline -----------------------------------------------------------------------------
+    who = "gap" if "gap" in plan.robots else "oracle"
+    r = _row(t2, who, "scripted")
+    hk = plan.households[0]
+    if r is not None and str(plan.timeline_day) in r["households"][hk].get("ledgers", {}):
+        from ..sim.ledger import DayLedger
+
+        led = DayLedger.from_dict(r["households"][hk]["ledgers"][str(plan.timeline_day)])
+        h = next(x for x in households if x.key == hk)
+        fig = timeline(led, h, out / "figures" / "timeline.png",
+                       title=f"{METHOD_NAMES.get(who, who)}, scripted user — household {hk}, day {led.day_name}: "
+                             f"skipped {led.counts()['skipped']}, as-is {led.counts()['as_is']}, corrected "
+                             f"{led.counts()['corrected']}, undo {led.counts()['undo']}")
+        md = [f"![timeline](figures/{fig.name})", "",
+              f"*One day in the closed loop ({METHOD_NAMES.get(who, who)}, household {hk}, {led.day_name}): each row "
+              "is an object; dots are the person's planned moves by outcome, triangles the robot's moves.*", ""] + md
+
+    # ---- Theorem 1 ------------------------------------------------------------------------------
+    cases = check_theorem(runs=4000 if plan.opts.quick else 20000)
+    theorem_figure(cases, out / "figures" / "theorem1.png", runs=2000 if plan.opts.quick else 4000)
+    rep["theorem1"] = [c.to_dict() for c in cases]
+    md += ["## Theorem 1 (degradation time bound), Monte Carlo", "",
+           markdown_table(["ε0", "k", "δ", "S_deg", "t_deg", "P(degraded by t_deg)", "1 − δ", "holds",
+                           "median degradation step", "P without compounding"],
+                          [[f"{c.eps0:g}", f"{c.k:g}", f"{c.delta:g}", f"{c.s_deg:.1f}", f"{c.t_deg:.0f}",
+                            f"{c.p_degraded:.4f}", f"{c.bound:.2f}", "yes" if c.holds else "NO",
+                            f"{c.median_time:.0f}", f"{c.p_without_compounding:.4f}"] for c in cases]), "",
+           "![Theorem 1](figures/theorem1.png)", "",
+           (f"The bound holds in all {len(cases)} cases" if all(c.holds for c in cases) else
+            f"The bound FAILS in {sum(not c.holds for c in cases)} of {len(cases)} cases") +
+           f"; the median degradation step is {max(c.median_time / c.t_deg for c in cases):.0%} of t_deg or less, "
+           "because errors compound while the proof bounds the non-compounding Bernoulli(ε0) process (last column).",
+           ""]
+    rep["markdown"] = md
+    rep["sweeps"] = {name: [_public_row(r) for r in rr] for name, rr in rows.items()}
+    return rep
+
+
+def _public_row(r: dict) -> dict:
+    return {k: v for k, v in r.items() if k != "households"} | {
+        "households": {hk: {kk: vv for kk, vv in h.items() if kk not in ("days", "ledgers")}
+                       for hk, h in r["households"].items()}}
+
+
+def _write_report(rep: dict, out: Path) -> None:
+    import csv
+
+    head = ["# initiative: reproduction report", "",
+            f"- command: `initiative reproduce{' --quick' if rep['quick'] else ''}`",
+            f"- households: {', '.join(rep['households'])}; days per household: {rep['days']}",
+            f"- wall time: {rep['wall_seconds']:.0f} s ({rep['wall_seconds'] / 60:.1f} min) with {rep['jobs']} "
+            f"worker process(es) on {rep['environment']['cpus']} CPU(s)",
+            f"- code version: {rep['code_version']}; data version: {rep['data_version']}",
+            f"- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
+            "unless stated", ""]
+    if rep["not_run"]:
+        head += ["Not run here:", "", *[f"- {s}" for s in rep["not_run"]], ""]
+    (out / "report.md").write_text("\n".join(head + rep["markdown"]) + "\n")
+    public = {k: v for k, v in rep.items() if k != "markdown"}
+    (out / "results.json").write_text(json.dumps(public, indent=1, default=str) + "\n")
+    with open(out / "results.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["experiment", "robot", "user", "robot_options", "warmup_days", "household", *HEADLINE])
+        for name, rr in rep["sweeps"].items():
+            for r in rr:
+                for hk, h in r["households"].items():
+                    w.writerow([name, r["robot"], r["user"], json.dumps(r["robot_options"], sort_keys=True),
+                                r["loop"].get("warmup_days", 5), hk, *[f"{h[k]:.6g}" for k in HEADLINE]])
+                w.writerow([name, r["robot"], r["user"], json.dumps(r["robot_options"], sort_keys=True),
+                            r["loop"].get("warmup_days", 5), "mean", *[f"{r['summary'][k]['mean']:.6g}" for k in HEADLINE]])

@@ -1,0 +1,49 @@
+"""`initiative reproduce --quick` end to end, and the Theorem 1 check."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from initiative.cli import main
+from initiative.experiments.theory import check_theorem, degradation_times, t_deg
+
+
+def test_t_deg_matches_the_closed_form():
+    eps0, k, delta = 0.1, 0.1, 0.05
+    s, L = (1 - eps0) / k, math.log(1 / delta)
+    t = t_deg(eps0, k, delta)
+    lam = math.sqrt(t / 2 * L)  # the proof's lambda at that t
+    assert t == pytest.approx((s + lam) / eps0)
+
+
+def test_degradation_simulation_counts_errors():
+    # eps0 = 1: every step is an error and the robot is degraded at once
+    assert np.all(degradation_times(0.999, 0.5, 10, 50, np.random.default_rng(0)) == 1)
+    # k so small that the rate never reaches 1 within the horizon
+    assert np.all(degradation_times(0.01, 1e-6, 20, 50, np.random.default_rng(0)) == 21)
+
+
+def test_theorem_holds_in_monte_carlo():
+    for c in check_theorem(runs=2000):
+        assert c.holds and c.p_degraded >= c.bound
+
+
+@pytest.mark.slow
+def test_reproduce_quick(tmp_path, data_root, capsys):
+    out = tmp_path / "report"
+    assert main(["reproduce", "--quick", "--data", str(data_root), "--out", str(out), "--jobs", "2", "--quiet"]) == 0
+    md = (out / "report.md").read_text()
+    assert "## Table II" in md and "## Theorem 1" in md and "Oracle" in md
+    assert (out / "figures" / "timeline.png").stat().st_size > 10_000
+    assert (out / "figures" / "theorem1.png").exists()
+    res = json.loads((out / "results.json").read_text())
+    assert res["table2"]["oracle"]["scripted"]["net_saved_pct"]["mean"] > 30
+    assert (out / "results.csv").read_text().startswith("experiment,robot,user")
+    # a second run finds every cell on disk and recomputes nothing
+    cells = sorted(p.stat().st_mtime_ns for p in (out / "cells").glob("*.json"))
+    assert main(["reproduce", "--quick", "--data", str(data_root), "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.stat().st_mtime_ns for p in (out / "cells").glob("*.json")) == cells
