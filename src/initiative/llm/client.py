@@ -1,0 +1,519 @@
+"""One client for every LLM call of the project: OpenAI-compatible endpoints, checked answers, a disk cache.
+
+Every call goes through :meth:`LLMClient.chat_json` (structured outputs with a JSON schema)
+or :meth:`LLMClient.embed`. A call is answered from the cache when the same request was
+answered before; otherwise it is sent with the official ``openai`` SDK (OpenAI itself, or
+any server that speaks its API: Ollama, vLLM, llama.cpp ``llama-server``), the answer is
+parsed and checked against the schema (and the caller's ``validate``), and retried with
+backoff when the endpoint fails or the answer does not check. When every attempt fails
+the call raises :class:`LLMError` and the caller applies its documented fallback (which
+the caller counts). Accounting for the results file comes from :meth:`LLMClient.stats`.
+
+Two conditions stop a run instead of being absorbed by fallbacks, because every later call
+would fail the same way: the endpoint rejects the credentials or does not know the model
+(HTTP 401/403/404), or several consecutive calls could not reach the endpoint at all.
+Both raise :class:`LLMFatalError`, which is *not* an :class:`LLMError`.
+
+The API key is handed to the SDK and used to redact error messages; it is never put in a
+cache file, in :meth:`stats`, in a log line or in an exception message.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import re
+import threading
+import time
+from collections import Counter
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+from urllib.parse import urlsplit, urlunsplit
+
+import numpy as np
+
+from ..errors import InitiativeError, UsageError
+from .cache import DiskCache, cache_key
+from .validation import SchemaViolation, validate as validate_schema
+
+DEFAULT_MODEL = "gpt-4o-mini"
+DEFAULT_EMBEDDING_MODEL = "text-embedding-3-small"
+OPENAI_DEFAULT_URL = "https://api.openai.com/v1"
+ENV_MODEL = "INITIATIVE_LLM_MODEL"
+ENV_CACHE = "INITIATIVE_LLM_CACHE"
+ENV_CACHE_ONLY = "INITIATIVE_LLM_CACHE_ONLY"
+ENV_TIMEOUT = "INITIATIVE_LLM_TIMEOUT"
+# Placeholder sent to a local server when no key is configured (Ollama, vLLM and llama.cpp ignore it).
+NO_KEY = "no-key-configured"
+EMBED_BATCH = 128
+
+
+class LLMError(InitiativeError):
+    """No usable answer for one call (endpoint failing after retries, answers that never check, cache miss in
+    cache-only mode). Callers catch it and apply their documented, counted fallback."""
+
+
+class LLMCacheMiss(LLMError):
+    """The request is not in the cache and the client may not (or cannot) ask an endpoint."""
+
+
+class LLMFatalError(InitiativeError):
+    """The endpoint cannot be used at all (bad key, unknown model or path, unreachable): the run stops."""
+
+
+class _BadAnswer(Exception):
+    def __init__(self, kind: str, detail: str):
+        super().__init__(detail)
+        self.kind = kind
+
+
+class _Transport(Exception):
+    def __init__(self, kind: str, detail: str, retry_after: float | None = None, retryable: bool = True):
+        super().__init__(detail)
+        self.kind = kind
+        self.retry_after = retry_after
+        self.retryable = retryable
+
+
+def public_endpoint(base_url: str | None) -> str:
+    """The endpoint as it may be written to results: no user:password part, no query string."""
+    if not base_url:
+        return OPENAI_DEFAULT_URL
+    parts = urlsplit(base_url)
+    host = parts.hostname or ""
+    if parts.port:
+        host = f"{host}:{parts.port}"
+    return urlunsplit((parts.scheme, host, parts.path, "", ""))
+
+
+def _counter() -> Counter:
+    return Counter()
+
+
+class LLMClient:
+    """Chat (JSON-schema structured outputs) and embedding calls with retries and an on-disk cache.
+
+    ``endpoint`` is configured by ``base_url`` and/or ``api_key``; with neither, the client can
+    only replay its cache. ``cache_only`` forbids endpoint calls even when one is configured,
+    so a replay can never spend money by accident.
+    """
+
+    def __init__(
+        self,
+        *,
+        model: str = DEFAULT_MODEL,
+        base_url: str | None = None,
+        api_key: str | None = None,
+        cache_dir: str | os.PathLike | None = None,
+        cache_only: bool = False,
+        timeout: float = 60.0,
+        max_retries: int = 4,
+        backoff: float = 1.0,
+        max_consecutive_failures: int = 5,
+        sleep: Callable[[float], None] = time.sleep,
+    ):
+        if timeout <= 0:
+            raise UsageError(f"LLM timeout must be > 0 seconds, got {timeout}")
+        if max_retries < 0:
+            raise UsageError(f"LLM max_retries must be >= 0, got {max_retries}")
+        if cache_only and cache_dir is None:
+            raise UsageError("cache-only mode needs a cache directory (--llm-cache DIR or $INITIATIVE_LLM_CACHE)")
+        self.model = model
+        self.base_url = base_url or None
+        self.has_endpoint = bool(base_url or api_key)
+        self._api_key = api_key or (NO_KEY if base_url else None)
+        self.cache = DiskCache(cache_dir) if cache_dir is not None else None
+        self.cache_only = bool(cache_only)
+        self.timeout = float(timeout)
+        self.max_retries = int(max_retries)
+        self.backoff = float(backoff)
+        self.max_consecutive_failures = int(max_consecutive_failures)
+        self._sleep = sleep
+        self._jitter = random.Random(0)  # timing only; never affects an answer
+        self._sdk_client: Any = None
+        self._lock = threading.Lock()
+        self._consecutive_unreachable = 0
+        self._total: Counter = _counter()
+        self._by_purpose: dict[str, Counter] = {}
+        self._errors: Counter = _counter()
+
+    def __repr__(self) -> str:  # never shows the key
+        return (f"LLMClient(model={self.model!r}, endpoint={self.endpoint!r}, cache={self.cache_dir!r}, "
+                f"cache_only={self.cache_only})")
+
+    def __getstate__(self) -> dict:
+        """Picklable for worker processes, but never with the key: a copy re-reads $OPENAI_API_KEY.
+
+        A copy counts its own calls; merge the copies' :meth:`stats` if you fan out.
+        """
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_api_key", "_sdk_client", "_lock")}
+        key = self._api_key
+        state["_key_source"] = ("none" if key is None else "placeholder" if key == NO_KEY
+                                else "env" if key == os.environ.get("OPENAI_API_KEY") else "explicit")
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        source = state.pop("_key_source", "none")
+        self.__dict__.update(state)
+        self._api_key = {"placeholder": NO_KEY, "env": os.environ.get("OPENAI_API_KEY")}.get(source)
+        self._sdk_client = None
+        self._lock = threading.Lock()
+
+    # -- configuration ---------------------------------------------------------------------
+    @property
+    def endpoint(self) -> str | None:
+        return public_endpoint(self.base_url) if self.has_endpoint else None
+
+    @property
+    def cache_dir(self) -> str | None:
+        return str(self.cache.root) if self.cache is not None else None
+
+    @property
+    def can_call(self) -> bool:
+        return self.has_endpoint and not self.cache_only
+
+    def _sdk(self) -> Any:
+        if self._sdk_client is None:
+            try:
+                import openai
+            except ImportError as exc:  # pragma: no cover - a declared dependency
+                raise LLMFatalError(f"the openai package is needed for LLM calls: {exc}") from None
+            if self._api_key is None:
+                raise LLMFatalError("no API key for the LLM endpoint in this process (set OPENAI_API_KEY)")
+            # The SDK's own retries are off: this client retries itself so that it can count and
+            # also retry answers that fail their schema.
+            self._sdk_client = openai.OpenAI(api_key=self._api_key, base_url=self.base_url, timeout=self.timeout,
+                                             max_retries=0)
+        return self._sdk_client
+
+    def _redact(self, text: str) -> str:
+        key = self._api_key
+        if key and key != NO_KEY:
+            text = text.replace(key, "***")
+        return re.sub(r"\bsk-[A-Za-z0-9_\-*.]{4,}", "sk-***", text)
+
+    # -- accounting ------------------------------------------------------------------------
+    def _count(self, purpose: str, **inc: int) -> None:
+        with self._lock:
+            p = self._by_purpose.setdefault(purpose, _counter())
+            for k, v in inc.items():
+                if v:
+                    p[k] += v
+                    self._total[k] += v
+
+    def _error(self, purpose: str, kind: str) -> None:
+        with self._lock:
+            self._errors[kind] += 1
+            self._by_purpose.setdefault(purpose, _counter())[f"error:{kind}"] += 1
+
+    def stats(self) -> dict:
+        """Per-run accounting for ``results.json``: how many queries, how many went to the endpoint, tokens.
+
+        ``queries`` = ``cache_hits`` + ``cache_misses``; ``calls`` are requests actually sent
+        (retries included), so a run replayed from the cache reports ``calls == 0``.
+        """
+        keys = ("queries", "cache_hits", "cache_misses", "calls", "retries", "failures", "schema_failures",
+                "prompt_tokens", "completion_tokens", "cached_prompt_tokens", "cached_completion_tokens")
+        with self._lock:
+            total = {k: int(self._total[k]) for k in keys}
+            total["request_seconds"] = round(self._total["request_ms"] / 1000.0, 3)
+            by_purpose = {}
+            for name, c in sorted(self._by_purpose.items()):
+                entry = {k: int(c[k]) for k in keys if c[k]}
+                errs = {k.split(":", 1)[1]: int(v) for k, v in c.items() if k.startswith("error:")}
+                if errs:
+                    entry["errors"] = dict(sorted(errs.items()))
+                by_purpose[name] = entry
+            errors = dict(sorted((k, int(v)) for k, v in self._errors.items()))
+        return {
+            "model": self.model,
+            "endpoint": self.endpoint,
+            "cache_dir": self.cache_dir,
+            "cache_only": self.cache_only,
+            **total,
+            "errors": errors,
+            "cache_corrupt": self.cache.corrupt if self.cache else 0,
+            "cache_write_errors": self.cache.write_errors if self.cache else 0,
+            "by_purpose": by_purpose,
+        }
+
+    # -- the retry loop shared by chat and embeddings ---------------------------------------
+    def _miss_error(self, purpose: str, key: str) -> LLMCacheMiss:
+        where = f"in {self.cache_dir}" if self.cache else "(no cache configured)"
+        why = "cache-only mode" if self.cache_only else "no LLM endpoint configured"
+        return LLMCacheMiss(f"{purpose}: request {key[:12]} is not in the LLM cache {where} and {why}; "
+                            "set OPENAI_API_KEY or --llm-base-url to ask an endpoint")
+
+    def _attempts(self, purpose: str, send: Callable[[], Any], check: Callable[[Any], Any]) -> Any:
+        """Send until an answer checks; raise LLMError (or LLMFatalError) when it never does."""
+        last = "no attempt"
+        unreachable = False
+        for attempt in range(self.max_retries + 1):
+            if attempt:
+                self._count(purpose, retries=1)
+            self._count(purpose, calls=1)
+            t0 = time.perf_counter()
+            try:
+                raw = send()
+            except _Transport as exc:
+                self._count(purpose, request_ms=int(1000 * (time.perf_counter() - t0)))
+                self._error(purpose, exc.kind)
+                last = f"{exc.kind}: {self._redact(str(exc))}"
+                if not exc.retryable:
+                    unreachable = False
+                    break
+                unreachable = exc.kind in ("connection", "timeout")
+                if attempt < self.max_retries:
+                    delay = min(self.backoff * (2 ** attempt), 30.0) * (0.5 + 0.5 * self._jitter.random())
+                    if exc.retry_after is not None:
+                        delay = max(delay, min(exc.retry_after, 60.0))
+                    if delay > 0:
+                        self._sleep(delay)
+                continue
+            self._count(purpose, request_ms=int(1000 * (time.perf_counter() - t0)))
+            unreachable = False
+            try:
+                result = check(raw)
+            except _BadAnswer as exc:
+                self._count(purpose, schema_failures=1)
+                self._error(purpose, exc.kind)
+                last = f"{exc.kind}: {self._redact(str(exc))}"
+                continue
+            self._consecutive_unreachable = 0
+            return result
+        self._count(purpose, failures=1)
+        if unreachable:
+            self._consecutive_unreachable += 1
+            if self._consecutive_unreachable >= self.max_consecutive_failures:
+                raise LLMFatalError(f"LLM endpoint {self.endpoint} unreachable: {self._consecutive_unreachable} "
+                                    f"consecutive queries failed after {self.max_retries + 1} attempts each "
+                                    f"(last: {last}); check --llm-base-url / OPENAI_BASE_URL and --llm-timeout")
+        else:
+            self._consecutive_unreachable = 0
+        raise LLMError(f"{purpose}: no valid answer from {self.endpoint} after {self.max_retries + 1} attempt(s) "
+                       f"(last: {last})")
+
+    def _post(self, fn: Callable[[], Any]) -> Any:
+        """Run one SDK request, translating its exceptions into retryable / fatal conditions."""
+        import openai
+
+        try:
+            return fn()
+        except openai.APITimeoutError as exc:
+            raise _Transport("timeout", f"no answer within {self.timeout:g} s") from exc
+        except openai.APIConnectionError as exc:
+            raise _Transport("connection", str(exc) or type(exc).__name__) from exc
+        except openai.APIStatusError as exc:
+            code = exc.status_code
+            msg = self._redact(str(getattr(exc, "message", "") or exc))
+            if code in (401, 403, 404):
+                hint = {401: "check OPENAI_API_KEY", 403: "the key may not use this model",
+                        404: "check the model name and the base URL (it usually ends in /v1)"}[code]
+                raise LLMFatalError(f"LLM endpoint {self.endpoint} answered HTTP {code} for model {self.model!r} "
+                                    f"({hint}): {msg}") from None
+            retry_after = None
+            try:
+                retry_after = float(exc.response.headers.get("retry-after"))
+            except (TypeError, ValueError, AttributeError):
+                pass
+            retryable = code in (408, 409, 429) or code >= 500
+            raise _Transport(f"http_{code}", msg, retry_after, retryable) from exc
+        except openai.APIResponseValidationError as exc:
+            raise _Transport("bad_response", self._redact(str(exc))) from exc
+
+    # -- chat ----------------------------------------------------------------------------
+    def chat_json(self, messages: list[dict], schema: dict, *, temperature: float = 0.0, sample: int = 0,
+                  validate: Callable[[dict], None] | None = None, purpose: str | None = None) -> dict:
+        """Ask for an answer in the JSON format ``schema`` (the whole ``{"name", "strict", "schema"}`` object).
+
+        Sends ``response_format={"type": "json_schema", "json_schema": schema}``; the answer
+        must parse as JSON, satisfy ``schema["schema"]`` and pass ``validate`` (which raises
+        ``ValueError`` for semantic problems). ``sample`` only distinguishes cache entries, so
+        several samples of one prompt at ``temperature > 0`` can be kept. ``purpose`` labels the
+        accounting (default: the schema's name).
+        """
+        if not isinstance(schema, Mapping) or not isinstance(schema.get("schema"), Mapping) or "name" not in schema:
+            raise UsageError("chat_json needs the whole response-format object {'name', 'strict', 'schema'}")
+        purpose = purpose or str(schema["name"])
+        request = {"model": self.model, "messages": list(messages),
+                   "response_format": {"type": "json_schema", "json_schema": dict(schema)},
+                   "temperature": float(temperature)}
+        key = cache_key({"kind": "chat", **request, "sample": int(sample)})
+        self._count(purpose, queries=1)
+
+        def check_content(content: Any) -> dict:
+            if not isinstance(content, str):
+                raise _BadAnswer("empty", "the answer has no text content")
+            try:
+                answer = json.loads(content)
+            except json.JSONDecodeError as exc:
+                raise _BadAnswer("invalid_json", f"answer is not JSON ({exc.msg} at {exc.pos}): {content[:80]!r}")
+            try:
+                validate_schema(answer, schema["schema"])
+            except SchemaViolation as exc:
+                raise _BadAnswer("schema", str(exc))
+            if validate is not None:
+                try:
+                    validate(answer)
+                except ValueError as exc:
+                    raise _BadAnswer("validate", str(exc))
+            return answer
+
+        if self.cache is not None:
+            entry = self.cache.get("chat", key)
+            if entry is not None:
+                try:
+                    answer = check_content(entry.get("content"))
+                except _BadAnswer as exc:
+                    self._error(purpose, f"cache_{exc.kind}")  # an entry that no longer checks is a miss
+                else:
+                    usage = entry.get("usage") or {}
+                    self._count(purpose, cache_hits=1, cached_prompt_tokens=int(usage.get("prompt_tokens") or 0),
+                                cached_completion_tokens=int(usage.get("completion_tokens") or 0))
+                    return answer
+        self._count(purpose, cache_misses=1)
+        if not self.can_call:
+            self._count(purpose, failures=1)
+            raise self._miss_error(purpose, key)
+
+        state: dict[str, Any] = {}
+
+        def send() -> Any:
+            return self._post(lambda: self._sdk().chat.completions.create(**request))
+
+        def check(resp: Any) -> dict:
+            usage = getattr(resp, "usage", None)
+            pt = int(getattr(usage, "prompt_tokens", 0) or 0)
+            ct = int(getattr(usage, "completion_tokens", 0) or 0)
+            self._count(purpose, prompt_tokens=pt, completion_tokens=ct)
+            choices = getattr(resp, "choices", None) or []
+            if not choices:
+                raise _BadAnswer("no_choices", "the answer has no choices")
+            choice = choices[0]
+            message = getattr(choice, "message", None)
+            if getattr(message, "refusal", None):
+                raise _BadAnswer("refusal", f"the model refused: {message.refusal[:80]!r}")
+            if getattr(choice, "finish_reason", None) == "length":
+                raise _BadAnswer("truncated", "the answer was cut off (finish_reason=length)")
+            content = getattr(message, "content", None)
+            answer = check_content(content)
+            state.update(content=content, usage={"prompt_tokens": pt, "completion_tokens": ct},
+                         served_by=getattr(resp, "model", None))
+            return answer
+
+        answer = self._attempts(purpose, send, check)
+        if self.cache is not None:
+            self.cache.put("chat", key, {
+                "kind": "chat", "request": {**request, "sample": int(sample)}, "response": answer,
+                "content": state["content"], "usage": state["usage"], "served_by": state["served_by"],
+                "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            })
+        return answer
+
+    # -- embeddings ----------------------------------------------------------------------
+    def embed(self, texts: Sequence[str], model: str = DEFAULT_EMBEDDING_MODEL) -> np.ndarray:
+        """Embeddings from the endpoint's ``/embeddings`` (float format), cached per text; ``(n, d)`` float32."""
+        texts = [str(t) for t in texts]
+        purpose = f"embeddings:{model}"
+        if not texts:
+            return np.zeros((0, 0), dtype=np.float32)
+        keys = [cache_key({"kind": "embed", "model": model, "input": t}) for t in texts]
+        vectors: dict[str, list[float]] = {}
+        self._count(purpose, queries=len(texts))
+        if self.cache is not None:
+            for k in dict.fromkeys(keys):
+                entry = self.cache.get("embed", k)
+                vec = entry.get("response") if entry else None
+                if isinstance(vec, list) and vec and all(isinstance(x, (int, float)) for x in vec):
+                    vectors[k] = vec
+        hits = sum(1 for k in keys if k in vectors)
+        self._count(purpose, cache_hits=hits, cache_misses=len(keys) - hits)
+        todo = [(k, t) for k, t in dict(zip(keys, texts)).items() if k not in vectors]
+        if todo and not self.can_call:
+            self._count(purpose, failures=1)
+            raise self._miss_error(purpose, todo[0][0])
+        for start in range(0, len(todo), EMBED_BATCH):
+            chunk = todo[start:start + EMBED_BATCH]
+            inputs = [t for _, t in chunk]
+
+            def send(inputs=inputs) -> Any:
+                return self._post(lambda: self._sdk().embeddings.create(model=model, input=inputs,
+                                                                        encoding_format="float"))
+
+            def check(resp: Any, n=len(inputs)) -> list[list[float]]:
+                usage = getattr(resp, "usage", None)
+                self._count(purpose, prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0))
+                data = sorted(getattr(resp, "data", None) or [], key=lambda d: getattr(d, "index", 0))
+                if len(data) != n:
+                    raise _BadAnswer("embedding_count", f"asked for {n} embeddings, got {len(data)}")
+                out = [list(getattr(d, "embedding", None) or []) for d in data]
+                if not out[0] or any(len(v) != len(out[0]) for v in out):
+                    raise _BadAnswer("embedding_shape", "embeddings are empty or of different lengths")
+                return out
+
+            for (k, t), vec in zip(chunk, self._attempts(purpose, send, check)):
+                vec = [float(x) for x in np.asarray(vec, dtype=np.float32)]
+                vectors[k] = vec
+                if self.cache is not None:
+                    self.cache.put("embed", k, {"kind": "embed", "request": {"model": model, "input": t},
+                                                "response": vec})
+        dims = {len(vectors[k]) for k in keys}
+        if len(dims) != 1:
+            raise LLMError(f"{purpose}: cached and new embeddings have different lengths {sorted(dims)}; "
+                           "the cache mixes two models under one name")
+        return np.asarray([vectors[k] for k in keys], dtype=np.float32)
+
+
+# -- configuration from settings / environment ----------------------------------------------
+SETTING_KEYS = ("model", "base_url", "api_key", "cache_dir", "cache_only", "timeout", "max_retries", "backoff",
+                "max_consecutive_failures")
+
+
+def _truthy(value: str | None) -> bool:
+    return (value or "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def default_cache_dir() -> Path:
+    from ..data.paths import cache_dir
+
+    return cache_dir() / "llm"
+
+
+def client_from_settings(settings: Mapping[str, Any] | None = None) -> LLMClient | None:
+    """The run's client from settings (command line), then the environment; None when there is nothing to ask.
+
+    Keys (all optional): ``model`` ($INITIATIVE_LLM_MODEL, default gpt-4o-mini), ``base_url``
+    ($OPENAI_BASE_URL), ``api_key`` ($OPENAI_API_KEY), ``cache_dir`` ($INITIATIVE_LLM_CACHE;
+    with an endpoint and no cache given, the project cache ``~/.cache/initiative/llm``),
+    ``cache_only`` ($INITIATIVE_LLM_CACHE_ONLY), ``timeout`` ($INITIATIVE_LLM_TIMEOUT, 60 s),
+    ``max_retries`` (4), ``backoff`` (1 s, doubled per retry). Returns None when there is
+    neither an endpoint (a key or a base URL) nor an explicitly given cache to replay.
+    """
+    s = {k: v for k, v in dict(settings or {}).items() if v is not None}
+    unknown = sorted(set(s) - set(SETTING_KEYS))
+    if unknown:
+        raise UsageError(f"unknown LLM setting(s) {unknown} (known: {', '.join(SETTING_KEYS)})")
+    env = os.environ
+    model = s.get("model") or env.get(ENV_MODEL) or DEFAULT_MODEL
+    base_url = s.get("base_url") or env.get("OPENAI_BASE_URL") or None
+    api_key = s.get("api_key") or env.get("OPENAI_API_KEY") or None
+    cache_dir = s.get("cache_dir") or env.get(ENV_CACHE) or None
+    cache_only = bool(s.get("cache_only")) or _truthy(env.get(ENV_CACHE_ONLY))
+    try:
+        timeout = float(s.get("timeout") or env.get(ENV_TIMEOUT) or 60.0)
+        max_retries = int(s.get("max_retries", 4))
+        backoff = float(s.get("backoff", 1.0))
+        max_fail = int(s.get("max_consecutive_failures", 5))
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"bad LLM setting: {exc}") from None
+    has_endpoint = bool(base_url or api_key)
+    if not has_endpoint and cache_dir is None:
+        if cache_only:
+            raise UsageError("--llm-cache-only needs a cache directory (--llm-cache DIR or $INITIATIVE_LLM_CACHE)")
+        return None
+    if cache_dir is None:
+        cache_dir = default_cache_dir()
+    return LLMClient(model=model, base_url=base_url, api_key=api_key, cache_dir=cache_dir, cache_only=cache_only,
+                     timeout=timeout, max_retries=max_retries, backoff=backoff, max_consecutive_failures=max_fail)
