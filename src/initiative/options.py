@@ -1,0 +1,45 @@
+"""Typed option dataclasses from ``--robot-opt`` / ``--user-opt`` dictionaries (values already read as YAML)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Mapping, TypeVar
+
+from .errors import UsageError
+
+T = TypeVar("T")
+
+
+def config_from_options(cls: type[T], options: Mapping[str, Any] | None, what: str) -> T:
+    """Build ``cls`` (a dataclass with defaults) from ``options``; unknown keys and wrong types are UsageErrors.
+
+    The expected type of a field is the type of its default: an int is accepted for a
+    float, a list for a tuple, nothing else is converted.
+    """
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    values: dict[str, Any] = {}
+    for key, value in dict(options or {}).items():
+        if key not in fields:
+            raise UsageError(f"unknown {what} option {key!r} (known: {', '.join(sorted(fields))})")
+        f = fields[key]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, float):
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            value = float(value) if ok else value
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(default, tuple):
+            if isinstance(value, str):
+                value = tuple(v.strip() for v in value.split(",") if v.strip())
+            ok = isinstance(value, (list, tuple))
+            value = tuple(value) if ok else value
+        elif isinstance(default, str):
+            ok = isinstance(value, str)
+        else:
+            ok = True
+        if not ok:
+            raise UsageError(f"{what} option {key}={value!r}: expected {type(default).__name__}")
+        values[key] = value
+    return cls(**values)
