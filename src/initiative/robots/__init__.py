@@ -12,6 +12,7 @@ from .base import BaseRobot, Robot, RobotContext
 ROBOTS: dict[str, str] = {
     "nothing": "initiative.robots.nothing:make",
     "oracle": "initiative.robots.oracle:make",
+    "plain-llm": "initiative.robots.plain_llm:make",
 }
 ALIASES = {"do-nothing": "nothing", "none": "nothing"}
 # Robots that need the baseline plan (privileged information), i.e. the Oracle.
