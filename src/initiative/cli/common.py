@@ -33,6 +33,38 @@ def loop_config(args: argparse.Namespace) -> LoopConfig:
                       window=args.window, seed=args.seed)
 
 
+def add_llm_options(p: argparse.ArgumentParser) -> None:
+    """LLM endpoint and cache; each overrides its environment variable. The API key only comes from the
+    environment ($OPENAI_API_KEY), so it never lands in shell history, process lists or results."""
+    g = p.add_argument_group("LLM (for --user llm, --robot plain-llm and LLM-based methods)")
+    g.add_argument("--llm-model", metavar="NAME", help="chat model (default $INITIATIVE_LLM_MODEL, else gpt-4o-mini)")
+    g.add_argument("--llm-base-url", metavar="URL",
+                   help="OpenAI-compatible endpoint, e.g. http://localhost:11434/v1 for Ollama "
+                   "(default $OPENAI_BASE_URL, else OpenAI when $OPENAI_API_KEY is set)")
+    g.add_argument("--llm-cache", metavar="DIR",
+                   help="answer cache (default $INITIATIVE_LLM_CACHE, else ~/.cache/initiative/llm when an "
+                   "endpoint is configured)")
+    g.add_argument("--llm-cache-only", action="store_true",
+                   help="answer only from the cache; a miss is an error (replays cost nothing)")
+    g.add_argument("--llm-timeout", type=float, metavar="SECONDS",
+                   help="per-request timeout (default $INITIATIVE_LLM_TIMEOUT, else 60)")
+
+
+def llm_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The LLM settings given on the command line (the client fills the rest from the environment)."""
+    out: dict[str, Any] = {}
+    for key, attr in (("model", "llm_model"), ("base_url", "llm_base_url"), ("cache_dir", "llm_cache"),
+                      ("timeout", "llm_timeout")):
+        value = getattr(args, attr, None)
+        if value is not None:
+            out[key] = value
+    if getattr(args, "llm_cache_only", False):
+        out["cache_only"] = True
+    if "timeout" in out and out["timeout"] <= 0:
+        raise UsageError("--llm-timeout must be > 0")
+    return out
+
+
 def parse_kv(items: Sequence[str] | None, flag: str) -> dict[str, Any]:
     """``["c_thresh=0.2", "curator=label"]`` -> ``{"c_thresh": 0.2, "curator": "label"}`` (values read as YAML)."""
     out: dict[str, Any] = {}

@@ -6,7 +6,7 @@ import argparse
 
 from ..experiments.runner import RunSpec, run, write_results
 from ..experiments.tables import run_table
-from .common import add_data_option, add_loop_options, loop_config, parse_kv
+from .common import add_data_option, add_llm_options, add_loop_options, llm_settings, loop_config, parse_kv
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--days", type=int, metavar="N", help="only the first N days of each household (quick runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_loop_options(p)
+    add_llm_options(p)
     p.set_defaults(func=main)
 
 
@@ -39,6 +40,7 @@ def main(args: argparse.Namespace) -> int:
         loop=loop_config(args),
         data=args.data,
         days=args.days,
+        llm=llm_settings(args),
     )
     results = run(spec, progress=not args.quiet)
     out = args.out or f"runs/{results['config']['robot']}-{args.user}".replace(":", "_")
@@ -48,5 +50,14 @@ def main(args: argparse.Namespace) -> int:
     print(f"robot={cfg['robot']}  user={cfg['user']}  evaluated days per household={n_eval}  "
           f"wall={results['wall_seconds']:.1f}s")
     print(run_table(results))
+    decisions = {k: h["user"]["decisions"] for k, h in results["households"].items() if h["user"]["queries"]}
+    if decisions:
+        print("user decisions: " + "  ".join(f"{k}: " + ", ".join(f"{d} {n}" for d, n in v.items())
+                                             for k, v in decisions.items()))
+    if "llm" in results:
+        s = results["llm"]
+        print(f"llm: {s['model']} via {s['endpoint'] or 'cache only'}: {s['queries']} queries, "
+              f"{s['cache_hits']} from cache, {s['calls']} calls, {s['prompt_tokens']}+{s['completion_tokens']} "
+              f"tokens, {s['failures']} failed")
     print(f"results: {path}")
     return 0
