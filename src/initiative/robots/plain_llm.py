@@ -86,7 +86,9 @@ class PlainLLMRobot(BaseRobot):
         for n in info.locations:
             self._locations_by_class.setdefault(info.label(n), []).append(n)
         self.schema = schemas.predict_relocations(sorted(self._objects_by_class), sorted(self._locations_by_class))
-        self._past: deque[tuple[Event, ...]] = deque(maxlen=self.config.history_days or None)
+        # past days as finished text blocks: they never change, and a replay from the cache would
+        # otherwise spend its time formatting the same ~1000 lines at every tick
+        self._past: deque[str] = deque(maxlen=self.config.history_days or None)
         self._placed: dict[int, Counter] = {}  # obj -> Counter(node): where the person put it
         self._used: Counter = Counter()  # node -> times the person put anything there
         self.stats: Counter = Counter()
@@ -100,7 +102,7 @@ class PlainLLMRobot(BaseRobot):
 
     def end_of_day(self, log: DayLog) -> None:
         if self.config.history_days:
-            self._past.append(tuple(log.events))
+            self._past.append("\n".join(self._lines(log.events) or ["(no moves)"]))
 
     # -- the prompt ----------------------------------------------------------------------
     def _lines(self, events: Sequence[Event]) -> list[str]:
@@ -116,8 +118,8 @@ class PlainLLMRobot(BaseRobot):
         n = len(self._past)
         parts = [INTRO, "", f"## Past {n} day{'' if n == 1 else 's'} of observations (learn the person's routine "
                             "from these)"]
-        for i, events in enumerate(self._past):
-            parts += [f"### Day -{n - i}", *(self._lines(events) or ["(no moves)"]), ""]
+        for i, block in enumerate(self._past):
+            parts += [f"### Day -{n - i}", block, ""]
         if not n:
             parts += ["(none yet)", ""]
         parts += [f"## Today so far (incomplete; current time is {hhmm(t)})", *(self._lines(today) or ["(nothing yet)"]),
