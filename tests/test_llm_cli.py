@@ -92,3 +92,27 @@ def test_plain_llm_with_the_llm_user_end_to_end_then_from_the_cache(data_root, t
     written = [p.read_text() for p in (tmp_path / "1", tmp_path / "2", tmp_path / "3") for p in p.rglob("*.json")]
     written += [p.read_text() for p in cache.rglob("*.json")]
     assert len(written) > 100 and not any(KEY in w or "SECRET" in w for w in written)
+
+
+def test_llm_check_and_cache_summary(tmp_path, capsys, monkeypatch):
+    with FakeOpenAI() as srv:
+        srv.decision = "redirect"
+        rc = main(["llm", "check", "--llm-base-url", srv.base_url, "--llm-model", "fake-model",
+                   "--llm-cache", str(tmp_path / "c")])
+        out = capsys.readouterr().out
+        assert rc == 0 and "valid structured output" in out and '"redirect"' in out
+        assert not list((tmp_path / "c").rglob("*.json"))  # a check bypasses the cache
+        srv.chat = lambda body: "not json"
+        rc = main(["llm", "check", "--llm-base-url", srv.base_url])
+        assert rc == 2 and "FAILED" in capsys.readouterr().out
+    assert main(["llm", "check"]) == 2 and "no LLM endpoint" in capsys.readouterr().err
+    from initiative.llm import LLMClient, schemas
+
+    with FakeOpenAI() as srv:
+        c = LLMClient(model="m1", base_url=srv.base_url, cache_dir=tmp_path / "c")
+        for i in range(3):
+            c.chat_json([{"role": "user", "content": str(i)}], schemas.HUMAN_DECISION)
+        c.embed(["a", "b"])
+    assert main(["llm", "cache", str(tmp_path / "c")]) == 0
+    out = capsys.readouterr().out
+    assert "5 entries" in out and "human_decision_observe_redirect" in out and "embeddings" in out

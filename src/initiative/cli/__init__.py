@@ -15,6 +15,7 @@ COMMANDS = [
     "initiative.cli.run",
     "initiative.cli.data",
     "initiative.cli.info",
+    "initiative.cli.llm",
 ]
 
 
