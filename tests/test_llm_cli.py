@@ -116,3 +116,17 @@ def test_llm_check_and_cache_summary(tmp_path, capsys, monkeypatch):
     assert main(["llm", "cache", str(tmp_path / "c")]) == 0
     out = capsys.readouterr().out
     assert "5 entries" in out and "human_decision_observe_redirect" in out and "embeddings" in out
+
+
+def test_results_never_record_credentials_of_the_endpoint(data_root, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("OPENAI_API_KEY", KEY)
+    with FakeOpenAI() as srv:
+        url = srv.base_url.replace("http://", "http://user:SECRETPW@") + "?token=SECRETQ"
+        rc, out, err = run_cli(capsys, "--robot", "oracle", "--user", "adaptive", "--households", "A", "--days", "6",
+                               "--data", str(data_root), "--llm-base-url", url, "--llm-cache", str(tmp_path / "c"),
+                               "--out", str(tmp_path / "r"))
+    text = (tmp_path / "r" / "results.json").read_text()
+    assert rc == 0, err
+    assert "SECRET" not in text and srv.base_url in text
+    res = json.loads(text)
+    assert res["llm"]["queries"] == 0 and "llm:" not in out  # a client that was never asked is not reported

@@ -54,7 +54,7 @@ def main(args: argparse.Namespace) -> int:
     if decisions:
         print("user decisions: " + "  ".join(f"{k}: " + ", ".join(f"{d} {n}" for d, n in v.items())
                                              for k, v in decisions.items()))
-    if "llm" in results:
+    if results.get("llm", {}).get("queries"):
         s = results["llm"]
         print(f"llm: {s['model']} via {s['endpoint'] or 'cache only'}: {s['queries']} queries, "
               f"{s['cache_hits']} from cache, {s['calls']} calls, {s['prompt_tokens']}+{s['completion_tokens']} "

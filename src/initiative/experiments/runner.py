@@ -78,8 +78,21 @@ class RunSpec:
             "loop": self.loop.to_dict(),
             "days": self.days,
             "data": str(root),
-            "llm": {k: v for k, v in self.llm.items() if k not in ("api_key",)},
+            "llm": public_llm_settings(self.llm),
         }
+
+
+def public_llm_settings(settings: dict[str, Any]) -> dict[str, Any]:
+    """LLM settings as they may be written to results: no API key, no credentials or query in the URL."""
+    out = {k: v for k, v in settings.items() if k not in ("api_key",)}
+    if out.get("base_url"):
+        try:
+            from ..llm import public_endpoint
+        except ImportError:  # pragma: no cover - the LLM layer is part of the package
+            out["base_url"] = "<set>"
+        else:
+            out["base_url"] = public_endpoint(out["base_url"])
+    return out
 
 
 def make_llm_client(settings: dict[str, Any]) -> Any:
