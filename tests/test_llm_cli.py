@@ -21,7 +21,7 @@ def run_cli(capsys, *args):
 def test_oracle_and_do_nothing_with_the_adaptive_user_run_offline(data_root, tmp_path, capsys):
     rc, out, _ = run_cli(capsys, "--robot", "oracle", "--user", "adaptive", "--households", "A,B,C",
                          "--data", str(data_root), "--out", str(tmp_path / "o"))
-    assert rc == 0 and "user decisions:" in out and "redirect" in out
+    assert rc == 0 and "user decisions: A: 1013 queries (allow 346, redirect 667)" in out
     res = json.loads((tmp_path / "o" / "results.json").read_text())
     assert "llm" not in res  # nothing configured, nothing asked
     for key in "ABC":
@@ -32,7 +32,7 @@ def test_oracle_and_do_nothing_with_the_adaptive_user_run_offline(data_root, tmp
     rc, out, _ = run_cli(capsys, "--robot", "nothing", "--user", "adaptive", "--user-opt", "noise=0.2",
                          "--data", str(data_root), "--out", str(tmp_path / "n"))
     res = json.loads((tmp_path / "n" / "results.json").read_text())
-    assert rc == 0 and res["summary"]["net_saved_pct"]["mean"] == 0.0
+    assert rc == 0 and res["summary"]["net_saved_pct"]["mean"] == 0.0 and "A: 0 queries;" in out
     assert all(h["user"]["queries"] == 0 for h in res["households"].values())
 
 

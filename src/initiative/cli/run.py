@@ -50,10 +50,13 @@ def main(args: argparse.Namespace) -> int:
     print(f"robot={cfg['robot']}  user={cfg['user']}  evaluated days per household={n_eval}  "
           f"wall={results['wall_seconds']:.1f}s")
     print(run_table(results))
-    decisions = {k: h["user"]["decisions"] for k, h in results["households"].items() if h["user"]["queries"]}
-    if decisions:
-        print("user decisions: " + "  ".join(f"{k}: " + ", ".join(f"{d} {n}" for d, n in v.items())
-                                             for k, v in decisions.items()))
+    if cfg["user"] != "scripted":
+        parts = []
+        for k, h in results["households"].items():
+            u = h["user"]
+            detail = ", ".join(f"{d} {n}" for d, n in u["decisions"].items())
+            parts.append(f"{k}: {u['queries']} queries" + (f" ({detail})" if detail else ""))
+        print("user decisions: " + "; ".join(parts))
     if results.get("llm", {}).get("queries"):
         s = results["llm"]
         print(f"llm: {s['model']} via {s['endpoint'] or 'cache only'}: {s['queries']} queries, "
