@@ -17,6 +17,7 @@ COMMANDS = [
     "initiative.cli.sweep",
     "initiative.cli.data",
     "initiative.cli.info",
+    "initiative.cli.llm",
 ]
 
 
