@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..experiments.reproduce import ReproduceOptions, reproduce
-from .common import add_data_option
+from .common import add_data_option, add_llm_options, llm_settings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--timeline-day", type=int, help="day index drawn in the timeline figure (default 65 = test/000)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_data_option(p)
+    add_llm_options(p)
     p.set_defaults(func=main)
 
 
@@ -36,7 +37,7 @@ def main(args: argparse.Namespace) -> int:
     opts = ReproduceOptions(out=Path(args.out), data=args.data, quick=args.quick, jobs=args.jobs,
                             backend=args.backend, ray_address=args.ray_address, households=args.households,
                             days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
-                            llm=getattr(args, "llm_settings", None) or {})
+                            llm=llm_settings(args))
     rep = reproduce(opts)
     print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
     return 0

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..data.paths import resolve_data_root
 from ..experiments.sweep import SweepConfig, group_results, run_cells, write_summary
-from .common import add_data_option
+from .common import add_data_option, add_llm_options, llm_settings
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,11 +29,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "without it Ray starts locally")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_data_option(p)
+    add_llm_options(p)
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     cfg = SweepConfig.from_file(args.config)
+    cfg.llm = {**llm_settings(args), **cfg.llm}
     root = resolve_data_root(args.data).resolve()
     out = Path(args.out or f"sweeps/{cfg.name}")
     cells = cfg.cells(str(root))
