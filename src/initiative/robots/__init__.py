@@ -12,6 +12,7 @@ from .base import BaseRobot, Robot, RobotContext
 ROBOTS: dict[str, str] = {
     "nothing": "initiative.robots.nothing:make",
     "oracle": "initiative.robots.oracle:make",
+    "plain-llm": "initiative.robots.plain_llm:make",
     "markov": "initiative.robots.simple:make_markov",
     "fremen": "initiative.robots.simple:make_fremen",
     "slatepro": "initiative.robots.slatepro:make",

@@ -24,13 +24,13 @@ relocated within ``horizon`` ticks with confidence above ``threshold`` is moved 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
 from ..data.model import HouseholdInfo, Move
-from ..errors import UsageError
+from ..options import config_from_options
 from ..sim.events import DayLog, Event, View
 from .base import BaseRobot, RobotContext
 
@@ -161,32 +161,9 @@ class TraceBuilder:
 
 
 def parse_options(cls: type, options: Mapping[str, Any], robot: str) -> Any:
-    """Build the robot's typed config from ``--robot-opt`` values; unknown keys are a UsageError."""
-    known = {f.name: f for f in fields(cls)}
-    bad = [k for k in options if k not in known]
-    if bad:
-        raise UsageError(f"robot {robot!r} has no option {bad[0]!r} (options: {', '.join(sorted(known))})")
-    values = {}
-    for k, v in options.items():
-        default = known[k].default
-        try:
-            if isinstance(default, bool):
-                if isinstance(v, str):
-                    v = v.strip().lower() in ("1", "true", "yes", "on")
-                values[k] = bool(v)
-            elif isinstance(default, int) and not isinstance(default, bool) and v is not None:
-                if isinstance(v, float) and not v.is_integer():
-                    raise ValueError(v)
-                values[k] = int(v)
-            elif isinstance(default, float) and v is not None:
-                values[k] = float(v)
-            elif isinstance(default, tuple) and v is not None:
-                values[k] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
-            else:
-                values[k] = v
-        except (TypeError, ValueError):
-            raise UsageError(f"robot {robot!r}: option {k}={v!r} is not a valid {type(default).__name__}") from None
-    cfg = cls(**values)
+    """The robot's typed config from ``--robot-opt`` values (unknown keys and wrong types are
+    UsageErrors, see :func:`initiative.options.config_from_options`), then its own ``check()``."""
+    cfg = config_from_options(cls, options, f"robot {robot!r}")
     check = getattr(cfg, "check", None)
     if callable(check):
         check()
