@@ -214,3 +214,18 @@ def test_act_rule_and_safeguards(periodic, monkeypatch):
     cur[objs.index(mug)] = bowl
     moves = robot.act(view.t, view)
     assert (bowl, mug) not in [(m.obj, m.dst) for m in moves]
+
+
+def test_faithful_options_run(periodic):
+    """The switches back to SLaTe-PRO's own choices (transformer set encoder, every node a candidate,
+    its early-stopping score) train and predict."""
+    robot = make("slatepro", periodic, encoder="transformer", candidates="all", es_metric="moved_accuracy",
+                 max_epochs=1, batch_days=4)
+    feed_training_days(robot, periodic, periodic.days[:3])
+    assert robot.train_pending()
+    assert robot.report()["candidates"] == 3 * (len(periodic.nodes) - 2)
+    world = World(periodic)
+    robot.start_day(7, world.arrangement)
+    robot.observe(periodic.day_start, ())
+    view = View(periodic.day_start + 10, 7, world.arrangement, periodic.info, ())
+    assert robot.predict(view.t, view, 3).parent.shape == (3, 3)

@@ -9,7 +9,7 @@ from initiative.data.model import Move
 from initiative.data.toy import node_id, periodic_household
 from initiative.experiments.offline import (OfflineSpec, evaluate_household, event_counts, prf, window_counts,
                                             window_scores)
-from initiative.robots.base import BaseRobot, RobotContext
+from initiative.robots.base import BaseRobot
 from initiative.robots.predict import Rollout, TraceBuilder
 from initiative.sim.events import Event
 
@@ -167,3 +167,26 @@ def test_no_robot_move_is_applied_offline():
     col = TraceBuilder(h.info).index[bowl]
     recorded = [h.initial_arrangement[bowl]] + truth.parents[:-1, col].tolist()  # where it is before each tick
     assert seen == recorded
+
+
+def test_a_malformed_rollout_is_a_clear_error():
+    from initiative.errors import InitiativeError
+
+    h = periodic_household(4, test_days=1)
+
+    class Short(PerfectForecaster):
+        def predict(self, t, view, horizon):
+            r = super().predict(t, view, horizon)
+            return Rollout(t, 10, r.objects, r.current, r.parent[:1], r.confidence[:1])
+
+    with pytest.raises(InitiativeError, match="1 steps"):
+        evaluate_household(OfflineSpec(robot="short"), h, factory=lambda ctx: Short(ctx, h))
+
+    class Shuffled(PerfectForecaster):
+        def predict(self, t, view, horizon):
+            r = super().predict(t, view, horizon)
+            rev = slice(None, None, -1)
+            return Rollout(t, 10, r.objects[rev], r.current[rev], r.parent[:, rev], r.confidence[:, rev])
+
+    res = evaluate_household(OfflineSpec(robot="shuffled"), h, factory=lambda ctx: Shuffled(ctx, h))
+    assert res["offline"]["window_f1"] == [1.0] * 6  # reordered to the household's object order

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..data.model import Day, Household, Move
 from ..data.paths import load_households, parse_households, resolve_data_root
-from ..errors import UsageError
+from ..errors import InitiativeError, UsageError
 from ..robots import PRIVILEGED, RobotContext, canonical, make_robot, robot_factory
 from ..robots.predict import Rollout, TraceBuilder, supports_prediction
 from ..sim.events import USER, DayLog, Event, View
@@ -182,6 +182,25 @@ def variant_name(spec: OfflineSpec) -> str:
     return f"{name}+activity(privileged)" if spec.privileged_activity else name
 
 
+def _checked(roll: Any, objects: Sequence[int], horizon: int, robot: Any, t: int) -> Rollout:
+    """A robot's rollout in the household's object order, or a clear error naming what is wrong."""
+    who = f"robot {getattr(robot, 'name', type(robot).__name__)!r}: predict(t={t})"
+    if not isinstance(roll, Rollout):
+        raise InitiativeError(f"{who} returned {type(roll).__name__}, not a Rollout")
+    if roll.parent.shape[0] < horizon or roll.parent.shape != roll.confidence.shape:
+        raise InitiativeError(f"{who} returned {roll.parent.shape[0]} steps with confidence of shape "
+                              f"{roll.confidence.shape}; {horizon} steps were asked for")
+    if tuple(roll.objects) != tuple(objects):
+        pos = {o: i for i, o in enumerate(roll.objects)}
+        missing = [o for o in objects if o not in pos]
+        if missing:
+            raise InitiativeError(f"{who} has no prediction for movable object(s) {missing[:5]}")
+        order = np.array([pos[o] for o in objects])
+        roll = Rollout(roll.t, roll.dt, tuple(objects), np.asarray(roll.current)[order], roll.parent[:, order],
+                       roll.confidence[:, order])
+    return roll
+
+
 def _replay_day(robot: Any, household: Household, day: Day, world: World, act: bool, retrain_due: bool,
                 horizon: int, privileged: bool) -> dict:
     world.reset()
@@ -204,7 +223,7 @@ def _replay_day(robot: Any, household: Household, day: Day, world: World, act: b
         if act:
             view = View(t, day.index, world.arrangement, info, tuple(events))
             if predictor:
-                rollouts[t] = robot.predict(t, view, horizon)
+                rollouts[t] = _checked(robot.predict(t, view, horizon), info.objects, horizon, robot, t)
             for m in robot.act(t, view) or ():
                 if world.check_robot_move(m.obj, m.src, m.dst) is None:
                     proposals.append((t, m.obj, m.dst))

@@ -214,6 +214,7 @@ class PredictiveRobot(BaseRobot):
         for o, parent in ctx.household.initial_arrangement.items():
             self._children.setdefault(parent, set()).add(o)
         self._privileged_activity: dict[int, tuple[str, ...]] = {}
+        self._start_state = self.builder.initial.copy()
 
     # -- privileged path (offline evaluation of the activity-input variant only) -----------
     def give_privileged_activity(self, day: int, labels: Sequence[str]) -> None:

@@ -37,7 +37,6 @@ model can predict from the first tick; the inert latent-similarity loss is left 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
