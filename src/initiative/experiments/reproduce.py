@@ -25,7 +25,7 @@ from .runner import code_version, combined_data_version, make_llm_client
 from .sweep import SweepConfig, group_results, run_cells
 from .tables import markdown_table
 
-TABLE2_METHODS = ("slatepro", "streak", "plain-llm", "gap", "oracle", "nothing")
+TABLE2_METHODS = ("slatepro", "streak", "plain-llm", "gap", "markov", "fremen", "oracle", "nothing")
 NEEDS_LLM_ROBOTS = {"plain-llm"}
 C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 METHOD_NAMES = {"slatepro": "SLaTe-PRO", "streak": "STREAK", "plain-llm": "Plain LLM", "gap": "GAP",
@@ -110,7 +110,7 @@ class Plan:
 
 def _order(cells: list[dict]) -> list[dict]:
     """Longest first, so that parallel workers finish together."""
-    cost = {"gap": 0, "slatepro": 1, "streak": 2, "plain-llm": 3}
+    cost = {"slatepro": 0, "gap": 1, "streak": 2, "plain-llm": 3}
     return sorted(cells, key=lambda c: (cost.get(c["robot"], 9), c["user"], c["household"]))
 
 
@@ -142,7 +142,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     rows = {name: group_results([records[c["id"]] for c in cells if c["id"] in records])
             for name, cells in by_exp.items()}
 
-    offline = _offline_table(plan, keys, root, out, log)
+    offline = _offline_table(plan, keys, root, out, jobs, log)
     report = _assemble(plan, rows, offline, households, out, records, by_exp)
     report["wall_seconds"] = time.perf_counter() - t0
     report["wall_seconds_closed_loop"] = wall_cells
@@ -151,26 +151,45 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     return report
 
 
-def _offline_table(plan: Plan, keys, root, out: Path, log) -> dict:
-    """Table I's offline column, from the offline evaluation when this installation has it."""
-    methods = [m for m in ("slatepro", "streak") if m in ROBOTS]
+OFFLINE_METHODS = ("slatepro", "streak", "markov", "fremen")
+
+
+def _offline_one(method: str, household: str, data: str, days: int | None, path: str) -> str:
+    """One (method, household) offline evaluation in a worker process, written to its own file."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    from .offline import evaluate_offline
+
+    r = evaluate_offline(method, households=[household], data=data, progress=False, days=days)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps({k: v for k, v in r.items() if not k.startswith("_")}, default=str))
+    os.replace(tmp, p)
+    return path
+
+
+def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log) -> dict:
+    """Table I's offline column: one resumable offline evaluation per (method, household), in parallel."""
+    methods = [m for m in OFFLINE_METHODS if m in ROBOTS]
     try:
-        from .offline import evaluate_offline  # provided by the offline-evaluation module
+        from .offline import summarize_offline
     except ImportError:
         return {"available": False, "why": "offline evaluation (`initiative evaluate-offline`) is not installed"}
+    import joblib
+
+    todo = [(m, hk, out / "offline" / f"{m}-{hk}.json") for m in methods for hk in keys]
+    missing = [t for t in todo if not t[2].exists()]
+    if missing:
+        log(f"offline evaluation: {len(missing)} (method, household) runs")
+        joblib.Parallel(n_jobs=jobs if len(missing) > 1 else 1)(
+            joblib.delayed(_offline_one)(m, hk, str(root), plan.opts.days, str(p)) for m, hk, p in missing)
     res = {}
     for m in methods:
-        path = out / "offline" / f"{m}.json"
-        if path.exists():
-            res[m] = json.loads(path.read_text())
-            continue
-        log(f"offline evaluation of {m} ...")
-        r = evaluate_offline(m, households=keys, data=str(root), progress=plan.opts.progress,
-                             days=plan.opts.days)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        r = {k: v for k, v in r.items() if not k.startswith("_")}
-        path.write_text(json.dumps(r, indent=1, default=str))
-        res[m] = r
+        per = {hk: json.loads((out / "offline" / f"{m}-{hk}.json").read_text())["households"][hk] for hk in keys}
+        res[m] = {"households": per, "summary": summarize_offline(per)}
     return {"available": True, "results": res}
 
 
