@@ -1,0 +1,195 @@
+"""Every GAP setting in one typed dataclass, with the paper's values as defaults.
+
+The paper's values come from §6 and the appendix "Hyperparameters for Reproducibility";
+the few constants the paper names without a value (the idle-hazard and staleness time
+constants, the beam width, the soft-precedence factor, the acceptance prior) are marked
+``# not given in the paper`` and chosen by reasoning (docs/gap.md explains each).
+
+Options reach the robot as ``--robot-opt key=value`` (values read as YAML) and are
+checked here: an unknown key or a value of the wrong type is a :class:`UsageError`
+naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
+
+from ...errors import UsageError
+
+CURATORS = ("offline", "label", "llm")
+EMBEDDERS = ("auto", "minilm", "openai")
+TRAIN_ON = ("all", "accepted")
+
+
+@dataclass(frozen=True)
+class GapConfig:
+    """GAP's hyperparameters. Field comments give the paper's wording where it has one."""
+
+    # -- G1/G2 grounding ------------------------------------------------------------------
+    curator: str = "offline"  # offline (default, no LLM, no labels) | label (ablation: data-set labels) | llm
+    embedder: str = "auto"  # auto: OpenAI text-embedding-3-small with the LLM curator, else MiniLM
+    openai_embedding_model: str = "text-embedding-3-small"
+    train_on: str = "all"  # all: user and robot moves (paper); accepted: drop robot moves the user rejected
+    # offline curator (not in the paper: it replaces the LLM; docs/gap.md)
+    link_gap: int = 20  # minutes: excursions that start this close may belong to one episode
+    link_affinity: float = 0.5  # and their objects must start together on at least this share of days
+    excursion_gap: int = 120  # minutes without a move of an object end its excursion
+    goal_match: float = 0.4  # least similarity for an episode to reuse a goal
+    goal_merge: float = 0.75  # goals at least this similar are merged
+    # LLM curator
+    llm_max_unassigned: float = 0.2  # share of a day's moves the LLM may leave unassigned
+    llm_temperature: float = 0.0
+
+    # -- A1 task graphs -------------------------------------------------------------------
+    laplace_alpha: float = 0.5  # Laplace smoothing of transition probabilities
+    gamma_grid: tuple[float, ...] = (0.85, 0.90, 0.95, 0.98, 1.0)  # prequential search for γ
+    gamma: float | None = None  # fix γ instead of searching (ablations)
+
+    # -- A2 particle filter ---------------------------------------------------------------
+    n_particles: int = 1000
+    pf_seed: int = 0
+    max_open: int = 3  # MAX_OPEN concurrent open goals per particle
+    cont_hops: int = 4  # CONT_HOPS continuation look-ahead
+    epsilon: float = 0.001  # unclear-action probability
+    robot_advance_p: float = 0.5  # a robot action advances a matching marker with this probability
+    time_prior_std_floor: float = 20.0  # minutes, floor of the opening time prior's std
+    idle_tau: float = 240.0  # minutes, idle hazard exp(-dt |open| / tau)  # not given in the paper
+    stale_minutes: float = 60.0  # minutes, stale closing 1 - exp(-dt / stale)  # not given in the paper
+    end_close_p: float = 0.5  # close a goal when P(end | last node) reaches this  # not given in the paper
+    resample_frac: float = 0.5  # resample when ESS < resample_frac * N
+
+    # -- A3 anticipation transformer ------------------------------------------------------
+    d_model: int = 96
+    n_layers: int = 2
+    n_heads: int = 4
+    d_ff: int = 192
+    name_dim: int = 64  # learned projection of the goal-name embedding
+    dropout: float = 0.2
+    lr: float = 1e-3
+    val_days: int = 7  # validation split (most recent days)
+    patience: int = 50  # early stopping patience, epochs
+    clock_loss_weight: float = 0.5
+    time_periods_h: tuple[float, ...] = (24, 18, 12, 8, 4, 2, 1)
+    max_epochs: int = 300  # cap on epochs per retraining (performance target)  # not given in the paper
+    torch_threads: int = 1
+
+    # -- P1/P2 planner --------------------------------------------------------------------
+    c_thresh: float = 0.1  # candidate confidence threshold
+    beam_depth: int = 3  # task-graph beam look-ahead
+    beam_width: int = 8  # not given in the paper
+    future_horizon: int = 60  # minutes: preparation window for upcoming goals
+    next_goal_conf: float = 0.5  # least probability of the predicted next goal
+    future_discount: float = 1.0  # per further goal in the look-ahead chain
+    future_max_goals: int = 3  # goals chained inside the horizon  # not given in the paper
+    precedence_factor: float = 0.05  # soft factor per unsatisfied same-object prerequisite  # not given
+    lead_init: float = 30.0  # act_window_min: initial per-action lead time, minutes
+    lead_alpha: float = 1.0 / 3.0  # target revert rate of the pinball update
+    lead_step: float = 5.0  # lead_s, minutes per day
+    lead_min: float = 0.0
+    lead_max: float = 120.0
+    accept_gamma: float = 0.9  # daily decay of the acceptance counts
+    accept_prior_success: float = 1.0  # optimistic Laplace prior  # value not given in the paper
+    accept_prior_reject: float = 0.0
+    reject_backoff: float = 0.0  # within-day utility factor per rejection of a placement (0: skip it)
+    reject_window: int = 10  # minutes: a user move of the object this soon after a robot move is a rejection
+    max_moves_per_tick: int | None = None  # default: the loop's cap (8)
+
+    # -- bookkeeping ----------------------------------------------------------------------
+    seed: int | None = None  # torch seed (default: the run's seed)
+
+    def __post_init__(self) -> None:
+        _choice("curator", self.curator, CURATORS)
+        _choice("embedder", self.embedder, EMBEDDERS)
+        _choice("train_on", self.train_on, TRAIN_ON)
+        positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
+                    "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
+                    "max_epochs", "torch_threads")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")
+        unit = ("epsilon", "robot_advance_p", "dropout", "c_thresh", "next_goal_conf", "lead_alpha", "accept_gamma",
+                "precedence_factor", "reject_backoff", "llm_max_unassigned", "link_affinity", "goal_match",
+                "goal_merge", "end_close_p", "resample_frac")
+        for name in unit:
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise UsageError(f"GAP option {name} must be in [0, 1], got {v!r}")
+        if self.d_model % self.n_heads:
+            raise UsageError(f"GAP option d_model ({self.d_model}) must be divisible by n_heads ({self.n_heads})")
+        if not self.gamma_grid or any(not 0.0 < g <= 1.0 for g in self.gamma_grid):
+            raise UsageError(f"GAP option gamma_grid must be values in (0, 1], got {self.gamma_grid!r}")
+        if self.gamma is not None and not 0.0 < self.gamma <= 1.0:
+            raise UsageError(f"GAP option gamma must be in (0, 1], got {self.gamma!r}")
+        if not self.lead_min <= self.lead_init <= self.lead_max:
+            raise UsageError("GAP options need lead_min <= lead_init <= lead_max")
+        if self.laplace_alpha <= 0:
+            raise UsageError("GAP option laplace_alpha must be > 0")
+        if self.accept_prior_success <= 0 or self.accept_prior_reject < 0:
+            raise UsageError("GAP options need accept_prior_success > 0 and accept_prior_reject >= 0")
+
+    @classmethod
+    def from_options(cls, options: Mapping[str, Any] | None) -> "GapConfig":
+        """Build from ``--robot-opt`` values; unknown keys and wrong types raise a UsageError."""
+        options = dict(options or {})
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(k for k in options if k not in known)
+        if unknown:
+            raise UsageError(f"unknown GAP option(s) {', '.join(unknown)} "
+                             f"(known: {', '.join(sorted(known))}; see docs/gap.md)")
+        hints = typing.get_type_hints(cls)
+        values = {k: _coerce(k, v, hints[k]) for k, v in options.items()}
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+
+    def changed(self) -> dict[str, Any]:
+        """The options that differ from the paper's defaults (for reports)."""
+        base = GapConfig()
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(base, f.name)}
+
+
+def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise UsageError(f"GAP option {name} must be one of {', '.join(allowed)}, got {value!r}")
+
+
+def _coerce(name: str, value: Any, hint: Any) -> Any:
+    """Check one option value against its annotation (YAML already gave ints, floats, lists)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(name, value, inner[0])
+    if origin is tuple:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value]
+        if not isinstance(value, (list, tuple)):
+            raise UsageError(f"GAP option {name} expects a list (e.g. {name}=[0.9,1.0]), got {value!r}")
+        return tuple(_coerce(name, v, args[0]) for v in value)
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise UsageError(f"GAP option {name} expects true or false, got {value!r}")
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+            raise UsageError(f"GAP option {name} expects an integer, got {value!r}")
+        return int(value)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise UsageError(f"GAP option {name} expects a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise UsageError(f"GAP option {name} expects a string, got {value!r}")
+        return value
+    return value  # pragma: no cover - every field has one of the types above
+
+
+__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON"]

@@ -1,0 +1,327 @@
+"""A2 online goal inference: a particle filter over task graphs, vectorised with numpy.
+
+Each particle holds up to ``MAX_OPEN`` open goals, for each the last completed step
+(its *marker*), when it opened and when it last advanced, plus the day's goal history.
+All particles live in arrays (``goal[K, N]``, ``marker[K, N]``, ...; slot-major, because
+numpy reduces a short axis slowly), so one observation is a few dozen array operations
+whatever ``N`` is (benchmarks/particle_filter.py).
+
+A **user action** ``(obj, dst)`` is scored by each particle as the sum of three
+possibilities, and the particle then samples one of them:
+
+1. *continue* open goal ``g``: the highest-probability path of at most ``CONT_HOPS`` hops
+   from its marker to the observed node, ``best[g, marker, v]``;
+2. *open* a goal ``g`` not open yet: its time prior at this tick (a Gaussian density of its
+   start times, std floor 20 min, times its daily rate) times ``best[g, START, v]``; a full
+   particle replaces its least recently active goal;
+3. *unclear*: ``ε``.
+
+A goal closes when the step reaches its end (``P(END | v) >= end_close_p``). A **robot
+action** advances a matching marker (the open goal that contains the node and reaches it
+most probably) with probability 0.5 and remembers the node as robot-satisfied; if the
+user then exactly undoes that placement, those particles are down-weighted by
+``ε / (ε + p_node)``. Every tick without a user action, particles decay by the idle hazard
+``exp(-dt |open| / τ)``, and each open goal that did not advance closes as stale with
+probability ``1 - exp(-dt / stale)``. The filter resamples (systematically) when the
+effective sample size drops below ``N / 2``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .taskgraph import TaskGraphs
+
+HISTORY = 32  # goal openings remembered per particle and day
+ROBOT_MARKS = 4  # robot-satisfied nodes remembered per particle (the most recent)
+
+
+@dataclass(frozen=True)
+class OpenGoal:
+    """A (goal, marker) hypothesis with its posterior weight, pooled over particles."""
+
+    goal: int
+    marker: int
+    weight: float
+    last_t: float  # mean time of the last user step in this goal
+    open_t: float
+
+
+class ParticleFilter:
+    def __init__(self, graphs: TaskGraphs, ticks: range, dt: int, n_particles: int = 1000, max_open: int = 3,
+                 epsilon: float = 1e-3, robot_advance_p: float = 0.5, std_floor: float = 20.0,
+                 idle_tau: float = 240.0, stale_minutes: float = 60.0, end_close_p: float = 0.5,
+                 resample_frac: float = 0.5, seed: int = 0):
+        self.g = graphs
+        self.N, self.K = n_particles, max_open
+        self.G = len(graphs.goals)
+        self.eps, self.robot_p = epsilon, robot_advance_p
+        self.dt, self.tau, self.stale = dt, idle_tau, stale_minutes
+        self.end_close_p, self.resample_frac = end_close_p, resample_frac
+        self.t0 = ticks.start
+        self.n_ticks = len(ticks)
+        # An empty slot holds the dummy goal G, whose rows are all zero: no masks on the hot path.
+        G, S, V = self.G, graphs.S, graphs.V
+        self.S = S
+        self.EMPTY = G
+        best = np.zeros((G + 1, S, S))
+        best[:G] = graphs.best
+        self.best_col = np.ascontiguousarray(best.transpose(2, 0, 1).reshape(S, (G + 1) * S))  # [v, g*S + m]
+        self.start_best = np.zeros((G + 1, S))
+        self.start_best[:G] = graphs.best[:, graphs.START, :]
+        self.p_end = np.zeros((G + 1, S))
+        self.p_end[:G] = graphs.P[:, :, graphs.END]
+        self.p_node = np.zeros((G + 1, V))
+        self.p_node[:G] = graphs.p_node
+        self.member = np.zeros((G + 1, V), dtype=bool)
+        self.member[:G] = graphs.count > 0
+        self.end_ok = self.p_end >= end_close_p  # [G + 1, S]: reaching v ends goal g
+        self.prior = np.zeros((G + 1, self.n_ticks))
+        self.prior[:G] = graphs.time_prior(ticks, std_floor, dt)  # [G, T]
+        self.rng = np.random.default_rng(seed)
+        self.stats = {"user_updates": 0, "robot_updates": 0, "undos": 0, "unknown_nodes": 0, "resamples": 0}
+        self.reset()
+
+    # -- state -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Start of a day: no goal open anywhere, equal weights."""
+        N, K = self.N, self.K
+        ix, i32 = np.intp, np.int32  # index arrays are intp: numpy converts any other on every gather
+        self.goal = np.full((K, N), self.EMPTY, dtype=ix)
+        self.marker = np.zeros((K, N), dtype=ix)
+        self.open_t = np.zeros((K, N), dtype=i32)
+        self.last_t = np.zeros((K, N), dtype=i32)
+        self.hslot = np.zeros((K, N), dtype=ix)
+        self.hist_goal = np.full((N, HISTORY), -1, dtype=ix)
+        self.hist_start = np.zeros((N, HISTORY), dtype=i32)
+        self.hist_end = np.zeros((N, HISTORY), dtype=i32)
+        self.hlen = np.zeros(N, dtype=ix)
+        self.rmark_node = np.full((ROBOT_MARKS, N), -1, dtype=ix)  # robot-satisfied nodes (ring buffer)
+        self.rmark_p = np.zeros((ROBOT_MARKS, N))  # their p_node when marked
+        self.rmark_pos = np.zeros(N, dtype=ix)
+        self.logw = np.zeros(N)
+        self._w = np.zeros(N)
+        self._rows = np.arange(N)
+
+    def _tick(self, t: int) -> int:
+        return min(max((t - self.t0) // self.dt, 0), self.n_ticks - 1)
+
+    # -- user actions ----------------------------------------------------------------------
+    def observe_user(self, t: int, obj: int, dst: int) -> bool:
+        """Score and propagate one user move. False when the node is unknown (then only ε explains it)."""
+        v = self.g.node(obj, dst)
+        if v is None:
+            self.stats["unknown_nodes"] += 1
+            return False
+        self.stats["user_updates"] += 1
+        goal, N, S, K = self.goal, self.N, self.S, self.K
+        scores = self.best_col[v].take(goal * S + self.marker)  # [K, N]; empty slots give 0
+        newg = self.prior[:, self._tick(t)] * self.start_best[:, v]  # [G + 1]
+        cum = [scores[0]]  # running sums over slots (numpy reduces a short axis slowly)
+        for k in range(1, K):
+            cum.append(cum[-1] + scores[k])
+        cs = cum[-1]
+        taken = newg.take(goal)
+        ns = newg.sum() - taken[0]  # an open goal cannot open again
+        for k in range(1, K):
+            ns -= taken[k]
+        np.maximum(ns, 0.0, out=ns)
+        tot = cs + ns
+        tot += self.eps
+        self.logw += np.log(tot)
+        u = self.rng.random(N) * tot
+        pick_cont = u < cs
+        pick_new = (u < cs + ns) & ~pick_cont
+        end_ok = self.end_ok[:, v]
+
+        if pick_cont.any():  # continue the sampled open goal
+            slot = (cum[0] <= u).astype(np.intp)
+            for k in range(1, K - 1):
+                slot += cum[k] <= u
+            f = (slot * N + self._rows)[pick_cont]
+            self.marker.reshape(-1)[f] = v
+            self.last_t.reshape(-1)[f] = t
+            done = end_ok.take(goal.take(f))
+            if done.any():
+                self._close(f[done])
+
+        n_new = np.flatnonzero(pick_new)
+        if len(n_new):  # open the sampled goal in a free (or the least recently active) slot
+            gnew = self._sample_new(newg, n_new, u[n_new] - cs[n_new])
+            key = np.where(goal[:, n_new] == self.EMPTY, -1, self.last_t[:, n_new])
+            slot = np.argmin(key, axis=0)
+            f = slot * N + n_new
+            busy = goal.take(f) != self.EMPTY
+            if busy.any():
+                self._close(f[busy])
+            goal.reshape(-1)[f] = gnew
+            self.marker.reshape(-1)[f] = v
+            self.open_t.reshape(-1)[f] = t
+            self.last_t.reshape(-1)[f] = t
+            h = np.minimum(self.hlen[n_new], HISTORY - 1)
+            hf = n_new * HISTORY + h
+            self.hist_goal.reshape(-1)[hf] = gnew
+            self.hist_start.reshape(-1)[hf] = t
+            self.hist_end.reshape(-1)[hf] = t
+            self.hslot.reshape(-1)[f] = h
+            self.hlen[n_new] = h + 1
+            done = end_ok[gnew]
+            if done.any():
+                self._close(f[done])
+        self._normalise()
+        return True
+
+    def _sample_new(self, newg: np.ndarray, rows: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """A goal for each of ``rows``, drawn from ``newg`` without the goals already open there.
+
+        Rejection sampling on the shared distribution (exact: the option itself was chosen
+        with the mass of the allowed goals); the few rows that keep drawing an open goal fall
+        back to an explicit masked draw.
+        """
+        cdf = np.cumsum(newg[: self.G])
+        total = cdf[-1]
+        out = np.empty(len(rows), dtype=np.intp)
+        todo = np.arange(len(rows))
+        draw = np.minimum(np.searchsorted(cdf, self.rng.random(len(rows)) * total, side="right"), self.G - 1)
+        for _ in range(4):
+            open_here = np.zeros(len(todo), dtype=bool)
+            for k in range(self.K):
+                open_here |= self.goal[k, rows[todo]] == draw
+            out[todo[~open_here]] = draw[~open_here]
+            todo = todo[open_here]
+            if not len(todo):
+                return out
+            draw = np.minimum(np.searchsorted(cdf, self.rng.random(len(todo)) * total, side="right"), self.G - 1)
+        for i in todo:  # explicit masked draw
+            p = newg[: self.G].copy()
+            p[[g for g in self.goal[:, rows[i]] if g < self.G]] = 0.0
+            c = np.cumsum(p)
+            out[i] = (min(int(np.searchsorted(c, self.rng.random() * c[-1], side="right")), self.G - 1)
+                      if c[-1] > 0 else int(np.argmax(newg[: self.G])))
+        return out
+
+    def _close(self, flat_slots: np.ndarray) -> None:
+        """Close slots (flat indices into [K, N]), writing the goal's end into the history."""
+        n = flat_slots % self.N
+        self.hist_end.reshape(-1)[n * HISTORY + self.hslot.take(flat_slots)] = self.last_t.take(flat_slots)
+        self.goal.reshape(-1)[flat_slots] = self.EMPTY
+
+    # -- robot actions ---------------------------------------------------------------------
+    def observe_robot(self, t: int, obj: int, dst: int) -> None:
+        """A robot move advances a matching marker with probability ``robot_advance_p``."""
+        v = self.g.node(obj, dst)
+        if v is None:
+            return
+        self.stats["robot_updates"] += 1
+        match = self.member[self.goal, v]  # [K, N]
+        if not match.any():
+            return
+        score = np.where(match, self.best_col[v][self.goal * self.S + self.marker], -1.0)
+        slot = np.argmax(score, axis=0)
+        has = match[slot, self._rows]
+        adv = has & (self.rng.random(self.N) < self.robot_p)
+        n = np.flatnonzero(adv)
+        if len(n):
+            s = slot[n]
+            self.marker[s, n] = v
+            r = self.rmark_pos[n]
+            self.rmark_node[r, n] = v
+            self.rmark_p[r, n] = np.maximum(self.p_node[self.goal[s, n], v], 1e-6)
+            self.rmark_pos[n] = (r + 1) % ROBOT_MARKS
+
+    def observe_undo(self, t: int, obj: int, robot_dst: int) -> None:
+        """The user returned an object the robot had placed: down-weight particles that counted on it."""
+        v = self.g.node(obj, robot_dst)
+        if v is None:
+            return
+        self.stats["undos"] += 1
+        marked = self.rmark_node == v  # [R, N]
+        if marked.any():
+            p = np.where(marked, self.rmark_p, 0.0).max(axis=0)
+            hit = p > 0
+            self.logw[hit] += np.log(self.eps / (self.eps + p[hit]))
+            self.rmark_node[marked] = -1
+            self._normalise()
+
+    # -- time ------------------------------------------------------------------------------
+    def end_tick(self, t: int, user_acted: bool) -> None:
+        """Idle hazard and stale closing, once per tick after its events."""
+        valid = self.goal != self.EMPTY
+        if not valid.any():
+            return
+        if not user_acted:
+            n_open = valid[0].astype(float)
+            for k in range(1, self.K):
+                n_open += valid[k]
+            self.logw -= self.dt / self.tau * n_open
+        idle = valid & (self.last_t < t)
+        p_close = 1.0 - math.exp(-self.dt / self.stale)
+        close = idle & (self.rng.random(idle.shape) < p_close)
+        if close.any():
+            self._close(np.flatnonzero(close))
+        self._normalise()
+
+    # -- weights ---------------------------------------------------------------------------
+    def weights(self) -> np.ndarray:
+        w = np.exp(self.logw - self.logw.max())
+        return w / w.sum()
+
+    def ess(self) -> float:
+        w = self.weights()
+        return float(1.0 / np.sum(w * w))
+
+    def _normalise(self) -> None:
+        self.logw -= self.logw.max()
+        w = np.exp(self.logw, out=self._w)
+        if w.sum() ** 2 < self.resample_frac * self.N * np.dot(w, w):  # ESS < frac * N
+            self.resample()
+
+    def resample(self) -> None:
+        """Systematic resampling; weights become equal."""
+        w = self.weights()
+        pos = (self.rng.random() + np.arange(self.N)) / self.N
+        idx = np.minimum(np.searchsorted(np.cumsum(w), pos), self.N - 1)
+        for name in ("goal", "marker", "open_t", "last_t", "hslot", "rmark_node", "rmark_p"):
+            setattr(self, name, getattr(self, name).take(idx, axis=1))  # stays C-contiguous
+        for name in ("hist_goal", "hist_start", "hist_end", "hlen", "rmark_pos"):
+            setattr(self, name, getattr(self, name).take(idx, axis=0))
+        self.logw = np.zeros(self.N)
+        self.stats["resamples"] += 1
+
+    # -- beliefs for the planner and the transformer ---------------------------------------
+    def open_goals(self, min_weight: float = 0.0) -> list[OpenGoal]:
+        """The posterior over (goal, marker) pairs, pooled over particles, heaviest first."""
+        valid = self.goal != self.EMPTY
+        if not valid.any():
+            return []
+        w = np.broadcast_to(self.weights()[None, :], valid.shape)[valid]
+        key = self.goal[valid] * self.S + self.marker[valid]
+        uk, inv = np.unique(key, return_inverse=True)
+        tot = np.bincount(inv, weights=w)
+        lt = np.bincount(inv, weights=w * self.last_t[valid]) / np.maximum(tot, 1e-300)
+        ot = np.bincount(inv, weights=w * self.open_t[valid]) / np.maximum(tot, 1e-300)
+        order = np.argsort(-tot)
+        return [OpenGoal(int(uk[i] // self.S), int(uk[i] % self.S), float(tot[i]), float(lt[i]), float(ot[i]))
+                for i in order if tot[i] >= min_weight]
+
+    def goal_marginals(self) -> np.ndarray:
+        """P(goal g is open) for every goal."""
+        out = np.zeros(self.G + 1)
+        w = self.weights()
+        for k in range(self.K):
+            np.add.at(out, self.goal[k], w)
+        return np.minimum(out[: self.G], 1.0)
+
+    def map_history(self) -> list[tuple[int, int, int]]:
+        """Today's goals (goal, start, end) of the heaviest particle, in order of start."""
+        n = int(np.argmax(self.logw))
+        k = int(self.hlen[n])
+        hist_end = self.hist_end[n].copy()
+        for s in range(self.K):
+            if self.goal[s, n] != self.EMPTY:
+                hist_end[self.hslot[s, n]] = self.last_t[s, n]
+        out = [(int(self.hist_goal[n, i]), int(self.hist_start[n, i]), int(hist_end[i])) for i in range(k)]
+        return sorted(out, key=lambda x: x[1])
