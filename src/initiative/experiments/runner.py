@@ -24,7 +24,7 @@ from .. import __version__
 from ..data.model import Household
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import aggregate, day_record, summarize
-from ..robots import PRIVILEGED, RobotContext, canonical, make_robot, robot_factory
+from ..robots import RobotContext, canonical, make_robot, needs_privileged, robot_factory
 from ..sim.loop import LoopConfig, run_stream
 from ..sim.users import USERS, make_user
 
@@ -103,7 +103,7 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
         seed=spec.loop.seed,
         loop=spec.loop,
         llm=llm,
-        privileged_days=household.days if name in PRIVILEGED else None,
+        privileged_days=household.days if needs_privileged(name, spec.robot_options) else None,
     )
     robot = make_robot(spec.robot, ctx)
     user_opts = dict(spec.user_options)

@@ -12,10 +12,23 @@ from .base import BaseRobot, Robot, RobotContext
 ROBOTS: dict[str, str] = {
     "nothing": "initiative.robots.nothing:make",
     "oracle": "initiative.robots.oracle:make",
+    "gap": "initiative.robots.gap:make",
 }
 ALIASES = {"do-nothing": "nothing", "none": "nothing"}
 # Robots that need the baseline plan (privileged information), i.e. the Oracle.
 PRIVILEGED = {"oracle"}
+
+
+def needs_privileged(name: str, options: dict | None = None) -> bool:
+    """Whether the runner must hand this robot the recorded days (``RobotContext.privileged_days``).
+
+    Always for the Oracle; for GAP only with ``curator=label``, the ablation that reads the
+    data set's activity labels (an upper bound on grounding; it reads nothing else).
+    """
+    name = canonical(name)
+    if name in PRIVILEGED:
+        return True
+    return name == "gap" and (options or {}).get("curator") == "label"
 
 
 def robot_names() -> list[str]:
@@ -43,4 +56,5 @@ def make_robot(name: str, ctx: RobotContext) -> Robot:
     return robot_factory(name)(ctx)
 
 
-__all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "PRIVILEGED", "make_robot", "robot_factory", "robot_names"]
+__all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "PRIVILEGED", "make_robot", "needs_privileged",
+           "robot_factory", "robot_names"]

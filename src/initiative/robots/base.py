@@ -61,7 +61,12 @@ class Robot(Protocol):
 
 @dataclass
 class RobotContext:
-    """What a robot factory gets. ``privileged_days`` is for the Oracle only: it is the baseline plan."""
+    """What a robot factory gets.
+
+    ``privileged_days`` are the recorded days (baseline plan and activity labels): the runner
+    fills them only where ``robots.needs_privileged`` says so, i.e. for the Oracle and for
+    GAP's label-curator ablation (which reads only the labels).
+    """
 
     household: HouseholdInfo
     options: dict[str, Any] = field(default_factory=dict)

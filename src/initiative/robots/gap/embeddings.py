@@ -91,6 +91,13 @@ def _load_minilm() -> Any:
 
             for noisy in ("sentence_transformers", "transformers"):
                 logging.getLogger(noisy).setLevel(logging.ERROR)
+            try:  # the "Loading weights" progress bar
+                from transformers.utils import logging as hf_logging
+
+                hf_logging.disable_progress_bar()
+                hf_logging.set_verbosity_error()
+            except Exception:  # pragma: no cover - cosmetic only
+                pass
             _minilm_model = gt.load_model(device="cpu")
         return _minilm_model
 

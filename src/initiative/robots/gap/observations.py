@@ -4,18 +4,24 @@ Everything here uses only what a robot may see (DESIGN.md): events with their ac
 order. In particular the fate of a robot placement is *inferred* from the user's next
 move of that object, never read from the ledger:
 
-- ``undone``      the user's next move of the object returns it to where the robot took it from;
-- ``redirected``  the user moved it on within ``reject_window`` minutes, to somewhere the user
-                  never moves it from there on their own;
+- ``undone``      within ``reject_window`` minutes the user returned it to where the robot
+                  took it from;
+- ``built_upon``  otherwise, the user moved it on the way they do themselves (a *habit*: they
+                  have moved this object from that place to that destination after putting it
+                  there themselves), e.g. the remote control back to the TV stand after the
+                  programme;
+- ``redirected``  the user moved it on within ``reject_window`` minutes, to somewhere they never
+                  move it from there on their own;
 - ``corrected``   the same later on;
-- ``built_upon``  the user moved it on the way they do themselves (a *habit*: they have moved
-                  this object from that place to that destination after putting it there
-                  themselves);
-- ``superseded``  the robot moved the object again first;
+- ``continued``   the robot itself moved it on along a habit of the user's (it took the next step);
+- ``superseded``  the robot moved it again otherwise (it changed its mind);
 - ``left``        nobody touched it again that day.
 
-The first three are *rejections* (they shrink the lead time and the acceptance estimate,
-and ``train_on=accepted`` drops them); ``built_upon`` and ``left`` are successes.
+``undone``, ``redirected`` and ``corrected`` are *rejections* (they shrink the lead time and
+the acceptance estimate, and ``train_on=accepted`` drops them); ``built_upon`` and ``left``
+are successes; ``superseded`` shrinks the lead time (paper); ``continued`` counts as neither,
+since the robot cannot see whether the user used the object in between (a skipped move
+leaves no event).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ REDIRECTED = "redirected"
 CORRECTED = "corrected"
 BUILT_UPON = "built_upon"
 SUPERSEDED = "superseded"
+CONTINUED = "continued"
 LEFT = "left"
 REJECTIONS = frozenset({UNDONE, REDIRECTED, CORRECTED})
 SUCCESSES = frozenset({BUILT_UPON, LEFT})
@@ -112,7 +119,8 @@ class PlacementTracker:
         out = []
         prev = self.pending.pop(e.obj, None)
         if prev is not None:
-            prev.fate, prev.answered_at = SUPERSEDED, e.t
+            prev.fate = CONTINUED if self.habits.has(e.obj, e.src, e.dst) else SUPERSEDED
+            prev.answered_at = e.t
             self.settled.append(prev)
             out.append(prev)
         self.pending[e.obj] = Placement(e.t, e.obj, e.src, e.dst, tag, index=index)
@@ -122,11 +130,12 @@ class PlacementTracker:
         p = self.pending.pop(e.obj, None)
         if p is None:
             return None
-        if e.dst == p.src:
+        quick = e.t - p.t <= self.reject_window
+        if e.dst == p.src and quick:
             p.fate = UNDONE
         elif self.habits.has(e.obj, e.src, e.dst):
             p.fate = BUILT_UPON
-        elif e.t - p.t <= self.reject_window:
+        elif quick:
             p.fate = REDIRECTED
         else:
             p.fate = CORRECTED
@@ -186,5 +195,5 @@ def accepted_only(day: ObservedDay, fates: Sequence[Placement]) -> ObservedDay:
 
 
 __all__ = ["ObservedDay", "Habits", "Placement", "PlacementTracker", "placements", "accepted_only",
-           "UNDONE", "REDIRECTED", "CORRECTED", "BUILT_UPON", "SUPERSEDED", "LEFT", "REJECTIONS", "SUCCESSES",
+           "UNDONE", "REDIRECTED", "CORRECTED", "BUILT_UPON", "SUPERSEDED", "CONTINUED", "LEFT", "REJECTIONS", "SUCCESSES",
            "USER", "ROBOT"]

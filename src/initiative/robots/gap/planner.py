@@ -1,0 +1,281 @@
+"""P1/P2 planning: candidate placements from the current and upcoming goals, and which to make now.
+
+**Candidates (P2).** From the *current goal*: for every (goal, marker) hypothesis of the
+particle filter, a beam search of ``beam_depth`` (3) steps over the goal's task graph from
+the marker; a node reached with path probability ``p`` gets confidence ``w * p`` (``w``:
+the hypothesis' posterior weight; summed over hypotheses), and an expected time anchored at
+the last observed user action of that goal plus the node's mean offset after the marker's.
+Nodes already performed today since that goal opened are not proposed again. From
+*upcoming goals*: every node of a goal the transformer expects within the 60-minute
+horizon, with confidence ``P(goal) * P(node in goal)`` and expected time ``start + offset``.
+Candidates below ``c_thresh`` are dropped; each keeps its source as its tag
+(``current`` / ``future``).
+
+**Selection (P1).** A candidate's utility is its confidence times
+
+- the *soft precedence factor*: ``precedence_factor`` for every unsatisfied same-object
+  prerequisite on its path (a prerequisite is satisfied when the object is at its
+  destination, or at the destination of a later one); a move the user has never made from
+  where the object is now counts as one unsatisfied prerequisite;
+- the *acceptance estimate* of the (object, destination) pair (optimistic Laplace prior,
+  counts decayed by ``accept_gamma`` every day) and a within-day backoff
+  ``reject_backoff ** rejections_today`` (0: a rejected placement is not repeated that day);
+
+and it is made only when its expected time is at most the pair's *lead time* ahead. The
+lead time starts at 30 min and moves once a day by the pinball rule toward a revert rate of
+1/3: ``+step * 1/3`` per success, ``-step * 2/3`` per revert or supersede, clamped to
+[0, 120]. At most ``max_moves_per_tick`` moves, one per object, best utility first.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ...data.model import HOME_ID, HouseholdInfo
+from .anticipation import FutureGoal
+from .config import GapConfig
+from .observations import REJECTIONS, SUCCESSES, SUPERSEDED, Placement
+from .particle_filter import OpenGoal
+from .taskgraph import TaskGraphs
+
+CURRENT = "current"
+FUTURE = "future"
+Pair = tuple[int, int]  # (object, destination)
+
+
+@dataclass
+class Candidate:
+    obj: int
+    dst: int
+    time: float  # expected time of the user's move
+    conf: float
+    source: str  # CURRENT or FUTURE
+    goal: int
+    prereqs: tuple[int, ...] = ()  # same-object destinations that come first on the path, in order
+    utility: float = 0.0
+    node: int = -1
+
+
+class LeadTimes:
+    """Per-action lead time (minutes ahead of the expected time a move may be made)."""
+
+    def __init__(self, init: float, alpha: float, step: float, lo: float, hi: float):
+        self.init, self.alpha, self.step, self.lo, self.hi = init, alpha, step, lo, hi
+        self.lead: dict[Pair, float] = {}
+        self.updates = 0
+
+    def get(self, pair: Pair) -> float:
+        return self.lead.get(pair, self.init)
+
+    def update_day(self, placements: Iterable[Placement]) -> None:
+        """The daily pinball update from the day's robot placements."""
+        delta: dict[Pair, float] = defaultdict(float)
+        for p in placements:
+            key = (p.obj, p.dst)
+            if p.fate in SUCCESSES:
+                delta[key] += self.step * self.alpha
+            elif p.fate in REJECTIONS or p.fate == SUPERSEDED:
+                delta[key] -= self.step * (1.0 - self.alpha)
+        for key, d in delta.items():
+            self.lead[key] = float(min(self.hi, max(self.lo, self.get(key) + d)))
+            self.updates += 1
+
+    def summary(self) -> dict:
+        vals = np.array(list(self.lead.values())) if self.lead else np.array([])
+        out = {"init": self.init, "actions_updated": int(len(vals))}
+        if len(vals):
+            out.update({"mean": round(float(vals.mean()), 2), "median": round(float(np.median(vals)), 2),
+                        "min": round(float(vals.min()), 2), "max": round(float(vals.max()), 2),
+                        "below_init": int((vals < self.init).sum()), "above_init": int((vals > self.init).sum()),
+                        "at_zero": int((vals <= self.lo).sum())})
+        return out
+
+
+class Acceptance:
+    """Per (object, destination) acceptance estimate with an optimistic Laplace prior and daily decay."""
+
+    def __init__(self, gamma: float, prior_success: float, prior_reject: float, backoff: float):
+        self.gamma, self.a, self.b, self.backoff = gamma, prior_success, prior_reject, backoff
+        self.success: dict[Pair, float] = defaultdict(float)
+        self.reject: dict[Pair, float] = defaultdict(float)
+        self.today: dict[Pair, int] = defaultdict(int)
+
+    def p(self, pair: Pair) -> float:
+        s, r = self.success.get(pair, 0.0), self.reject.get(pair, 0.0)
+        return (s + self.a) / (s + r + self.a + self.b)
+
+    def factor(self, pair: Pair) -> float:
+        k = self.today.get(pair, 0)
+        return self.p(pair) * (self.backoff ** k if k else 1.0)
+
+    def rejected_now(self, pair: Pair) -> None:
+        self.today[pair] += 1
+
+    def end_day(self, placements: Iterable[Placement]) -> None:
+        for key in list(self.success):
+            self.success[key] *= self.gamma
+        for key in list(self.reject):
+            self.reject[key] *= self.gamma
+        for p in placements:
+            key = (p.obj, p.dst)
+            if p.fate in SUCCESSES:
+                self.success[key] += 1.0
+            elif p.fate in REJECTIONS:
+                self.reject[key] += 1.0
+        self.today.clear()
+
+    def summary(self) -> dict:
+        keys = set(self.success) | set(self.reject)
+        vals = np.array([self.p(k) for k in keys]) if keys else np.array([])
+        out = {"pairs": int(len(vals)), "prior": [self.a, self.b], "decay": self.gamma}
+        if len(vals):
+            out.update({"mean": round(float(vals.mean()), 3), "min": round(float(vals.min()), 3),
+                        "below_half": int((vals < 0.5).sum())})
+        return out
+
+
+class Planner:
+    def __init__(self, cfg: GapConfig, graphs: TaskGraphs, info: HouseholdInfo, max_moves: int,
+                 proposed: dict[str, int] | None = None):
+        self.cfg, self.g, self.info = cfg, graphs, info
+        self.max_moves = max_moves
+        self.proposed = proposed if proposed is not None else {CURRENT: 0, FUTURE: 0}
+        self._future_cache: dict[int, list[tuple[int, float, float, tuple[int, ...]]]] = {}
+
+    # -- P2: candidates --------------------------------------------------------------------
+    def current_candidates(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
+                           min_weight: float = 0.005) -> list[Candidate]:
+        g = self.g
+        agg: dict[Pair, Candidate] = {}
+        for og in hypotheses:
+            if og.weight < min_weight:
+                break
+            best: dict[int, tuple[float, float, tuple[int, ...]]] = {}
+            m_off = g.offset[og.goal, og.marker] if og.marker < g.V else 0.0
+            for node, prob, path in self._beam(og.goal, og.marker):
+                obj, dst = g.index.nodes[node]
+                if done.get((obj, dst), -1) >= og.open_t:
+                    continue  # already done in this episode
+                if node in best and best[node][0] >= prob:
+                    continue
+                t_exp = og.last_t + max(0.0, g.offset[og.goal, node] - m_off)
+                pre = tuple(g.index.nodes[u][1] for u in path if g.index.nodes[u][0] == obj)
+                best[node] = (prob, t_exp, pre)
+            for node, (prob, t_exp, pre) in best.items():
+                obj, dst = g.index.nodes[node]
+                c = og.weight * prob
+                cur = agg.get((obj, dst))
+                if cur is None:
+                    agg[(obj, dst)] = Candidate(obj, dst, t_exp, c, CURRENT, og.goal, pre, node=node)
+                else:
+                    tot = cur.conf + c
+                    cur.time = (cur.time * cur.conf + t_exp * c) / tot
+                    if c > cur.conf:
+                        cur.goal, cur.prereqs = og.goal, pre
+                    cur.conf = tot
+        out = [c for c in agg.values() if c.conf >= self.cfg.c_thresh]
+        self.proposed[CURRENT] += len(out)
+        return out
+
+    def _beam(self, goal: int, marker: int):
+        """(node, path probability, nodes before it on the path) for nodes 1..beam_depth steps ahead."""
+        g = self.g
+        beams: list[tuple[float, int, tuple[int, ...]]] = [(1.0, marker, ())]
+        out = []
+        for _ in range(self.cfg.beam_depth):
+            nxt = []
+            for prob, u, path in beams:
+                row = g.P[goal, u]
+                for v in np.flatnonzero(row[: g.V]):
+                    p = prob * float(row[v])
+                    nxt.append((p, int(v), path + ((u,) if u < g.V else ())))
+            nxt.sort(key=lambda x: -x[0])
+            beams = nxt[: self.cfg.beam_width]
+            out.extend((v, p, path) for p, v, path in beams)
+            if not beams:
+                break
+        return out
+
+    def future_candidates(self, futures: Sequence[FutureGoal]) -> list[Candidate]:
+        out = []
+        for fg in futures:
+            for node, p_node, offset, pre in self._goal_nodes(fg.goal):
+                c = fg.prob * p_node
+                if c < self.cfg.c_thresh:
+                    continue
+                obj, dst = self.g.index.nodes[node]
+                out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node))
+        self.proposed[FUTURE] += len(out)
+        return out
+
+    def _goal_nodes(self, goal: int):
+        """Nodes of a goal with P(node), mean offset and same-object prerequisites (earlier nodes)."""
+        hit = self._future_cache.get(goal)
+        if hit is not None:
+            return hit
+        g = self.g
+        nodes = np.flatnonzero(g.count[goal] > 0)
+        info = []
+        for v in nodes:
+            obj, dst = g.index.nodes[v]
+            earlier = [u for u in nodes if u != v and g.index.nodes[u][0] == obj and g.p_node[goal, u] >= 0.3
+                       and g.offset[goal, u] < g.offset[goal, v]]
+            earlier.sort(key=lambda u: g.offset[goal, u])
+            info.append((int(v), float(g.p_node[goal, v]), float(g.offset[goal, v]),
+                         tuple(g.index.nodes[u][1] for u in earlier)))
+        self._future_cache[goal] = info
+        return info
+
+    # -- P1: selection ---------------------------------------------------------------------
+    def precedence(self, c: Candidate, here: int) -> float:
+        """The soft precedence factor of a candidate when its object is at ``here``."""
+        f = self.cfg.precedence_factor
+        unsatisfied = len(c.prereqs)
+        for i, d in enumerate(c.prereqs):
+            if d == here:
+                unsatisfied = len(c.prereqs) - 1 - i
+        factor = f ** unsatisfied
+        if unsatisfied == 0 and c.node >= 0 and self.g.source_share(c.node, here) <= 0.0:
+            factor *= f  # never made from here: some prerequisite we do not know is missing
+        return factor
+
+    def select(self, candidates: Iterable[Candidate], t: int, arrangement: Mapping[int, int | None],
+               leads: LeadTimes, accept: Acceptance) -> list[Candidate]:
+        best: dict[int, Candidate] = {}
+        for c in candidates:
+            here = arrangement.get(c.obj)
+            if here is None or here == c.dst or not self._placeable(c.obj, c.dst, arrangement):
+                continue
+            if c.time - t > leads.get((c.obj, c.dst)):
+                continue
+            u = c.conf * self.precedence(c, here) * accept.factor((c.obj, c.dst))
+            if u < self.cfg.c_thresh:
+                continue
+            c.utility = u
+            cur = best.get(c.obj)
+            if cur is None or u > cur.utility:
+                best[c.obj] = c
+        chosen = sorted(best.values(), key=lambda c: (-c.utility, c.time, c.obj))
+        return chosen[: self.max_moves]
+
+    def _placeable(self, obj: int, dst: int, arrangement: Mapping[int, int | None]) -> bool:
+        """A destination the world would accept: a known node, not the object or inside it."""
+        if dst == obj or dst == HOME_ID or dst not in self.info.nodes:
+            return False
+        cur: int | None = dst
+        for _ in range(64):
+            if cur is None:
+                return True
+            if cur == obj:
+                return False
+            cur = arrangement.get(cur)
+        return True
+
+
+@dataclass
+class PlanStats:
+    moves: dict[str, int] = field(default_factory=lambda: {CURRENT: 0, FUTURE: 0})

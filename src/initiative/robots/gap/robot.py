@@ -1,0 +1,241 @@
+"""GAP (paper §6): Grounding, Anticipation and Planning as one robot of the benchmark.
+
+Per tick the robot updates its particle filter with what it saw (A2), asks the
+transformer which goals come next (A3), turns both into candidate placements and picks
+the ones worth making now (P1/P2). Every ``n_retrain`` days it re-curates the new days
+(G1/G2), chooses γ, refits the task graphs (A1) and retrains the transformer on all
+past days (user and robot moves; ``train_on=accepted`` drops the rejected robot moves).
+It makes no move before its first training (the loop's warm-up days).
+
+What it sees is only what the loop shows a robot: events with their actor, the
+arrangement and the time. The label curator ablation alone reads the data set's
+activity labels, through ``RobotContext.privileged_days``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from typing import Any, Mapping, Sequence
+
+from ...data.model import Move
+from ...errors import UsageError
+from ...sim.events import ROBOT, DayLog, Event, View
+from ..base import BaseRobot, RobotContext
+from .anticipation import AnticipationModel
+from .config import GapConfig
+from .curators import Curator, LabelCurator, OfflineCurator
+from .embeddings import Embedder, make_embedder
+from .observations import (REJECTIONS, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
+                           placements)
+from .particle_filter import ParticleFilter
+from .planner import CURRENT, FUTURE, Acceptance, LeadTimes, Planner
+from .taskgraph import NodeIndex, TaskGraphs, select_gamma
+
+
+def make_curator(cfg: GapConfig, ctx: RobotContext) -> Curator:
+    info = ctx.household
+    if cfg.curator == "offline":
+        return OfflineCurator(info, cfg.link_gap, cfg.link_affinity, cfg.excursion_gap, cfg.goal_match,
+                              cfg.goal_merge)
+    if cfg.curator == "label":
+        return LabelCurator(ctx.privileged_days, info.day_start, info.dt)
+    if cfg.curator == "llm":
+        from .curators.llm import LLMCurator
+
+        return LLMCurator(info, ctx.llm, max_unassigned=cfg.llm_max_unassigned, temperature=cfg.llm_temperature)
+    raise UsageError(f"unknown curator {cfg.curator!r}")  # pragma: no cover - the config checks it
+
+
+class GapRobot(BaseRobot):
+    name = "gap"
+
+    def __init__(self, ctx: RobotContext):
+        super().__init__(ctx)
+        self.cfg = cfg = GapConfig.from_options(ctx.options)
+        self.seed = cfg.seed if cfg.seed is not None else ctx.seed
+        self.curator = make_curator(cfg, ctx)
+        self.embedder: Embedder = make_embedder(cfg.embedder, cfg.curator, ctx.llm, ctx.embedder,
+                                                cfg.openai_embedding_model)
+        loop_cap = ctx.loop.max_moves_per_tick if ctx.loop else 8
+        self.max_moves = min(cfg.max_moves_per_tick or loop_cap, loop_cap)
+        self.days: dict[int, ObservedDay] = {}  # training data, one entry per past day
+        self.habits = Habits()
+        self.leads = LeadTimes(cfg.lead_init, cfg.lead_alpha, cfg.lead_step, cfg.lead_min, cfg.lead_max)
+        self.accept = Acceptance(cfg.accept_gamma, cfg.accept_prior_success, cfg.accept_prior_reject,
+                                 cfg.reject_backoff)
+        self.index = NodeIndex()
+        self.graphs: TaskGraphs | None = None
+        self.pf: ParticleFilter | None = None
+        self.model: AnticipationModel | None = None
+        self.planner: Planner | None = None
+        self.retrains: list[dict[str, Any]] = []
+        self.moves_by_tag: Counter = Counter()
+        self.fates: Counter = Counter()
+        self.seconds: Counter = Counter()
+        self.proposed: dict[str, int] = {CURRENT: 0, FUTURE: 0}
+        self.pf_stats: Counter = Counter()
+        self._day = -1
+        self._tags: dict[tuple[int, int], str] = {}
+        self._done: dict[tuple[int, int], int] = {}
+        self._tracker = PlacementTracker(self.habits, cfg.reject_window)
+        self._embedder_dim: int | None = None
+
+    # -- the loop's calls ------------------------------------------------------------------
+    def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
+        self._day = day
+        self._tags.clear()
+        self._done.clear()
+        self._tracker = PlacementTracker(self.habits, self.cfg.reject_window)
+        if self.pf is not None:
+            self.pf.reset()
+
+    def act(self, t: int, view: View) -> Sequence[Move]:
+        if self.pf is None or self.planner is None:
+            return ()
+        c0 = time.perf_counter()
+        hyps = self.pf.open_goals()
+        cands = self.planner.current_candidates(hyps, self._done)
+        if self.model is not None:
+            hist = self.pf.map_history()
+            open_now = {h.goal for h in hyps if h.weight >= 0.5}
+            futures = self.model.upcoming(hist, t, self.cfg.future_horizon, self.cfg.next_goal_conf,
+                                          self.cfg.future_discount, self.cfg.future_max_goals,
+                                          self.graphs.duration, exclude=open_now)
+            cands += self.planner.future_candidates(futures)
+        chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept)
+        moves = []
+        for c in chosen:
+            moves.append(view.move(c.obj, c.dst, tag=c.source))
+            self._tags[(t, c.obj)] = c.source
+            self.moves_by_tag[c.source] += 1
+        self.seconds["acting"] += time.perf_counter() - c0
+        return moves
+
+    def observe(self, t: int, events: Sequence[Event]) -> None:
+        c0 = time.perf_counter()
+        user_acted = False
+        for e in events:
+            if e.actor == ROBOT:
+                self._tracker.robot_move(e, tag=self._tags.get((e.t, e.obj)))
+                if self.pf is not None:
+                    self.pf.observe_robot(t, e.obj, e.dst)
+            else:
+                settled = self._tracker.user_move(e)
+                if settled is not None and settled.fate in REJECTIONS:
+                    self.accept.rejected_now((settled.obj, settled.dst))
+                if settled is not None and settled.fate == UNDONE:
+                    if self.pf is not None:
+                        self.pf.observe_undo(t, e.obj, settled.dst)
+                    continue  # an undo answers the robot; it is not a step of a goal
+                user_acted = True
+                if self.pf is not None:
+                    self.pf.observe_user(t, e.obj, e.dst)
+            self._done[(e.obj, e.dst)] = t
+        if self.pf is not None:
+            self.pf.end_tick(t, user_acted)
+        self.seconds["filtering"] += time.perf_counter() - c0
+
+    def end_of_day(self, log: DayLog) -> None:
+        day = ObservedDay.from_events(log.day, log.events)
+        fates = placements(day, self.habits, self.cfg.reject_window)
+        self.fates.update(p.fate for p in fates)
+        self.leads.update_day(fates)
+        self.accept.end_day(fates)
+        self.habits.add_day(day)
+        self.days[day.index] = accepted_only(day, fates) if self.cfg.train_on == "accepted" else day
+        if log.retrain_due:
+            self.retrain(day.index)
+
+    # -- continual learning ----------------------------------------------------------------
+    def retrain(self, day: int) -> None:
+        """Re-curate, choose γ, refit the task graphs and the filter, retrain the transformer."""
+        cfg = self.cfg
+        c0 = time.perf_counter()
+        days = [self.days[d] for d in sorted(self.days)]
+        curation = self.curator.update(days)
+        c1 = time.perf_counter()
+        prev = self.retrains[-1]["day"] if self.retrains else -1
+        new_days = [d for d in sorted(self.days) if d > prev]
+        if cfg.gamma is not None:
+            gamma, scores = cfg.gamma, {}
+        else:
+            gamma, scores = select_gamma(curation, self.days, cfg.gamma_grid, new_days, cfg.laplace_alpha)
+        graphs = TaskGraphs.fit(curation, self.days, gamma, cfg.laplace_alpha, cfg.cont_hops, index=self.index,
+                                ref_day=day)
+        info = self.household
+        self.graphs = graphs
+        if self.pf is not None:
+            self.pf_stats.update(self.pf.stats)
+        self.pf = ParticleFilter(graphs, info.ticks, info.dt, n_particles=cfg.n_particles, max_open=cfg.max_open,
+                                 epsilon=cfg.epsilon, robot_advance_p=cfg.robot_advance_p,
+                                 std_floor=cfg.time_prior_std_floor, idle_tau=cfg.idle_tau,
+                                 stale_minutes=cfg.stale_minutes, end_close_p=cfg.end_close_p,
+                                 resample_frac=cfg.resample_frac, seed=cfg.pf_seed)
+        self.planner = Planner(cfg, graphs, info, self.max_moves, proposed=self.proposed)
+        c2 = time.perf_counter()
+        report = None
+        if graphs.goals:
+            emb = self.embedder.encode(graphs.goals)
+            self._embedder_dim = int(emb.shape[1])
+            c3 = time.perf_counter()
+            self.seconds["embedding"] += c3 - c2
+            gi = graphs.goal_index
+            seqs, weights = [], []
+            for d in sorted(curation.days):
+                if d not in self.days:
+                    continue
+                seqs.append([(gi[s.goal], s.start, s.end) for s in curation.days[d] if s.goal in gi])
+                weights.append(gamma ** (day - d))
+            self.model = AnticipationModel(
+                emb, info.ticks, d_model=cfg.d_model, n_layers=cfg.n_layers, n_heads=cfg.n_heads, d_ff=cfg.d_ff,
+                name_dim=cfg.name_dim, dropout=cfg.dropout, lr=cfg.lr, val_days=cfg.val_days,
+                patience=cfg.patience, clock_loss_weight=cfg.clock_loss_weight, periods_h=cfg.time_periods_h,
+                max_epochs=cfg.max_epochs, seed=self.seed + len(self.retrains), threads=cfg.torch_threads)
+            report = self.model.fit(seqs, weights)
+            self.seconds["transformer"] += time.perf_counter() - c3
+        st = graphs.stats()
+        self.seconds["curation"] += c1 - c0
+        self.seconds["task_graphs"] += c2 - c1
+        self.retrains.append({
+            "day": day, "days": len(days), "gamma": gamma,
+            "gamma_scores": {str(k): round(v, 4) for k, v in scores.items()},
+            "goals": st.goals, "nodes": st.nodes, "robot_share_of_nodes": round(st.robot_share, 4),
+            "transformer": None if report is None else {
+                "epochs": report.epochs, "best_epoch": report.best_epoch, "sequences": report.sequences,
+                "train_loss": round(report.train_loss, 4),
+                "val_loss": None if report.val_loss is None else round(report.val_loss, 4),
+                "seconds": round(report.seconds, 2)},
+        })
+
+    # -- results ---------------------------------------------------------------------------
+    def report(self) -> dict[str, Any]:
+        cur = self.curator.report()
+        total = sum(self.moves_by_tag.values())
+        return {
+            "method": "GAP (paper §6)",
+            "curator": cur,
+            "grounding": ("upper bound on grounding: goals are the data set's activity labels"
+                          if self.curator.upper_bound else cur["description"]),
+            "embedder": {"name": self.embedder.name, "dim": self._embedder_dim},
+            "train_on": self.cfg.train_on,
+            "options_changed": self.cfg.changed(),
+            "goal_vocabulary_size": cur["vocabulary_size"],
+            "gamma_per_retraining": [r["gamma"] for r in self.retrains],
+            "retrains": self.retrains,
+            "lead_time": self.leads.summary(),
+            "acceptance": self.accept.summary(),
+            "moves_by_source": {k: int(v) for k, v in sorted(self.moves_by_tag.items())},
+            "future_share": round(self.moves_by_tag[FUTURE] / total, 4) if total else 0.0,
+            "candidates_proposed": dict(self.proposed),
+            "placements_as_seen": dict(sorted(self.fates.items())),
+            "particle_filter": dict(self.pf_stats + Counter(self.pf.stats if self.pf else {})),
+            "seconds": {k: round(v, 2) for k, v in sorted(self.seconds.items())},
+        }
+
+
+def make(ctx: RobotContext) -> GapRobot:
+    return GapRobot(ctx)
+
+
+__all__ = ["GapRobot", "make", "make_curator"]
