@@ -6,7 +6,9 @@ name, with its start and end times as sinusoids over periods of 24, 18, 12, 8, 4
 output at the last position feeds two heads:
 
 - **next goal**: a linear projection compared by dot product with every goal's projected
-  name embedding (so goals with similar names get similar scores);
+  name embedding (so goals with similar names get similar scores), plus a learned
+  *end-of-day* vector: after the day's last segment the target is "no more goals today",
+  so that the model does not invent a next goal at 23:50;
 - **start time**: the output concatenated with each goal's projected embedding, projected
   to 14 numbers and compared by dot product with the sinusoid embedding of every 10-minute
   tick from 06:00 to 24:00.
@@ -78,11 +80,13 @@ class _Net:
                 self.name_proj = nn.Linear(emb_dim, name_dim)
                 self.inp = nn.Linear(name_dim + 2 * n_time + 1, d_model)
                 self.bos = nn.Parameter(torch.zeros(d_model))
+                self.eos = nn.Parameter(torch.zeros(name_dim))  # "no more goals today"
                 layer = nn.TransformerEncoderLayer(d_model, n_heads, d_ff, dropout, batch_first=True)
                 self.encoder = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
                 self.goal_head = nn.Linear(d_model, name_dim)
                 self.time_head = nn.Linear(d_model + name_dim, n_time)
                 nn.init.normal_(self.bos, std=0.02)
+                nn.init.normal_(self.eos, std=0.02)
 
             def forward(self, goal_emb, tok_goal, tok_time, pad_mask):
                 """goal_emb [G, E]; tok_goal [B, L] (-1 = BOS/pad); tok_time [B, L, 2T+1]; pad_mask [B, L+1]."""
@@ -94,7 +98,8 @@ class _Net:
                 n = L + 1
                 causal = torch.triu(torch.ones(n, n, dtype=torch.bool), diagonal=1)
                 h = self.encoder(x, mask=causal, src_key_padding_mask=pad_mask)  # [B, L+1, d]
-                goal_logits = self.goal_head(h) @ names.T  # [B, L+1, G]
+                targets = torch.cat([names, self.eos[None]], dim=0)  # [G+1, name_dim]
+                goal_logits = self.goal_head(h) @ targets.T  # [B, L+1, G+1]; index G: end of day
                 return h, names, goal_logits
 
             def time_logits(self, h, names, tick_feats):
@@ -161,6 +166,7 @@ class AnticipationModel:
             tok_goal[b, :n], tok_time[b, :n] = g, f
             pad[b, : n + 1] = False
             tgt_goal[b, :n] = g  # position i (BOS = 0) predicts token i
+            tgt_goal[b, n] = self.G  # after the last token: end of day
             tgt_tick[b, :n] = [self._tick_index(st) for _, st, _ in s]
         return (torch.tensor(tok_goal), torch.tensor(tok_time), torch.tensor(pad), torch.tensor(tgt_goal),
                 torch.tensor(tgt_tick))
@@ -177,10 +183,11 @@ class AnticipationModel:
         tg = tgt_goal[mask]
         ce_goal = F.cross_entropy(logits, tg, reduction="none")
         hm = h[mask]  # [M, d]
-        # start-time head, evaluated for the true goal only
-        z = self.net.time_head(torch.cat([hm, names[tg]], dim=-1))  # [M, T_feat]
+        # start-time head, evaluated for the true goal only (none for the end of day)
+        real = tg < self.G
+        z = self.net.time_head(torch.cat([hm, names[tg.clamp(max=self.G - 1)]], dim=-1))  # [M, T_feat]
         tl = z @ self.tick_feats.T  # [M, ticks]
-        ce_time = F.cross_entropy(tl, tgt_tick[mask], reduction="none")
+        ce_time = F.cross_entropy(tl, tgt_tick[mask], reduction="none") * real
         loss = ((ce_goal + self.clock_w * ce_time) * w).sum() / w.sum().clamp(min=1e-9)
         return loss
 
@@ -244,8 +251,8 @@ class AnticipationModel:
         return self.report
 
     # -- prediction ------------------------------------------------------------------------
-    def predict(self, history: Sequence[SegmentToken]) -> tuple[np.ndarray, np.ndarray]:
-        """P(next goal) [G] and P(start tick | goal) [G, ticks] after today's ``history``."""
+    def predict(self, history: Sequence[SegmentToken]) -> tuple[np.ndarray, np.ndarray, float]:
+        """P(next goal) [G], P(start tick | goal) [G, ticks] and P(no more goals today) after ``history``."""
         key = tuple(history)
         hit = self._cache.get(key)
         if hit is not None:
@@ -262,9 +269,9 @@ class AnticipationModel:
             pad = torch.zeros((1, len(history) + 1), dtype=torch.bool)
             h, names, goal_logits = self.net(self.emb, tok_goal, tok_time, pad)
             last = h[:, -1]  # [1, d]
-            p_goal = torch.softmax(goal_logits[0, -1], dim=-1).numpy().astype(np.float64)
+            p_all = torch.softmax(goal_logits[0, -1], dim=-1).numpy().astype(np.float64)
             p_tick = torch.softmax(self.net.time_logits(last, names, self.tick_feats)[0], dim=-1).numpy()
-        out = (p_goal, p_tick.astype(np.float64))
+        out = (p_all[: self.G], p_tick.astype(np.float64), float(p_all[self.G]))
         if len(self._cache) > 4096:
             self._cache.clear()
         self._cache[key] = out
@@ -275,21 +282,22 @@ class AnticipationModel:
         """Goals expected to start in ``[t, t + horizon]``, chained greedily.
 
         The prediction is conditioned on the next goal not having started before ``t``:
-        ``P(g | not yet) ∝ P(g) P(start >= t | g)``; a goal is kept when that probability
-        times ``P(start <= t + horizon | g, start >= t)`` reaches ``min_conf``.
+        ``P(g | not yet) ∝ P(g) P(start >= t | g)`` (the end of the day is always "not yet");
+        the most probable goal to start within the horizon is kept when ``P(g | not yet)``
+        reaches ``min_conf``, with probability ``P(g | not yet) P(start <= t + horizon | ...)``.
         """
         out: list[FutureGoal] = []
         hist = list(history)
         now, end = float(t), float(t + horizon)
         scale = 1.0
         for rank in range(max_goals):
-            p_goal, p_tick = self.predict(hist)
+            p_goal, p_tick, p_end = self.predict(hist)
             k_now = self._tick_index(now)
             k_end = self._tick_index(end)
             after = p_tick[:, k_now:].sum(axis=1)  # P(start >= now | g)
             within = p_tick[:, k_now: k_end + 1].sum(axis=1)
             p_not_yet = p_goal * after
-            z = p_not_yet.sum()
+            z = p_not_yet.sum() + p_end
             if z <= 0:
                 break
             p_cond = p_not_yet / z

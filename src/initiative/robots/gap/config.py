@@ -34,6 +34,7 @@ class GapConfig:
     embedder: str = "auto"  # auto: OpenAI text-embedding-3-small with the LLM curator, else MiniLM
     openai_embedding_model: str = "text-embedding-3-small"
     train_on: str = "all"  # all: user and robot moves (paper); accepted: drop robot moves the user rejected
+    retime_robot_moves: bool = False  # train on robot moves at the time of the user move they stood in for
     # offline curator (not in the paper: it replaces the LLM; docs/gap.md)
     link_gap: int = 20  # minutes: excursions that start this close may belong to one episode
     link_affinity: float = 0.5  # and their objects must start together on at least this share of days

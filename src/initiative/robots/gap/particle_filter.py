@@ -82,6 +82,7 @@ class ParticleFilter:
         self.prior = np.zeros((G + 1, self.n_ticks))
         self.prior[:G] = graphs.time_prior(ticks, std_floor, dt)  # [G, T]
         self.rng = np.random.default_rng(seed)
+        self._hist_hash = np.random.default_rng(12345).integers(1, 2**62, size=HISTORY, dtype=np.int64)
         self.stats = {"user_updates": 0, "robot_updates": 0, "undos": 0, "unknown_nodes": 0, "resamples": 0}
         self.reset()
 
@@ -103,8 +104,11 @@ class ParticleFilter:
         self.rmark_p = np.zeros((ROBOT_MARKS, N))  # their p_node when marked
         self.rmark_pos = np.zeros(N, dtype=ix)
         self.logw = np.zeros(N)
-        self._w = np.zeros(N)
+        self._w = np.ones(N)  # exp(logw), kept up to date by _normalise
         self._rows = np.arange(N)
+        self.last_loglik = 0.0  # log P(last user action | past), the filter's evidence
+        self._hist_version: tuple | None = None
+        self._hist_members: np.ndarray | None = None
 
     def _tick(self, t: int) -> int:
         return min(max((t - self.t0) // self.dt, 0), self.n_ticks - 1)
@@ -131,6 +135,7 @@ class ParticleFilter:
         np.maximum(ns, 0.0, out=ns)
         tot = cs + ns
         tot += self.eps
+        self.last_loglik = float(np.log(np.dot(self._w, tot) / self._w.sum()))
         self.logw += np.log(tot)
         u = self.rng.random(N) * tot
         pick_cont = u < cs
@@ -289,6 +294,7 @@ class ParticleFilter:
         for name in ("hist_goal", "hist_start", "hist_end", "hlen", "rmark_pos"):
             setattr(self, name, getattr(self, name).take(idx, axis=0))
         self.logw = np.zeros(self.N)
+        self._w = np.ones(self.N)
         self.stats["resamples"] += 1
 
     # -- beliefs for the planner and the transformer ---------------------------------------
@@ -316,8 +322,24 @@ class ParticleFilter:
         return np.minimum(out[: self.G], 1.0)
 
     def map_history(self) -> list[tuple[int, int, int]]:
-        """Today's goals (goal, start, end) of the heaviest particle, in order of start."""
-        n = int(np.argmax(self.logw))
+        """Today's goals (goal, start, end), in order of start: the goal sequence with the most
+        posterior weight (particles pooled by their sequence), timed by its heaviest particle."""
+        version = (self.stats["user_updates"], self.stats["resamples"])
+        if self._hist_version != version:
+            self._hist_version = version
+            H = int(self.hlen.max())
+            if H == 0:
+                self._hist_members = None
+            else:
+                # hash each particle's goal sequence to one integer (wrap-around is fine), pool weights
+                key = (self.hist_goal[:, :H] + 1) @ self._hist_hash[:H]
+                uk, inv = np.unique(key, return_inverse=True)
+                tot = np.bincount(inv, weights=self.weights())
+                self._hist_members = np.flatnonzero(inv == int(np.argmax(tot)))
+        if self._hist_members is None:
+            return []
+        m = self._hist_members
+        n = int(m[np.argmax(self.logw[m])])
         k = int(self.hlen[n])
         hist_end = self.hist_end[n].copy()
         for s in range(self.K):

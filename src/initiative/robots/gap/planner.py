@@ -16,7 +16,9 @@ Candidates below ``c_thresh`` are dropped; each keeps its source as its tag
 - the *soft precedence factor*: ``precedence_factor`` for every unsatisfied same-object
   prerequisite on its path (a prerequisite is satisfied when the object is at its
   destination, or at the destination of a later one); a move the user has never made from
-  where the object is now counts as one unsatisfied prerequisite;
+  where the object is now counts as one unsatisfied prerequisite, and so does a placement
+  of the robot's own whose expected time has not come yet (the user has not used it: a
+  skipped move leaves no event, so the robot waits until it would have happened);
 - the *acceptance estimate* of the (object, destination) pair (optimistic Laplace prior,
   counts decayed by ``accept_gamma`` every day) and a within-day backoff
   ``reject_backoff ** rejections_today`` (0: a rejected placement is not repeated that day);
@@ -58,6 +60,7 @@ class Candidate:
     prereqs: tuple[int, ...] = ()  # same-object destinations that come first on the path, in order
     utility: float = 0.0
     node: int = -1
+    goal_start: float | None = None  # for future candidates: the goal's expected start
 
 
 class LeadTimes:
@@ -200,15 +203,23 @@ class Planner:
                 break
         return out
 
-    def future_candidates(self, futures: Sequence[FutureGoal]) -> list[Candidate]:
+    def future_candidates(self, futures: Sequence[FutureGoal], done: Mapping[Pair, int] | None = None
+                          ) -> list[Candidate]:
+        """Nodes of upcoming goals; a node performed today since ``lead_max`` before the goal's
+        expected start is not proposed again (that preparation is done)."""
         out = []
+        done = done or {}
         for fg in futures:
+            since = fg.start - self.cfg.lead_max
             for node, p_node, offset, pre in self._goal_nodes(fg.goal):
                 c = fg.prob * p_node
                 if c < self.cfg.c_thresh:
                     continue
                 obj, dst = self.g.index.nodes[node]
-                out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node))
+                if done.get((obj, dst), -1) >= since:
+                    continue
+                out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node,
+                                     goal_start=fg.start))
         self.proposed[FUTURE] += len(out)
         return out
 
@@ -244,15 +255,25 @@ class Planner:
         return factor
 
     def select(self, candidates: Iterable[Candidate], t: int, arrangement: Mapping[int, int | None],
-               leads: LeadTimes, accept: Acceptance) -> list[Candidate]:
+               leads: LeadTimes, accept: Acceptance, placed: Mapping[int, tuple[int, float]] | None = None
+               ) -> list[Candidate]:
+        """The moves to make now. ``placed``: object -> (destination, expected time) of the robot's
+        own placements today; one the user has not had time to use yet (the object is still
+        there and its expected time has not passed) is an unsatisfied prerequisite of moving
+        that object on."""
         best: dict[int, Candidate] = {}
+        placed = placed or {}
         for c in candidates:
             here = arrangement.get(c.obj)
             if here is None or here == c.dst or not self._placeable(c.obj, c.dst, arrangement):
                 continue
             if c.time - t > leads.get((c.obj, c.dst)):
                 continue
-            u = c.conf * self.precedence(c, here) * accept.factor((c.obj, c.dst))
+            prec = self.precedence(c, here)
+            mine = placed.get(c.obj)
+            if mine is not None and mine[0] == here and t <= mine[1]:
+                prec *= self.cfg.precedence_factor  # the user has not used our placement yet
+            u = c.conf * prec * accept.factor((c.obj, c.dst))
             if u < self.cfg.c_thresh:
                 continue
             c.utility = u

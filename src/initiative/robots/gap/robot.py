@@ -47,6 +47,30 @@ def make_curator(cfg: GapConfig, ctx: RobotContext) -> Curator:
     raise UsageError(f"unknown curator {cfg.curator!r}")  # pragma: no cover - the config checks it
 
 
+def retime(day: ObservedDay, expected: Mapping[tuple[int, int], float], day_end: int) -> ObservedDay:
+    """Training copy of a day with each robot move at the time of the user move it stood in
+    for (its expected time, a multiple of the tick), never after the object's next move.
+
+    The robot moves objects up to its lead time early; learning from those times would make
+    it act earlier still on every retraining (docs/gap.md, "deviations").
+    """
+    moves = list(day.moves)
+    nxt: dict[int, int] = {}
+    next_t = [day_end] * len(moves)
+    for i in range(len(moves) - 1, -1, -1):
+        next_t[i] = nxt.get(moves[i].obj, day_end)
+        nxt[moves[i].obj] = moves[i].t
+    out = []
+    for i, m in enumerate(moves):
+        t = m.t
+        if m.actor == ROBOT and (m.t, m.obj) in expected:
+            want = int(round(expected[(m.t, m.obj)] / 10.0) * 10)
+            t = min(max(m.t, want), next_t[i], day_end)
+        out.append((t, i, Event(t, m.obj, m.src, m.dst, m.actor)))
+    out.sort(key=lambda x: (x[0], x[1]))
+    return ObservedDay(day.index, tuple(e for _, _, e in out))
+
+
 class GapRobot(BaseRobot):
     name = "gap"
 
@@ -78,6 +102,9 @@ class GapRobot(BaseRobot):
         self._day = -1
         self._tags: dict[tuple[int, int], str] = {}
         self._done: dict[tuple[int, int], int] = {}
+        self._prepared: dict[int, tuple[int, int]] = {}  # goal -> (start, end) the robot prepared today
+        self._placed: dict[int, tuple[int, float]] = {}  # object -> (destination, expected time) of our placement
+        self._expected: dict[tuple[int, int], float] = {}  # (tick, object) of a robot move -> expected user time
         self._tracker = PlacementTracker(self.habits, cfg.reject_window)
         self._embedder_dim: int | None = None
 
@@ -86,6 +113,9 @@ class GapRobot(BaseRobot):
         self._day = day
         self._tags.clear()
         self._done.clear()
+        self._prepared.clear()
+        self._placed.clear()
+        self._expected.clear()
         self._tracker = PlacementTracker(self.habits, self.cfg.reject_window)
         if self.pf is not None:
             self.pf.reset()
@@ -97,20 +127,36 @@ class GapRobot(BaseRobot):
         hyps = self.pf.open_goals()
         cands = self.planner.current_candidates(hyps, self._done)
         if self.model is not None:
-            hist = self.pf.map_history()
             open_now = {h.goal for h in hyps if h.weight >= 0.5}
-            futures = self.model.upcoming(hist, t, self.cfg.future_horizon, self.cfg.next_goal_conf,
+            futures = self.model.upcoming(self._history(), t, self.cfg.future_horizon, self.cfg.next_goal_conf,
                                           self.cfg.future_discount, self.cfg.future_max_goals,
                                           self.graphs.duration, exclude=open_now)
-            cands += self.planner.future_candidates(futures)
-        chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept)
+            cands += self.planner.future_candidates(futures, self._done)
+        chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept, self._placed)
         moves = []
         for c in chosen:
+            if c.source == FUTURE and c.goal_start is not None:
+                s0 = self._prepared.get(c.goal)
+                if s0 is None or abs(s0[0] - c.goal_start) > self.cfg.lead_max:
+                    dur = float(self.graphs.duration[c.goal])
+                    self._prepared[c.goal] = (int(round(c.goal_start)), int(round(c.goal_start + dur)))
             moves.append(view.move(c.obj, c.dst, tag=c.source))
+            self._placed[c.obj] = (c.dst, c.time)
+            self._expected[(t, c.obj)] = c.time
             self._tags[(t, c.obj)] = c.source
             self.moves_by_tag[c.source] += 1
         self.seconds["acting"] += time.perf_counter() - c0
         return moves
+
+    def _history(self) -> list[tuple[int, int, int]]:
+        """Today's goals for the transformer: the filter's (user-observed) goal sequence, plus the
+        goals the robot prepared itself, which the filter cannot see start when the robot did
+        their first steps (without them the transformer would keep predicting them)."""
+        hist = self.pf.map_history() if self.pf is not None else []
+        for g, (s, e) in self._prepared.items():
+            if not any(h[0] == g and abs(h[1] - s) <= self.cfg.lead_max for h in hist):
+                hist.append((g, s, e))
+        return sorted(hist, key=lambda x: x[1])
 
     def observe(self, t: int, events: Sequence[Event]) -> None:
         c0 = time.perf_counter()
@@ -143,7 +189,10 @@ class GapRobot(BaseRobot):
         self.leads.update_day(fates)
         self.accept.end_day(fates)
         self.habits.add_day(day)
-        self.days[day.index] = accepted_only(day, fates) if self.cfg.train_on == "accepted" else day
+        train = accepted_only(day, fates) if self.cfg.train_on == "accepted" else day
+        if self.cfg.retime_robot_moves:
+            train = retime(train, self._expected, self.household.day_end)
+        self.days[day.index] = train
         if log.retrain_due:
             self.retrain(day.index)
 

@@ -1,0 +1,135 @@
+"""A2 particle filter on a two-goal household whose goals alternate through the day."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gap_toys import LOCS, OBJS
+
+from initiative.data.toy import node_id, toy_household
+from initiative.robots.gap.curators import LabelCurator
+from initiative.robots.gap.observations import ObservedDay
+from initiative.robots.gap.particle_filter import ParticleFilter
+from initiative.robots.gap.taskgraph import TaskGraphs
+
+
+def meal(t0):
+    h, m = divmod(t0, 60)
+    at = lambda k: f"{(t0 + k) // 60:02d}:{(t0 + k) % 60:02d}"  # noqa: E731
+    return [(at(0), "bowl", "table", "meal"), (at(10), "milk", "table", "meal"), (at(30), "milk", "fridge", "meal"),
+            (at(40), "bowl", "sink", "meal"), (at(50), "bowl", "cupboard", "meal")]
+
+
+def tv(t0):
+    at = lambda k: f"{(t0 + k) // 60:02d}:{(t0 + k) % 60:02d}"  # noqa: E731
+    return [(at(0), "remote", "sofa", "tv"), (at(40), "remote", "tvstand", "tv")]
+
+
+DAY = meal(480) + tv(600) + meal(780) + tv(960)  # meal, tv, meal, tv
+
+
+@pytest.fixture(scope="module")
+def setup():
+    h = toy_household(LOCS, OBJS, [DAY] * 6)
+    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
+    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
+    tg = TaskGraphs.fit(cur, days, gamma=1.0, alpha=0.5, hops=4)
+    return h, tg
+
+
+def pf_of(setup, **kw):
+    h, tg = setup
+    return ParticleFilter(tg, h.ticks, h.dt, seed=0, **kw)
+
+
+def top_goal(pf, tg):
+    og = pf.open_goals()
+    return (tg.goals[og[0].goal], og[0].weight) if og else (None, 0.0)
+
+
+def run(pf, h, moves, upto=None):
+    """Feed the day's moves tick by tick (until ``upto``)."""
+    by_t = {}
+    for t, obj, dst, _ in moves:
+        hh, mm = map(int, t.split(":"))
+        by_t.setdefault(hh * 60 + mm, []).append((node_id(h, obj), node_id(h, dst)))
+    for t in h.ticks:
+        if upto is not None and t > upto:
+            break
+        for o, d in by_t.get(t, []):
+            pf.observe_user(t, o, d)
+        pf.end_tick(t, bool(by_t.get(t)))
+
+
+def test_filter_identifies_the_open_goal_as_the_goals_alternate(setup):
+    h, tg = setup
+    pf = pf_of(setup)
+    checks = {480: "meal", 500: "meal", 600: "tv", 790: "meal", 960: "tv"}
+    by_t = {}
+    for t, obj, dst, _ in DAY:
+        hh, mm = map(int, t.split(":"))
+        by_t.setdefault(hh * 60 + mm, []).append((node_id(h, obj), node_id(h, dst)))
+    for t in h.ticks:
+        for o, d in by_t.get(t, []):
+            assert pf.observe_user(t, o, d)
+        pf.end_tick(t, bool(by_t.get(t)))
+        if t in checks:
+            goal, w = top_goal(pf, tg)
+            assert goal == checks[t] and w > 0.8, (t, goal, w)
+        assert ((pf.goal != pf.EMPTY).sum(axis=0) <= pf.K).all()
+    hist = [tg.goals[g] for g, _, _ in pf.map_history()]
+    assert hist == ["meal", "tv", "meal", "tv"]
+
+
+def test_first_update_is_the_sum_of_the_three_possibilities(setup):
+    h, tg = setup
+    pf = pf_of(setup)
+    v = tg.node(node_id(h, "bowl"), node_id(h, "table"))
+    k = (480 - h.day_start) // h.dt
+    expected = (pf.prior[: pf.G, k] * tg.best[:, tg.START, v]).sum() + pf.eps
+    pf.observe_user(480, node_id(h, "bowl"), node_id(h, "table"))
+    assert pf.stats["user_updates"] == 1
+    # all particles were empty: the action is explained by opening a goal (or ε), the same for all
+    assert pf.last_loglik == pytest.approx(np.log(expected)) and np.allclose(pf.logw, 0.0)
+    assert tg.goals[pf.open_goals()[0].goal] == "meal"
+    logw = pf.logw.copy()
+    assert not pf.observe_user(490, node_id(h, "book"), node_id(h, "sofa"))  # unknown node: only ε explains it
+    assert pf.stats["unknown_nodes"] == 1 and np.array_equal(pf.logw, logw)
+
+
+def test_robot_action_advances_about_half_of_the_matching_markers_and_undo_downweights(setup):
+    h, tg = setup
+    pf = pf_of(setup)
+    bowl, milk = node_id(h, "bowl"), node_id(h, "milk")
+    pf.observe_user(480, bowl, node_id(h, "table"))
+    pf.end_tick(480, True)
+    v = tg.node(milk, node_id(h, "table"))
+    pf.observe_robot(490, milk, node_id(h, "table"))
+    on_v = (pf.marker == v).any(axis=0).mean()
+    assert 0.4 < on_v < 0.6
+    marked = (pf.rmark_node == v).any(axis=0)
+    w_before = pf.weights().copy()
+    pf.observe_undo(490, milk, node_id(h, "table"))
+    w_after = pf.weights()
+    ratio_marked = w_after[marked].sum() / w_before[marked].sum()
+    assert ratio_marked < 0.05  # ε / (ε + p_node) with p_node = 1 is about 0.001 (before resampling)
+    assert not (pf.rmark_node == v).any()
+
+
+def test_idle_time_closes_goals_and_resampling_keeps_n(setup):
+    h, tg = setup
+    pf = pf_of(setup)
+    pf.observe_user(480, node_id(h, "bowl"), node_id(h, "table"))
+    for t in range(490, 490 + 10 * 40, 10):  # 400 idle minutes
+        pf.end_tick(t, False)
+    assert (pf.goal != pf.EMPTY).mean() < 0.01
+    pf.resample()
+    assert pf.goal.shape == (pf.K, pf.N) and pf.ess() == pytest.approx(pf.N)
+
+
+def test_seeded_filter_is_deterministic(setup):
+    h, tg = setup
+    a, b = pf_of(setup), pf_of(setup)
+    for pf in (a, b):
+        run(pf, h, DAY, 800)
+    assert np.array_equal(a.goal, b.goal) and np.array_equal(a.marker, b.marker) and np.allclose(a.logw, b.logw)
