@@ -23,7 +23,6 @@ import argparse
 import os
 import sys
 import time
-from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -106,8 +105,7 @@ def main(argv=None) -> int:
             h = h.subset(range(min(args.days, len(h.days))))
         ods = [ObservedDay.from_plan(d) for d in h.days]
         t0 = time.perf_counter()
-        off = OfflineCurator(h.info, cfg.link_gap, cfg.link_affinity, cfg.excursion_gap, cfg.goal_match,
-                             cfg.goal_merge)
+        off = OfflineCurator.from_config(h.info, cfg)
         r = score(h, curate(off, ods, args.chunk), ods)
         r["seconds"] = time.perf_counter() - t0
         lab = score(h, curate(LabelCurator(h.days, h.day_start, h.dt), ods, args.chunk), ods)

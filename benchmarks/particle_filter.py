@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     h = load_households(parse_households(args.household, root), root)[0]
     cfg = GapConfig(n_particles=args.particles)
     days = [ObservedDay.from_plan(d) for d in h.days]
-    cur = OfflineCurator(h.info, cfg.link_gap, cfg.link_affinity, cfg.excursion_gap, cfg.goal_match, cfg.goal_merge)
+    cur = OfflineCurator.from_config(h.info, cfg)
     curation = cur.update(days)
     train = {d.index: d for d in days[:65]}
     tg = TaskGraphs.fit(curation, train, gamma=1.0, alpha=cfg.laplace_alpha, hops=cfg.cont_hops)

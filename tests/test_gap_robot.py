@@ -139,3 +139,17 @@ def test_gap_on_real_data_with_the_offline_embedder(households):
     assert rep["embedder"] == {"name": "all-MiniLM-L6-v2", "dim": 384}
     assert res["net_saved_pct"] > 15 and res["precision"] > 0.7, res
     assert np.isfinite(res["f1"])
+
+
+def test_retime_moves_robot_moves_to_their_expected_time_without_breaking_chains():
+    from gap_toys import ev, rev
+
+    from initiative.robots.gap.observations import ObservedDay
+    from initiative.robots.gap.robot import retime
+
+    day = ObservedDay.from_events(0, [rev(460, 1, 10, 11), ev(470, 2, 20, 21), rev(480, 3, 30, 31),
+                                      ev(490, 3, 31, 32)])
+    out = retime(day, {(460, 1): 483.0, (480, 3): 520.0}, 1440)
+    # object 1 goes to its expected tick (480); object 3 no later than its next move (490), still before it
+    assert [(m.t, m.obj, m.actor) for m in out.moves] == [(470, 2, "user"), (480, 1, "robot"), (490, 3, "robot"),
+                                                          (490, 3, "user")]

@@ -41,6 +41,7 @@ class GapConfig:
     excursion_gap: int = 120  # minutes without a move of an object end its excursion
     goal_match: float = 0.4  # least similarity for an episode to reuse a goal
     goal_merge: float = 0.75  # goals at least this similar are merged
+    link_same_room: bool = True  # ... and only excursions that start in the same room are linked
     # LLM curator
     llm_max_unassigned: float = 0.2  # share of a day's moves the LLM may leave unassigned
     llm_temperature: float = 0.0
@@ -76,6 +77,7 @@ class GapConfig:
     clock_loss_weight: float = 0.5
     time_periods_h: tuple[float, ...] = (24, 18, 12, 8, 4, 2, 1)
     max_epochs: int = 300  # cap on epochs per retraining (performance target)  # not given in the paper
+    batch_days: int = 16  # days per optimiser step  # not given in the paper
     torch_threads: int = 1
 
     # -- P1/P2 planner --------------------------------------------------------------------
@@ -108,7 +110,7 @@ class GapConfig:
         _choice("train_on", self.train_on, TRAIN_ON)
         positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
                     "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
-                    "max_epochs", "torch_threads")
+                    "max_epochs", "torch_threads", "batch_days")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")

@@ -18,6 +18,8 @@ import time
 from collections import Counter
 from typing import Any, Mapping, Sequence
 
+import numpy as np
+
 from ...data.model import Move
 from ...errors import UsageError
 from ...sim.events import ROBOT, DayLog, Event, View
@@ -36,8 +38,7 @@ from .taskgraph import NodeIndex, TaskGraphs, select_gamma
 def make_curator(cfg: GapConfig, ctx: RobotContext) -> Curator:
     info = ctx.household
     if cfg.curator == "offline":
-        return OfflineCurator(info, cfg.link_gap, cfg.link_affinity, cfg.excursion_gap, cfg.goal_match,
-                              cfg.goal_merge)
+        return OfflineCurator.from_config(info, cfg)
     if cfg.curator == "label":
         return LabelCurator(ctx.privileged_days, info.day_start, info.dt)
     if cfg.curator == "llm":
@@ -127,7 +128,7 @@ class GapRobot(BaseRobot):
         hyps = self.pf.open_goals()
         cands = self.planner.current_candidates(hyps, self._done)
         if self.model is not None:
-            open_now = {h.goal for h in hyps if h.weight >= 0.5}
+            open_now = set(np.flatnonzero(self.pf.goal_marginals() >= 0.5).tolist())  # not "upcoming"
             futures = self.model.upcoming(self._history(), t, self.cfg.future_horizon, self.cfg.next_goal_conf,
                                           self.cfg.future_discount, self.cfg.future_max_goals,
                                           self.graphs.duration, exclude=open_now)
@@ -240,7 +241,8 @@ class GapRobot(BaseRobot):
                 emb, info.ticks, d_model=cfg.d_model, n_layers=cfg.n_layers, n_heads=cfg.n_heads, d_ff=cfg.d_ff,
                 name_dim=cfg.name_dim, dropout=cfg.dropout, lr=cfg.lr, val_days=cfg.val_days,
                 patience=cfg.patience, clock_loss_weight=cfg.clock_loss_weight, periods_h=cfg.time_periods_h,
-                max_epochs=cfg.max_epochs, seed=self.seed + len(self.retrains), threads=cfg.torch_threads)
+                max_epochs=cfg.max_epochs, batch_days=cfg.batch_days, seed=self.seed + len(self.retrains),
+                threads=cfg.torch_threads)
             report = self.model.fit(seqs, weights)
             self.seconds["transformer"] += time.perf_counter() - c3
         st = graphs.stats()

@@ -126,6 +126,12 @@ class OfflineCurator(Curator):
         self._stat_days: set[int] = set()
         self._serial = 0
 
+    @classmethod
+    def from_config(cls, info: HouseholdInfo, cfg) -> "OfflineCurator":
+        """From a :class:`GapConfig` (its ``link_*``, ``excursion_gap`` and ``goal_*`` fields)."""
+        return cls(info, cfg.link_gap, cfg.link_affinity, cfg.excursion_gap, cfg.goal_match, cfg.goal_merge,
+                   cfg.link_same_room)
+
     # -- co-use statistics ---------------------------------------------------------------
     def prepare(self, todo: Sequence[ObservedDay], all_days: Sequence[ObservedDay]) -> None:
         for d in all_days:
