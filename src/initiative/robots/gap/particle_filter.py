@@ -155,7 +155,7 @@ class ParticleFilter:
 
         n_new = np.flatnonzero(pick_new)
         if len(n_new):  # open the sampled goal in a free (or the least recently active) slot
-            gnew = self._sample_new(newg, n_new, u[n_new] - cs[n_new])
+            gnew = self._sample_new(newg, n_new)
             key = np.where(goal[:, n_new] == self.EMPTY, -1, self.last_t[:, n_new])
             slot = np.argmin(key, axis=0)
             f = slot * N + n_new
@@ -179,7 +179,7 @@ class ParticleFilter:
         self._normalise()
         return True
 
-    def _sample_new(self, newg: np.ndarray, rows: np.ndarray, r: np.ndarray) -> np.ndarray:
+    def _sample_new(self, newg: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """A goal for each of ``rows``, drawn from ``newg`` without the goals already open there.
 
         Rejection sampling on the shared distribution (exact: the option itself was chosen

@@ -32,7 +32,7 @@ lead time starts at 30 min and moves once a day by the pinball rule toward a rev
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
@@ -296,7 +296,3 @@ class Planner:
             cur = arrangement.get(cur)
         return True
 
-
-@dataclass
-class PlanStats:
-    moves: dict[str, int] = field(default_factory=lambda: {CURRENT: 0, FUTURE: 0})

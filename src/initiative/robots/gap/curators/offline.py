@@ -15,8 +15,9 @@ people use objects:
 3. **Recurring episodes are one goal.** An episode reuses the goal whose object profile
    (how often each object takes part) it matches best, by weighted Jaccard similarity,
    softened by time of day; below ``goal_match`` it founds a new goal. After each day,
-   goals whose profiles have grown alike are merged, and goals are renamed when their
-   content changes the name derived from it.
+   goals whose profiles have grown alike are merged, and a goal is renamed when what its
+   name says (time of day, main objects, main destination) is no longer roughly true of it
+   (with some hysteresis, so that names do not flicker).
 
 Goal names are self-describing snake_case built from the content, e.g.
 ``morning_bowl_milk_spoon_to_table``: time of day (when the goal's start times agree),
@@ -100,6 +101,10 @@ def _weighted_jaccard(a: Mapping[int, float], b: Mapping[int, float]) -> float:
     return num / den if den else 0.0
 
 
+def _time_word(t: float) -> str:
+    return next(w for lim, w in TIME_WORDS if t < lim)
+
+
 def _clock(t: float) -> str:
     t = int(round(t))
     return f"{t // 60:02d}:{t % 60:02d}"
@@ -121,6 +126,7 @@ class OfflineCurator(Curator):
         self.excursion_gap = excursion_gap
         self.goal_match, self.goal_merge = goal_match, goal_merge
         self.profiles: dict[str, _Profile] = {}
+        self._said: dict[str, tuple] = {}  # goal name -> the parts it was named from
         self._co: Counter = Counter()  # (obj_a, obj_b) -> excursion pairs that started together
         self._n_exc: Counter = Counter()  # obj -> excursions
         self._stat_days: set[int] = set()
@@ -239,6 +245,7 @@ class OfflineCurator(Curator):
         name = self._unique(self._derive_name(prof), None)
         self.curation.add_goal(name, self._describe(prof), day)
         self.profiles[name] = _Profile()
+        self._said[name] = self._name_parts(prof)
         return name
 
     # -- vocabulary upkeep: merges and renames ---------------------------------------------
@@ -259,9 +266,13 @@ class OfflineCurator(Curator):
                 if merged:
                     break
         for name in list(self.profiles):
-            want = self._derive_name(self.profiles[name])
+            prof = self.profiles[name]
+            if self._still_fits(name, prof):
+                continue
+            want = self._derive_name(prof)
             if want != name and want not in self.profiles:
                 self._pending_rename(name, want, day)
+                self._said[want] = self._name_parts(prof)
         return today
 
     # The day being curated is recorded by the base class only after curate_day returns, so
@@ -302,22 +313,44 @@ class OfflineCurator(Curator):
     def _label(self, node: int) -> str:
         return snake(self.info.label(node))
 
-    def _derive_name(self, prof: _Profile) -> str:
+    def _name_parts(self, prof: _Profile) -> tuple[str | None, tuple[int, ...], int | None]:
+        """(time of day, top objects, main destination): what a goal's name says."""
         freq = prof.freq()
         objs = sorted(freq, key=lambda o: (-freq[o], self._label(o)))
-        top = [o for o in objs if freq[o] >= 0.5][:3] or objs[:1]
-        parts = []
+        top = tuple([o for o in objs if freq[o] >= 0.5][:3] or objs[:1])
+        word = None
         starts = sorted(prof.starts)
         if starts:
             q1, q3 = starts[len(starts) // 4], starts[(3 * len(starts)) // 4]
             if q3 - q1 <= 180:
-                med = starts[len(starts) // 2]
-                parts.append(next(w for lim, w in TIME_WORDS if med < lim))
-        parts += sorted(self._label(o) for o in top)
-        if prof.dests:
-            dst = max(prof.dests, key=lambda d: (prof.dests[d], -d))
+                word = _time_word(starts[len(starts) // 2])
+        dst = max(prof.dests, key=lambda d: (prof.dests[d], -d)) if prof.dests else None
+        return word, top, dst
+
+    def _derive_name(self, prof: _Profile) -> str:
+        word, top, dst = self._name_parts(prof)
+        parts = ([word] if word else []) + sorted(self._label(o) for o in top)
+        if dst is not None:
             parts += ["to", self._label(dst)]
         return snake("_".join(parts)) or "activity"
+
+    def _still_fits(self, name: str, prof: _Profile) -> bool:
+        """Hysteresis for renames: a name stays while what it says is still roughly true."""
+        said = self._said.get(name)
+        if said is None or not prof.episodes:
+            return False
+        word, objs, dst = said
+        freq = prof.freq()
+        if any(freq.get(o, 0.0) < 0.3 for o in objs):
+            return False
+        starts = sorted(prof.starts)
+        q1, q3 = starts[len(starts) // 4], starts[(3 * len(starts)) // 4]
+        if word is not None and (q3 - q1 > 240 or _time_word(starts[len(starts) // 2]) != word):
+            return False
+        if word is None and q3 - q1 <= 120:
+            return False
+        top_dests = [d for d, _ in prof.dests.most_common(2)]
+        return dst is None and not top_dests or dst in top_dests
 
     def _unique(self, name: str, own: str | None) -> str:
         taken = set(self.curation.goals) - ({own} if own else set())
