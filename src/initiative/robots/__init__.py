@@ -10,9 +10,9 @@ from .base import BaseRobot, Robot, RobotContext
 
 # name -> "module:factory". Imports are lazy so that a run of the Oracle never imports torch.
 ROBOTS: dict[str, str] = {
+    "gap": "initiative.robots.gap:make",
     "nothing": "initiative.robots.nothing:make",
     "oracle": "initiative.robots.oracle:make",
-    "gap": "initiative.robots.gap:make",
 }
 ALIASES = {"do-nothing": "nothing", "none": "nothing"}
 # Robots that need the baseline plan (privileged information), i.e. the Oracle.
