@@ -153,3 +153,16 @@ def test_retime_moves_robot_moves_to_their_expected_time_without_breaking_chains
     # object 1 goes to its expected tick (480); object 3 no later than its next move (490), still before it
     assert [(m.t, m.obj, m.actor) for m in out.moves] == [(470, 2, "user"), (480, 1, "robot"), (490, 3, "robot"),
                                                           (490, 3, "user")]
+
+
+@pytest.mark.slow
+def test_minilm_vector_of_a_name_does_not_depend_on_the_batch():
+    """The same run must give the same figures in any process, whatever it embedded before."""
+    from initiative.robots.gap.embeddings import MiniLMEmbedder, clear_cache
+
+    clear_cache()
+    together = MiniLMEmbedder().encode(["wash_dinner_dishes_at_the_sink", "tv"])
+    clear_cache()
+    alone = MiniLMEmbedder().encode(["tv"])
+    clear_cache()
+    assert np.array_equal(together[1], alone[0])

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import DataError
-from .model import HOME_ID, NODE_KINDS, Day, Household, Move, Node, ScheduleEntry, frozen_mapping
+from .model import HOME_ID, NODE_KINDS, Day, Household, Move, Node, ScheduleEntry, frozen_mapping, is_ancestor
 
 FORMAT = "homer_plus_compact"
 FORMAT_VERSION = 1
@@ -208,7 +208,7 @@ def _load_day(
             raise DataError(path, f"{where}", f"object {obj} moves twice at tick {t}")
         seen_at_t.add((t, obj))
         state[obj] = dst
-        if _is_ancestor(state, obj, dst):
+        if is_ancestor(state, obj, dst):
             raise DataError(path, f"{where}.to", f"moving {obj} into {dst} makes a cycle in the arrangement")
         moves.append(Move(t, obj, src, dst))
     if "num_events" in d and d["num_events"] != len(events):
@@ -233,18 +233,6 @@ def _load_day(
         schedule=tuple(schedule),
         source=str(path),
     )
-
-
-def _is_ancestor(parents: Mapping[int, int | None], node: int, start: int) -> bool:
-    """True when ``node`` is ``start`` or one of its ancestors."""
-    cur: int | None = start
-    for _ in range(len(parents) + 1):
-        if cur is None:
-            return False
-        if cur == node:
-            return True
-        cur = parents.get(cur)
-    return True
 
 
 def find_cycle(parents: Mapping[int, int | None]) -> list[int]:

@@ -153,5 +153,17 @@ class HouseholdInfo:
         return n.cls if n is not None else f"<unknown {node}>"
 
 
+def is_ancestor(parents: Mapping[int, int | None], node: int, start: int) -> bool:
+    """True when ``node`` is ``start`` or lies on its parent chain (a cycle counts as True)."""
+    cur: int | None = start
+    for _ in range(len(parents) + 1):
+        if cur is None:
+            return False
+        if cur == node:
+            return True
+        cur = parents.get(cur)
+    return True
+
+
 def frozen_mapping(d: Mapping) -> Mapping:
     return MappingProxyType(dict(d))

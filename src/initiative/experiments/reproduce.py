@@ -435,6 +435,7 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
            f"; the median degradation step is {max(c.median_time / c.t_deg for c in cases):.0%} of t_deg or less, "
            "because errors compound while the proof bounds the non-compounding Bernoulli(ε0) process (last column).",
            ""]
+    rep["cell_code_versions"] = sorted({rec.get("code_version", "?") for rec in records.values()})
     rep["markdown"] = md
     rep["sweeps"] = {name: [_public_row(r) for r in rr] for name, rr in rows.items()}
     return rep
@@ -455,6 +456,9 @@ def _write_report(rep: dict, out: Path) -> None:
             f"- wall time: {rep['wall_seconds']:.0f} s ({rep['wall_seconds'] / 60:.1f} min) with {rep['jobs']} "
             f"worker process(es) on {rep['environment']['cpus']} CPU(s)",
             f"- code version: {rep['code_version']}; data version: {rep['data_version']}",
+            f"- closed-loop cells computed by code version(s): {', '.join(rep['cell_code_versions'])}"
+            + (" — MIXED: cells were reused from earlier code; delete OUT/cells to recompute"
+               if len(rep["cell_code_versions"]) > 1 else ""),
             f"- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
             "unless stated", ""]
     if rep["not_run"]:

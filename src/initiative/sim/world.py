@@ -5,7 +5,7 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Mapping
 
-from ..data.model import HOME_ID, Household, HouseholdInfo
+from ..data.model import HOME_ID, Household, HouseholdInfo, is_ancestor
 
 # Reasons a robot move is rejected. Counted in the results, never silent.
 UNKNOWN_OBJECT = "unknown_object"
@@ -46,12 +46,7 @@ class World:
 
     def is_ancestor(self, node: int, of: int) -> bool:
         """True when ``node`` is ``of`` or lies on the parent chain above ``of``."""
-        cur: int | None = of
-        while cur is not None:
-            if cur == node:
-                return True
-            cur = self._parent.get(cur)
-        return False
+        return is_ancestor(self._parent, node, of)
 
     def check_robot_move(self, obj: int, src: int, dst: int) -> str | None:
         """The rejection reason for a robot move, or None when it may be applied."""

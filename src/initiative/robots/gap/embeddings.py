@@ -72,7 +72,10 @@ class MiniLMEmbedder(Embedder):
 
     def _encode(self, texts: list[str]) -> np.ndarray:
         model = _load_minilm()
-        return model.encode(texts, batch_size=64, normalize_embeddings=True, show_progress_bar=False,
+        # One text per batch: padding a batch changes the float result slightly, which would make a
+        # name's vector depend on which names happened to be encoded with it (and so on the process's
+        # cache history), and the same run with the same seed would not give the same figures.
+        return model.encode(texts, batch_size=1, normalize_embeddings=True, show_progress_bar=False,
                             convert_to_numpy=True)
 
 

@@ -37,7 +37,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ...data.model import HOME_ID, HouseholdInfo
+from ...data.model import HOME_ID, HouseholdInfo, is_ancestor
 from .anticipation import FutureGoal
 from .config import GapConfig
 from .observations import REJECTIONS, SUCCESSES, SUPERSEDED, Placement
@@ -287,12 +287,5 @@ class Planner:
         """A destination the world would accept: a known node, not the object or inside it."""
         if dst == obj or dst == HOME_ID or dst not in self.info.nodes:
             return False
-        cur: int | None = dst
-        for _ in range(64):
-            if cur is None:
-                return True
-            if cur == obj:
-                return False
-            cur = arrangement.get(cur)
-        return True
+        return not is_ancestor(arrangement, obj, dst)
 
