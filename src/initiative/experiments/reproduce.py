@@ -260,6 +260,32 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
                "was configured); it follows the LLM prompt's rules without an LLM, so compare its *direction*, not "
                "its exact figures, with the paper's LLM-user column.", ""]
 
+    # ---- robot effort: what the paper's metrics do not charge -------------------------------
+    eff_rows = []
+    for m in plan.robots:
+        r = _row(t2, m, "scripted")
+        if r is None or m == "nothing":
+            continue
+        tot = {k: sum(h["counts"][k] for h in r["households"].values()) for k in ("robot_moves", "unresolved", "rejected")}
+        days = sum(h["evaluated_days"] for h in r["households"].values()) or 1
+        fates: dict[str, int] = {}
+        for h in r["households"].values():
+            for k, v in h.get("robot_move_fates", {}).items():
+                fates[k] = fates.get(k, 0) + v
+        n = tot["robot_moves"] or 1
+        eff_rows.append([METHOD_NAMES.get(m, m), f"{tot['robot_moves'] / days:.1f}",
+                         f"{100 * fates.get('helpful', 0) / n:.0f}",
+                         f"{100 * (fates.get('corrected', 0) + fates.get('undone', 0) + fates.get('redirected', 0)) / n:.0f}",
+                         f"{100 * tot['unresolved'] / n:.0f}", f"{100 * fates.get('superseded', 0) / n:.0f}",
+                         str(tot["rejected"])])
+    if eff_rows:
+        md += ["### Robot effort (scripted user)", "",
+               "The paper's metrics charge a robot move only when the person undoes or corrects it. These columns show "
+               "the rest: moves that nobody touched again that day (*unresolved*) or that the robot itself moved again "
+               "(*superseded*) cost the robot effort and change the home without helping.", "",
+               markdown_table(["Method", "robot moves per day", "made a move skipped (%)", "caused a correction (%)",
+                               "unresolved (%)", "superseded (%)", "rejected"], eff_rows), ""]
+
     # ---- decisions of the adaptive user -------------------------------------------------------
     dec_rows = []
     for m in plan.robots:
