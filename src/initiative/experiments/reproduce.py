@@ -28,6 +28,7 @@ from .tables import markdown_table
 TABLE2_METHODS = ("slatepro", "streak", "plain-llm", "gap", "markov", "fremen", "oracle", "nothing")
 NEEDS_LLM_ROBOTS = {"plain-llm"}
 C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+STREAK_SAFEGUARDS = {"max_moves": 2, "guard_children": True}
 METHOD_NAMES = {"slatepro": "SLaTe-PRO", "streak": "STREAK", "plain-llm": "Plain LLM", "gap": "GAP",
                 "oracle": "Oracle", "nothing": "do nothing", "markov": "time-of-day Markov", "fremen": "FreMEn"}
 
@@ -68,8 +69,18 @@ class Plan:
             self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
         self.sweeps: dict[str, SweepConfig] = {}
         base = dict(households=households, days=opts.days, llm=opts.llm)
-        self.sweeps["table2"] = SweepConfig(name="table2", robots=self.robots, users=self.users,
+        # STREAK meets a reacting user with the paper's footnote safeguards (at most 2 moves per tick,
+        # never onto a node's own child); against the scripted user it runs as published.
+        guarded = "streak" in self.robots and any(u != "scripted" for u in self.users)
+        plain = [m for m in self.robots if not (guarded and m == "streak")]
+        self.sweeps["table2"] = SweepConfig(name="table2", robots=plain, users=self.users,
                                             keep_days=[self.timeline_day], **base)
+        if guarded:
+            self.sweeps["table2_streak"] = SweepConfig(name="table2_streak", robots=["streak"], users=["scripted"],
+                                                       **base)
+            self.sweeps["table2_streak_guarded"] = SweepConfig(
+                name="table2_streak_guarded", robots=["streak"], users=[u for u in self.users if u != "scripted"],
+                robot_options=dict(STREAK_SAFEGUARDS), **base)
         shift = [m for m in ("slatepro", "streak", "gap") if m in self.robots]
         if shift:
             self.sweeps["table3"] = SweepConfig(name="table3", robots=shift, users=["scripted"],
@@ -220,7 +231,7 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
                            "code_version": code_version(), "data_version": combined_data_version(households),
                            "environment": {"python": platform.python_version(), "platform": platform.platform(),
                                            "cpus": os.cpu_count()}}
-    t2 = rows.get("table2", [])
+    t2 = rows.get("table2", []) + rows.get("table2_streak", []) + rows.get("table2_streak_guarded", [])
     users = plan.users
 
     # ---- Table II -----------------------------------------------------------------------------
@@ -255,6 +266,10 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
            "The paper's Table II (LLM user, then scripted user):", "",
            markdown_table(["Method", "LLM: Net Saved (%)", "LLM: Perturbed (%)", "LLM: F1", "scripted: Net Saved (%)",
                            "scripted: Perturbed (%)", "scripted: F1"], paper_rows), ""]
+    if "table2_streak_guarded" in rows:
+        md += [f"STREAK runs against the reacting user(s) with the paper's footnote safeguards "
+               f"({', '.join(f'{k}={v}' for k, v in STREAK_SAFEGUARDS.items())}), against the scripted user as "
+               "published.", ""]
     if "llm" not in users:
         md += ["Our `adaptive` column is the rule-based stand-in for the paper's LLM user (no endpoint or cache "
                "was configured); it follows the LLM prompt's rules without an LLM, so compare its *direction*, not "
