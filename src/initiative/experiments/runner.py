@@ -32,15 +32,19 @@ RESULTS_SCHEMA_VERSION = 1
 
 
 def code_version() -> str:
-    """Package version plus the git commit of the checkout it runs from, when there is one."""
-    here = Path(__file__).resolve().parent
+    """Package version plus the last git commit that changed the package source, when run from a checkout.
+
+    Only ``src/`` counts, so a documentation commit does not change the version of results; ``.dirty`` marks
+    uncommitted changes to the source itself.
+    """
+    here = Path(__file__).resolve().parent.parent  # the package directory
     try:
-        sha = subprocess.run(["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                             text=True, timeout=5).stdout.strip()
+        run = lambda *a: subprocess.run(["git", "-C", str(here), *a], capture_output=True, text=True,  # noqa: E731
+                                        timeout=5).stdout.strip()
+        sha = run("log", "-1", "--format=%h", "--abbrev=12", "--", ".")
         if not sha:
             return __version__
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        dirty = run("status", "--porcelain", "--untracked-files=no", "--", ".")
         return f"{__version__}+g{sha}{'.dirty' if dirty else ''}"
     except (OSError, subprocess.SubprocessError):
         return __version__
