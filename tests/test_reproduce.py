@@ -43,6 +43,10 @@ def test_reproduce_quick(tmp_path, data_root, capsys):
     res = json.loads((out / "results.json").read_text())
     assert res["table2"]["oracle"]["scripted"]["net_saved_pct"]["mean"] > 30
     assert (out / "results.csv").read_text().startswith("experiment,robot,user")
+    # the default threshold's point of the sweep is Table II's GAP row, not a second run of the same cell
+    assert res["cthresh"]["0.1"] == res["table2"]["gap"]["scripted"]
+    assert set(res["cthresh"]) == {"0.05", "0.1", "0.3"}
+    assert "Table II alone:" in md and res["worker_seconds"]["table2"] > 0
     # a second run finds every cell on disk and recomputes nothing
     cells = sorted(p.stat().st_mtime_ns for p in (out / "cells").glob("*.json"))
     assert main(["reproduce", "--quick", "--data", str(data_root), "--out", str(out), "--quiet"]) == 0

@@ -68,6 +68,7 @@ class Plan:
         else:
             self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
         self.sweeps: dict[str, SweepConfig] = {}
+        self.cthresh_default: float | None = None
         base = dict(households=households, days=opts.days, llm=opts.llm)
         # STREAK meets a reacting user with the paper's footnote safeguards (at most 2 moves per tick,
         # never onto a node's own child); against the scripted user it runs as published.
@@ -87,6 +88,12 @@ class Plan:
                                                 loop={"warmup_days": max(0, n_days - 5)}, **base)
         if "gap" in self.robots:
             grid = (0.05, 0.1, 0.3) if opts.quick else C_THRESH_GRID
+            # The default threshold's point is Table II's GAP row itself: the same run under another id
+            # would cost three GAP runs and, being the same cell, give the same figures.
+            from ..robots.gap.config import GapConfig
+
+            self.cthresh_default = GapConfig().c_thresh if "scripted" in self.users else None
+            grid = [c for c in grid if c != self.cthresh_default]
             self.sweeps["cthresh"] = SweepConfig(name="cthresh", robots=["gap"], users=["scripted"],
                                                  grid={"c_thresh": list(grid)}, **base)
             self.sweeps["accepted_only"] = SweepConfig(name="accepted_only", robots=["gap"], users=["scripted"],
@@ -152,14 +159,38 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     wall_cells = time.perf_counter() - t0
     rows = {name: group_results([records[c["id"]] for c in cells if c["id"] in records])
             for name, cells in by_exp.items()}
+    _share_default_cthresh(plan, rows)
 
     offline = _offline_table(plan, keys, root, out, jobs, log)
     report = _assemble(plan, rows, offline, households, out, records, by_exp)
     report["wall_seconds"] = time.perf_counter() - t0
     report["wall_seconds_closed_loop"] = wall_cells
+    report["worker_seconds"] = _worker_seconds(by_exp, records)
     report["jobs"] = jobs
     _write_report(report, out)
     return report
+
+
+def _share_default_cthresh(plan: Plan, rows: dict[str, list[dict]]) -> None:
+    """Put Table II's GAP (scripted) row into the c_thresh sweep as the point of the default threshold."""
+    if plan.cthresh_default is None or "cthresh" not in rows:
+        return
+    main = _row(rows.get("table2", []), "gap", "scripted")
+    if main is not None:
+        rows["cthresh"].append({**main, "robot_options": {**main["robot_options"], "c_thresh": plan.cthresh_default}})
+
+
+def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> dict[str, float]:
+    """Seconds the workers spent on each experiment's cells (a cell shared by two counts for the first)."""
+    seen: set[str] = set()
+    out: dict[str, float] = {}
+    for name, cells in by_exp.items():
+        out[name] = 0.0
+        for c in cells:
+            if c["id"] in records and c["id"] not in seen:
+                seen.add(c["id"])
+                out[name] += float(records[c["id"]].get("wall_seconds") or 0.0)
+    return out
 
 
 OFFLINE_METHODS = ("slatepro", "streak", "markov", "fremen")
@@ -488,6 +519,16 @@ def _public_row(r: dict) -> dict:
                        for hk, h in r["households"].items()}}
 
 
+def _table2_time(rep: dict) -> list[str]:
+    ws = rep.get("worker_seconds", {})
+    t2 = sum(v for k, v in ws.items() if k.startswith("table2"))
+    if not t2:
+        return []
+    jobs = max(1, rep["jobs"])
+    return [f"- Table II alone: {t2:.0f} s of worker time, about {t2 / jobs / 60:.1f} min of wall time on "
+            f"{jobs} worker(s); the rest went to Tables I and III, the sweep and the ablations"]
+
+
 def _write_report(rep: dict, out: Path) -> None:
     import csv
 
@@ -496,6 +537,7 @@ def _write_report(rep: dict, out: Path) -> None:
             f"- households: {', '.join(rep['households'])}; days per household: {rep['days']}",
             f"- wall time: {rep['wall_seconds']:.0f} s ({rep['wall_seconds'] / 60:.1f} min) with {rep['jobs']} "
             f"worker process(es) on {rep['environment']['cpus']} CPU(s)",
+            *_table2_time(rep),
             f"- code version: {rep['code_version']}; data version: {rep['data_version']}",
             f"- closed-loop cells computed by code version(s): {', '.join(rep['cell_code_versions'])}"
             + (" — MIXED: cells were reused from earlier code; delete OUT/cells to recompute"
