@@ -10,6 +10,7 @@ import pytest
 
 from initiative.data import DataError, load_household, parse_households, resolve_data_root
 from initiative.data.compact import find_cycle
+from initiative.errors import UsageError
 
 
 def test_real_data_round_trip(households):
@@ -35,7 +36,7 @@ def test_data_version_changes_with_content(tmp_path, data_root):
     dst = _mini_copy(data_root, tmp_path)
     p = dst / "days" / "train" / "000.json"
     d = json.loads(p.read_text())
-    d["activity"][0] = "something_else"
+    d["activity"][0] = "sleep" if d["activity"][0] != "sleep" else "idle"  # another listed activity
     p.write_text(json.dumps(d))
     b = load_household(dst)
     assert a.data_version != b.data_version
@@ -51,7 +52,7 @@ def test_resolution_order(monkeypatch, tmp_path, data_root):
         resolve_data_root(None)
     with pytest.raises(DataError, match="no HOMER"):
         resolve_data_root(tmp_path)
-    with pytest.raises(DataError, match="unknown household 'Z'"):
+    with pytest.raises(UsageError, match="unknown household 'Z'"):
         parse_households("A,Z", data_root)
 
 

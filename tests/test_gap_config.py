@@ -61,6 +61,6 @@ def test_unknown_option_through_the_cli_is_a_clear_error(capsys, data_root, tmp_
     from initiative.cli import main
 
     rc = main(["run", "--robot", "gap", "--robot-opt", "bogus_key=1", "--households", "A", "--data", str(data_root),
-               "--days", "1", "--quiet", "--out", str(tmp_path)])
+               "--days", "1", "--warmup-days", "0", "--quiet", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert rc == 2 and "bogus_key" in err

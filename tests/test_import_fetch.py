@@ -59,7 +59,7 @@ def test_import_corrupt_pt_names_the_file(tmp_path, sample_dir, capsys):
     pt.write_bytes(b"not a torch file")
     with pytest.raises(DataError, match="001.pt: cannot read as a torch file"):
         import_tree(src, tmp_path / "out")
-    assert main(["data", "import", str(src), str(tmp_path / "out2")]) == 2
+    assert main(["data", "import", str(src), str(tmp_path / "out2")]) == 1
     err = capsys.readouterr().err
     assert err.startswith("initiative: error:") and "001.pt" in err and "Traceback" not in err
 
@@ -123,7 +123,7 @@ def test_fetch_without_network_says_so_in_one_line(tmp_path, capsys):
         port = s.getsockname()[1]
     code = main(["data", "fetch", "--url", f"http://127.0.0.1:{port}/x.zip", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
-    assert code == 2
+    assert code == 1  # a data error (the data cannot be had), not a usage error
     assert err.count("\n") == 1 and "cannot reach the server" in err and "data import" in err
     assert not (tmp_path / "o").exists()
 

@@ -13,6 +13,7 @@ from fake_openai import FakeOpenAI, fake_vector
 from initiative.errors import UsageError
 from initiative.llm import (
     LLMCacheMiss,
+    LLMCacheOnlyMiss,
     LLMClient,
     LLMError,
     LLMFatalError,
@@ -56,6 +57,7 @@ def test_request_shape_is_the_papers_structured_output(srv, tmp_path):
         "messages": MSGS,
         "response_format": {"type": "json_schema", "json_schema": schemas.HUMAN_DECISION},
         "temperature": 0.0,
+        "max_tokens": 300,  # the decision's output-token cap (DEFAULT_MAX_TOKENS), not part of the cache key
     }
     js = req["body"]["response_format"]["json_schema"]
     assert js["strict"] is True and js["name"] == "human_decision_observe_redirect"
@@ -169,9 +171,16 @@ def test_semantic_validate_hook_is_retried(srv, tmp_path):
 
 def test_cache_only_miss_is_a_clear_error_and_sends_nothing(srv, tmp_path):
     llm = client(srv, tmp_path, cache_only=True)
-    with pytest.raises(LLMCacheMiss, match="cache-only"):
+    with pytest.raises(LLMCacheOnlyMiss, match="cache-only") as info:
         llm.chat_json(MSGS, schemas.HUMAN_DECISION)
+    assert not isinstance(info.value, LLMError)  # stops the run: --llm-cache-only promises a replay, not fallbacks
     assert srv.requests == [] and llm.stats()["failures"] == 1
+
+
+def test_a_miss_without_an_endpoint_is_a_fallback_error(tmp_path):
+    llm = LLMClient(model="m", cache_dir=tmp_path / "cache")  # replay mode, misses allowed
+    with pytest.raises(LLMCacheMiss, match="no LLM endpoint"):
+        llm.chat_json(MSGS, schemas.HUMAN_DECISION)
 
 
 def test_bad_credentials_stop_the_run_and_never_show_the_key(srv, tmp_path):

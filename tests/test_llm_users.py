@@ -145,7 +145,8 @@ def test_llm_user_falls_back_to_the_rules_and_counts_it(srv, tmp_path):
     # the rule-based decision: the milk is needed in the fridge at 08:40 -> redirect
     assert led.decisions[REDIRECT] == 1 and led.decisions["source:fallback"] == 1
     assert user.report()["fallbacks"] == 1
-    user = make_user("llm", client=llm_client(srv, tmp_path, cache_only=True), fallback="error")
+    srv.script.extend([{"status": 500}] * 2)
+    user = make_user("llm", client=llm_client(srv, tmp_path, max_retries=1), fallback="error")
     h2 = hh()
     with pytest.raises(LLMError):
         run_day(h2, h2.days[0], ScriptRobot(h2, {"12:00": [("bowl", "fridge")]}), user, NO_WARMUP)

@@ -8,7 +8,10 @@ class InitiativeError(Exception):
 
 
 class UsageError(InitiativeError, ValueError):
-    """A bad option or name (unknown robot, unknown user, malformed --robot-opt, ...)."""
+    """A bad option or name (unknown robot, unknown user, malformed --robot-opt, ...): exit status 2.
+
+    Every other :class:`InitiativeError` (bad data, an unusable LLM endpoint) exits with 1.
+    """
 
 
 class InvariantError(InitiativeError, AssertionError):

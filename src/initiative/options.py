@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Mapping, TypeVar
 
 from .errors import UsageError
@@ -28,6 +29,8 @@ def config_from_options(cls: type[T], options: Mapping[str, Any] | None, what: s
         elif isinstance(default, float):
             ok = isinstance(value, (int, float)) and not isinstance(value, bool)
             value = float(value) if ok else value
+            if ok and not math.isfinite(value):
+                raise UsageError(f"{what} option {key}={value!r}: expected a finite number")
         elif isinstance(default, int):
             ok = isinstance(value, int) and not isinstance(value, bool)
         elif isinstance(default, tuple):

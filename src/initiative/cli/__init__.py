@@ -8,7 +8,7 @@ import os
 import sys
 
 from .. import __version__
-from ..errors import InitiativeError
+from ..errors import InitiativeError, UsageError
 
 # Modules that add a subcommand (each has register(subparsers)). Order = order in --help.
 COMMANDS = [
@@ -42,15 +42,23 @@ def _configure_threads() -> None:
     os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 
+def _one_line(exc: BaseException) -> str:
+    """The message on one line (a YAML parser's message, for one, spans several)."""
+    return " ".join(str(exc).split())
+
+
 def main(argv: list[str] | None = None) -> int:
     _configure_threads()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except InitiativeError as exc:
-        print(f"initiative: error: {exc}", file=sys.stderr)
+    except UsageError as exc:  # a bad option or name: exit 2, like argparse's own usage errors
+        print(f"initiative: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except InitiativeError as exc:  # bad data, an LLM endpoint that cannot be used, ...: exit 1
+        print(f"initiative: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("initiative: interrupted", file=sys.stderr)
         return 130

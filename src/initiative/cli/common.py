@@ -26,11 +26,28 @@ def add_loop_options(p: argparse.ArgumentParser) -> None:
 
 
 def loop_config(args: argparse.Namespace) -> LoopConfig:
-    for name in ("warmup_days", "n_retrain", "max_moves", "window"):
-        if getattr(args, name) < 0:
-            raise UsageError(f"--{name.replace('_', '-')} must be >= 0")
+    """The loop settings of the command line; a value out of range is a UsageError naming the option."""
+    options = {"warmup_days": "warmup_days", "n_retrain": "n_retrain", "max_moves": "max_moves_per_tick",
+               "window": "window", "seed": "seed"}
+    for attr, setting in options.items():
+        low = LoopConfig.MINIMUM[setting]
+        if getattr(args, attr) < low:
+            raise UsageError(f"--{attr.replace('_', '-')} {getattr(args, attr)}: must be >= {low}")
+    if args.seed >= 2**63:
+        raise UsageError(f"--seed {args.seed}: must be below 2**63")
     return LoopConfig(warmup_days=args.warmup_days, n_retrain=args.n_retrain, max_moves_per_tick=args.max_moves,
                       window=args.window, seed=args.seed)
+
+
+def check_days(days: int | None, loop: LoopConfig | None = None, option: str = "--days") -> None:
+    """``--days N`` must leave at least one evaluated day after the warm-up."""
+    if days is None:
+        return
+    if days < 1:
+        raise UsageError(f"{option} {days}: must be >= 1")
+    if loop is not None and loop.warmup_days >= days:
+        raise UsageError(f"--warmup-days {loop.warmup_days} leaves none of {option} {days} evaluated "
+                         "(warm-up days must be fewer than days)")
 
 
 def add_llm_options(p: argparse.ArgumentParser) -> None:
@@ -48,20 +65,25 @@ def add_llm_options(p: argparse.ArgumentParser) -> None:
                    help="answer only from the cache; a miss is an error (replays cost nothing)")
     g.add_argument("--llm-timeout", type=float, metavar="SECONDS",
                    help="per-request timeout (default $INITIATIVE_LLM_TIMEOUT, else 60)")
+    g.add_argument("--llm-max-tokens", type=int, metavar="N",
+                   help="output-token cap of every chat request (default $INITIATIVE_LLM_MAX_TOKENS, else per "
+                   "purpose: 300 for the simulated person's decision, 1500 for Plain LLM, 6000 for GAP's curator)")
 
 
 def llm_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The LLM settings given on the command line (the client fills the rest from the environment)."""
     out: dict[str, Any] = {}
     for key, attr in (("model", "llm_model"), ("base_url", "llm_base_url"), ("cache_dir", "llm_cache"),
-                      ("timeout", "llm_timeout")):
+                      ("timeout", "llm_timeout"), ("max_tokens", "llm_max_tokens")):
         value = getattr(args, attr, None)
         if value is not None:
             out[key] = value
     if getattr(args, "llm_cache_only", False):
         out["cache_only"] = True
-    if "timeout" in out and out["timeout"] <= 0:
-        raise UsageError("--llm-timeout must be > 0")
+    if "timeout" in out and not 0 < out["timeout"] < float("inf"):
+        raise UsageError(f"--llm-timeout {out['timeout']}: must be a number of seconds > 0")
+    if "max_tokens" in out and out["max_tokens"] < 1:
+        raise UsageError(f"--llm-max-tokens {out['max_tokens']}: must be >= 1")
     return out
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..atomic import check_output_dir
+from ..robots import canonical
 from ..experiments.runner import RunSpec, run, write_results
 from ..experiments.tables import run_table
 from .common import add_data_option, add_llm_options, add_loop_options, llm_settings, loop_config, parse_kv
@@ -42,8 +44,9 @@ def main(args: argparse.Namespace) -> int:
         days=args.days,
         llm=llm_settings(args),
     )
+    out = args.out or f"runs/{canonical(args.robot)}-{args.user}".replace(":", "_")
+    check_output_dir(out)  # before any work: a bad --out must not cost a whole run
     results = run(spec, progress=not args.quiet)
-    out = args.out or f"runs/{results['config']['robot']}-{args.user}".replace(":", "_")
     path = write_results(results, out)
     cfg = results["config"]
     n_eval = {k: h["evaluated_days"] for k, h in results["households"].items()}

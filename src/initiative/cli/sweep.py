@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
-from pathlib import Path
 
-from ..data.paths import resolve_data_root
+from ..atomic import atomic_write, check_output_dir
+from ..data.paths import load_households, parse_households, resolve_data_root
+from ..errors import UsageError
+from ..experiments.runner import code_version, public_llm_settings
 from ..experiments.sweep import SweepConfig, group_results, run_cells, write_summary
+from ..robots import robot_factory
+from ..sim.loop import LoopConfig
+from ..sim.users import USERS, make_user
 from .common import add_data_option, add_llm_options, llm_settings
 
 
@@ -34,16 +40,33 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.jobs == 0 or args.jobs < -1:
+        raise UsageError(f"--jobs {args.jobs}: must be >= 1, or -1 for all cores")
     cfg = SweepConfig.from_file(args.config)
     cfg.llm = {**llm_settings(args), **cfg.llm}
+    out = check_output_dir(args.out or f"sweeps/{cfg.name}")
     root = resolve_data_root(args.data).resolve()
-    out = Path(args.out or f"sweeps/{cfg.name}")
+    # Validate the data here, before any worker starts, and learn the versions a reused cell must match.
+    keys = parse_households(cfg.households, root)
+    households = load_households(keys, root)
+    for h in households:
+        if cfg.days is None and cfg.loop.get("warmup_days", LoopConfig().warmup_days) >= len(h.days):
+            raise UsageError(f"{args.config}: loop.warmup_days leaves none of the {len(h.days)} days of household "
+                             f"{h.key} evaluated")
+    for robot in cfg.robots:
+        robot_factory(robot)  # an unknown robot or user fails before any work
+    for user in cfg.users:
+        if user not in USERS:
+            make_user(user)
+    cfg.households = keys
     cells = cfg.cells(str(root))
     t0 = time.perf_counter()
     records = run_cells(cells, out, jobs=args.jobs, backend=args.backend, ray_address=args.ray_address,
-                        progress=not args.quiet)
+                        progress=not args.quiet, data_versions={h.key: h.data_version for h in households},
+                        code=code_version(), log=lambda line: print(f"sweep: {line}", file=sys.stderr))
     rows = group_results(records.values())
-    (out / "config.json").write_text(json.dumps({"config": cfg.__dict__, "cells": len(cells)}, indent=1, default=str))
+    public = {**cfg.__dict__, "llm": public_llm_settings(cfg.llm)}
+    atomic_write(out / "config.json", json.dumps({"config": public, "cells": len(cells)}, indent=1, default=str))
     csv_path, md_path = write_summary(rows, out)
     print(md_path.read_text(), end="")
     print(f"{len(records)}/{len(cells)} cells in {out} ({time.perf_counter() - t0:.1f}s); {csv_path}")

@@ -10,7 +10,8 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
-from typing import Any, Mapping
+import re
+from typing import Any, Mapping, Sequence
 
 from .errors import DataError
 from .model import HOME_ID, NODE_KINDS, Day, Household, Move, Node, ScheduleEntry, frozen_mapping, is_ancestor
@@ -18,10 +19,43 @@ from .model import HOME_ID, NODE_KINDS, Day, Household, Move, Node, ScheduleEntr
 FORMAT = "homer_plus_compact"
 FORMAT_VERSION = 1
 SPLITS = ("train", "test")
+DAY_NAME = re.compile(r"[0-9]{1,6}")
 
 
-def _read_json(path: Path, hasher: "hashlib._Hash | None" = None) -> Any:
+BOM = b"\xef\xbb\xbf"
+MAX_FILE_BYTES = 64 * 1024 * 1024  # a day file is ~20 kB; anything this large is not one
+
+
+def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict:
+    out: dict = {}
+    for k, v in pairs:
+        if k in out:
+            raise _JSONProblem(f"duplicate key {k!r} in one object")
+        out[k] = v
+    return out
+
+
+class _JSONProblem(ValueError):
+    pass
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if value != value or value in (float("inf"), float("-inf")):
+        raise _JSONProblem(f"number {text} is out of range")
+    return value
+
+
+def _no_constant(name: str) -> Any:
+    raise _JSONProblem(f"{name} is not a JSON number")
+
+
+def _read_json(path: Path, hasher: "hashlib._Hash | None" = None, notes: list[str] | None = None) -> Any:
+    """Parse one data file strictly: UTF-8 (a BOM is accepted and noted), no NaN/Infinity, no duplicate keys."""
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise DataError(path, None, f"file is {size} bytes, more than the {MAX_FILE_BYTES} a data file may have")
         raw = path.read_bytes()
     except FileNotFoundError:
         raise DataError(path, None, "file not found") from None
@@ -30,10 +64,21 @@ def _read_json(path: Path, hasher: "hashlib._Hash | None" = None) -> Any:
     if hasher is not None:
         hasher.update(path.name.encode())
         hasher.update(raw)
+    if raw.startswith(BOM):
+        raw = raw[len(BOM):]
+        if notes is not None:
+            notes.append(f"{path}: UTF-8 byte order mark ignored")
     try:
-        return json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DataError(path, None, f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        return json.loads(text, object_pairs_hook=_no_duplicate_keys, parse_float=_finite,
+                          parse_constant=_no_constant)
+    except ValueError as exc:  # JSONDecodeError, _JSONProblem, an integer with thousands of digits
         raise DataError(path, None, f"not valid JSON ({exc})") from None
+    except RecursionError:
+        raise DataError(path, None, "not valid JSON (nested too deeply)") from None
 
 
 def _get(obj: Any, key: str, path: Path, where: str, kind: type | tuple[type, ...]) -> Any:
@@ -64,8 +109,9 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
     """Load and validate one household directory (``.../householdA``)."""
     path = Path(path)
     hasher = hashlib.sha256()
+    notes: list[str] = []
     meta_path = path / "meta.json"
-    meta = _read_json(meta_path, hasher)
+    meta = _read_json(meta_path, hasher, notes)
     fmt = _get(meta, "format", meta_path, "", str)
     if fmt != FORMAT:
         raise DataError(meta_path, "format", f"expected {FORMAT!r}, got {fmt!r}")
@@ -78,6 +124,9 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
     if dt <= 0 or day_end <= day_start or (day_end - day_start) % dt:
         raise DataError(meta_path, "dt", f"inconsistent time grid dt={dt}, day_start={day_start}, day_end={day_end}")
     name = _get(meta, "household", meta_path, "", str)
+    ticks = range(day_start, day_end + 1, dt)
+    if "num_ticks" in meta and meta["num_ticks"] != len(ticks):
+        raise DataError(meta_path, "num_ticks", f"says {meta['num_ticks']!r} but the time grid has {len(ticks)} ticks")
 
     nodes: dict[int, Node] = {}
     for i, n in enumerate(_get(meta, "nodes", meta_path, "", list)):
@@ -89,10 +138,15 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
         if nid in nodes:
             raise DataError(meta_path, f"{where}.id", f"duplicate node id {nid}")
         room = n.get("room")
+        if room is not None and (not isinstance(room, int) or isinstance(room, bool)):
+            raise DataError(meta_path, f"{where}.room", f"expected a node id or null, got {room!r}")
+        category = n.get("category", "")
+        if not isinstance(category, str):
+            raise DataError(meta_path, f"{where}.category", f"expected str, got {type(category).__name__}")
         nodes[nid] = Node(
             id=nid,
             cls=_get(n, "class", meta_path, where, str),
-            category=str(n.get("category", "")),
+            category=category,
             kind=kind,
             movable=_get(n, "movable", meta_path, where, bool),
             room=room if isinstance(room, int) and not isinstance(room, bool) else None,
@@ -105,6 +159,10 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
         where = f"static_tree[{i}]"
         node = _get(e, "node", meta_path, where, int)
         parent = e.get("parent") if isinstance(e, dict) else None
+        if parent is not None and (not isinstance(parent, int) or isinstance(parent, bool)):
+            raise DataError(meta_path, f"{where}.parent", f"expected a node id or null, got {parent!r}")
+        if node in static_parent:
+            raise DataError(meta_path, f"{where}.node", f"node {node} has a second parent entry")
         if node not in nodes:
             raise DataError(meta_path, f"{where}.node", f"unknown node id {node}")
         if nodes[node].movable:
@@ -126,6 +184,8 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
             raise DataError(meta_path, f"{where}.obj", f"unknown node id {obj}")
         if not nodes[obj].movable:
             raise DataError(meta_path, f"{where}.obj", f"node {obj} ({nodes[obj].cls}) is static")
+        if obj in initial:
+            raise DataError(meta_path, f"{where}.obj", f"object {obj} has a second initial parent")
         if parent not in nodes or parent == HOME_ID:
             raise DataError(meta_path, f"{where}.parent", f"unknown location id {parent}")
         initial[obj] = parent
@@ -139,14 +199,37 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
         names = " -> ".join(f"{nodes[c].cls}({c})" for c in cycle)
         raise DataError(meta_path, "initial_arrangement", f"cycle in the arrangement: {names}")
 
-    activities = tuple(str(a) for a in _get(meta, "activities", meta_path, "", list))
+    activities = _get(meta, "activities", meta_path, "", list)
+    for i, a in enumerate(activities):
+        if not isinstance(a, str):
+            raise DataError(meta_path, f"activities[{i}]", f"expected str, got {type(a).__name__}")
+    activities = tuple(activities)
     listed = _get(meta, "days", meta_path, "", dict)
-    ticks = range(day_start, day_end + 1, dt)
+    for split in listed:
+        if split not in SPLITS:
+            raise DataError(meta_path, f"days.{split}", f"unknown split (expected {' or '.join(SPLITS)})")
     days: list[Day] = []
     for split in SPLITS:
-        for idx in listed.get(split, []):
+        names = listed.get(split, [])
+        if not isinstance(names, list):
+            raise DataError(meta_path, f"days.{split}", f"expected a list of day names, got {type(names).__name__}")
+        seen: set[str] = set()
+        for i, idx in enumerate(names):
+            if not isinstance(idx, str) or not DAY_NAME.fullmatch(idx):
+                raise DataError(meta_path, f"days.{split}[{i}]", f"day name {idx!r} is not a number such as '000' "
+                                f"(the file days/{split}/NNN.json)")
+            if idx in seen:
+                raise DataError(meta_path, f"days.{split}[{i}]", f"day {idx!r} is listed twice")
+            seen.add(idx)
             day_path = path / "days" / split / f"{idx}.json"
-            days.append(_load_day(day_path, len(days), split, nodes, parents, ticks, hasher))
+            days.append(_load_day(day_path, len(days), split, int(idx), name, nodes, parents, ticks, activities,
+                                  hasher, notes))
+        split_dir = path / "days" / split
+        if split_dir.is_dir():
+            extra = sorted(p.name for p in split_dir.glob("*.json") if p.stem not in seen)
+            if extra:
+                notes.append(f"{split_dir}: {len(extra)} file(s) not listed in meta.json, ignored: "
+                             f"{', '.join(extra[:5])}{' ...' if len(extra) > 5 else ''}")
     if not days:
         raise DataError(meta_path, "days", "no days listed")
 
@@ -163,6 +246,7 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
         day_end=day_end,
         data_version=f"{FORMAT}-v{FORMAT_VERSION}+sha256:{hasher.hexdigest()[:16]}",
         path=str(path),
+        notes=tuple(notes),
     )
 
 
@@ -170,13 +254,22 @@ def _load_day(
     path: Path,
     index: int,
     split: str,
+    split_index: int,
+    household: str,
     nodes: Mapping[int, Node],
     initial_parents: Mapping[int, int | None],
     ticks: range,
+    activities: Sequence[str],
     hasher: "hashlib._Hash",
+    notes: list[str],
 ) -> Day:
-    d = _read_json(path, hasher)
-    split_index = _get(d, "index", path, "", int)
+    d = _read_json(path, hasher, notes)
+    stated = _get(d, "index", path, "", int)
+    if stated != split_index:
+        raise DataError(path, "index", f"says {stated} but the file is day {split_index:03d} of its split")
+    for key, want in (("split", split), ("household", household)):
+        if key in d and d[key] != want:
+            raise DataError(path, key, f"says {d[key]!r} but meta.json lists this file under {want!r}")
     events = _get(d, "events", path, "", list)
     state = dict(initial_parents)
     moves: list[Move] = []
@@ -204,6 +297,9 @@ def _load_day(
         if state[obj] != src:
             raise DataError(path, f"{where}.from", f"object {obj} ({nodes[obj].cls}) is at {state[obj]} "
                             f"({nodes[state[obj]].cls}) when replayed, not at {src}")
+        if dst == src:
+            # Not a move at all: counting it as planned would credit any robot with a skipped move.
+            raise DataError(path, f"{where}.to", f"equals from ({src}): a move of object {obj} to where it already is")
         if (t, obj) in seen_at_t:
             raise DataError(path, f"{where}", f"object {obj} moves twice at tick {t}")
         seen_at_t.add((t, obj))
@@ -211,25 +307,42 @@ def _load_day(
         if is_ancestor(state, obj, dst):
             raise DataError(path, f"{where}.to", f"moving {obj} into {dst} makes a cycle in the arrangement")
         moves.append(Move(t, obj, src, dst))
-    if "num_events" in d and d["num_events"] != len(events):
-        raise DataError(path, "num_events", f"says {d['num_events']} but {len(events)} events are listed")
+    if "num_events" in d and (d["num_events"] != len(events) or isinstance(d["num_events"], bool)):
+        raise DataError(path, "num_events", f"says {d['num_events']!r} but {len(events)} events are listed")
     activity = _get(d, "activity", path, "", list)
     if len(activity) != len(ticks):
         raise DataError(path, "activity", f"has {len(activity)} labels, expected one per tick ({len(ticks)})")
+    known = set(activities)
+    for i, a in enumerate(activity):
+        if not isinstance(a, str) or (known and a not in known):
+            raise DataError(path, f"activity[{i}]", f"{a!r} is not one of the activities listed in meta.json")
     schedule = []
-    for i, s in enumerate(d.get("schedule", [])):
+    latest = ticks.start + 24 * 60  # an activity may run past midnight, never into the next day's morning
+    entries = d.get("schedule", [])
+    if not isinstance(entries, list):
+        raise DataError(path, "schedule", f"expected list, got {type(entries).__name__}")
+    for i, s in enumerate(entries):
         where = f"schedule[{i}]"
-        start = _get(s, "start", path, where, (int, float))
-        end = _get(s, "end", path, where, (int, float))
-        if end < start:
-            raise DataError(path, f"{where}.end", f"ends ({end}) before it starts ({start})")
-        schedule.append(ScheduleEntry(_get(s, "name", path, where, str), int(start), int(end)))
+        sname = _get(s, "name", path, where, str)
+        if known and sname not in known:
+            raise DataError(path, f"{where}.name", f"{sname!r} is not one of the activities listed in meta.json")
+        times = {}
+        for key in ("start", "end"):
+            v = _get(s, key, path, where, (int, float))
+            if isinstance(v, bool) or v != int(v):
+                raise DataError(path, f"{where}.{key}", f"expected whole minutes, got {v!r}")
+            if not ticks.start <= v <= latest:
+                raise DataError(path, f"{where}.{key}", f"time {v} is outside the day ({ticks.start}..{latest} minutes)")
+            times[key] = int(v)
+        if times["end"] < times["start"]:
+            raise DataError(path, f"{where}.end", f"ends ({times['end']}) before it starts ({times['start']})")
+        schedule.append(ScheduleEntry(sname, times["start"], times["end"]))
     return Day(
         index=index,
         split=split,
         split_index=split_index,
         moves=tuple(moves),
-        activity=tuple(str(a) for a in activity),
+        activity=tuple(activity),
         schedule=tuple(schedule),
         source=str(path),
     )

@@ -14,3 +14,6 @@ class DataError(InitiativeError, ValueError):
         self.message = message
         where = self.path if not field else f"{self.path}: {field}"
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self):  # picklable, so a worker process can hand it back to the sweep
+        return (type(self), (self.path, self.field, self.message))

@@ -92,6 +92,7 @@ class Household:
     day_end: int = 1440
     data_version: str = ""
     path: str = ""
+    notes: tuple[str, ...] = ()  # valid-but-unusual input the loader accepted (a BOM, unlisted files, ...)
 
     @property
     def ticks(self) -> range:

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Sequence
 
 from .compact import household_dirs, load_household
+from ..errors import UsageError
 from .errors import DataError
 from .model import Household
 
@@ -71,13 +72,20 @@ def parse_households(spec: str | Sequence[str] | None, root: Path) -> list[str]:
     available = household_dirs(root)
     if spec is None or spec == "" or spec == "all":
         return list(available)
-    keys = [k.strip() for k in (spec.split(",") if isinstance(spec, str) else spec) if k.strip()]
+    parts = spec.split(",") if isinstance(spec, str) else list(spec)
+    if not all(isinstance(k, str) for k in parts):
+        raise UsageError(f"--households {spec!r}: expected household keys such as A,B,C")
+    keys = [k.strip() for k in parts]
+    if not any(keys) or "" in keys:
+        raise UsageError(f"--households {spec!r}: an empty household key (available: {', '.join(available) or 'none'})")
     norm = []
     for k in keys:
         kk = k[len("household"):] if k.lower().startswith("household") else k
         match = [a for a in available if a.lower() == kk.lower()]
         if not match:
-            raise DataError(root, "households", f"unknown household {k!r} (available: {', '.join(available) or 'none'})")
+            raise UsageError(f"--households: unknown household {k!r} (available: {', '.join(available) or 'none'})")
+        if match[0] in norm:
+            raise UsageError(f"--households {spec!r}: household {match[0]} is listed twice")
         norm.append(match[0])
     return norm
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from ..atomic import atomic_save
 from ..data.model import Household
 from ..sim import ledger as L
 
@@ -82,7 +83,7 @@ def timeline(led: L.DayLedger, household: Household, path: str | Path, title: st
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, bbox_inches="tight")
+    atomic_save(path, lambda tmp: fig.savefig(tmp, bbox_inches="tight"))
     plt.close(fig)
     return path
 
@@ -115,6 +116,6 @@ def threshold_figure(rows: Sequence[Mapping], param: str, path: str | Path, titl
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    atomic_save(path, fig.savefig)
     plt.close(fig)
     return path

@@ -16,6 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from ..atomic import atomic_open, atomic_write, check_output_dir, ensure_output_dir, remove_stale_temps
+from ..errors import UsageError
+from ..sim.loop import LoopConfig
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import HEADLINE, aggregate, figures
 from ..robots import ROBOTS
@@ -134,6 +137,11 @@ def _order(cells: list[dict]) -> list[dict]:
 
 def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dict:
     t0 = time.perf_counter()
+    if opts.jobs < 0:
+        raise UsageError(f"--jobs {opts.jobs}: must be >= 1, or 0 for all cores")
+    if opts.days is not None and opts.days < 1:
+        raise UsageError(f"--days {opts.days}: must be >= 1")
+    out = check_output_dir(opts.out)
     root = resolve_data_root(opts.data).resolve()
     keys = parse_households(opts.households or ("A" if opts.quick else "A,B,C"), root)
     if opts.quick and opts.days is None:
@@ -142,10 +150,20 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     n_days = min(len(h.days) for h in households)
     if opts.days is not None:
         n_days = min(n_days, opts.days)
+    warmup = LoopConfig().warmup_days
+    if n_days <= warmup:
+        raise UsageError(f"--days {n_days}: Table II observes {warmup} days without acting, so reproduce needs "
+                         f"at least {warmup + 1} days")
+    if opts.timeline_day is not None and not 0 <= opts.timeline_day < n_days:
+        raise UsageError(f"--timeline-day {opts.timeline_day}: must be a day index in 0..{n_days - 1}")
     llm = make_llm_client(opts.llm)
     plan = Plan(opts, keys, n_days, have_llm=llm is not None)
-    out = Path(opts.out)
+    ensure_output_dir(out)
+    for d in (out, out / "figures", out / "offline"):
+        remove_stale_temps(d)
     (out / "figures").mkdir(parents=True, exist_ok=True)
+    versions = {h.key: h.data_version for h in households}
+    code = code_version()
     by_exp = plan.cells(str(root))
     pool: dict[str, dict] = {}
     for cells in by_exp.values():
@@ -155,13 +173,14 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     log(f"reproduce: {len(pool)} closed-loop cells over households {','.join(keys)} ({n_days} days each), "
         f"{jobs} worker(s); results in {out}")
     records = run_cells(_order(list(pool.values())), out, jobs=jobs, backend=opts.backend,
-                        ray_address=opts.ray_address, progress=opts.progress)
+                        ray_address=opts.ray_address, progress=opts.progress, data_versions=versions, code=code,
+                        log=lambda line: log(f"reproduce: {line}"))
     wall_cells = time.perf_counter() - t0
     rows = {name: group_results([records[c["id"]] for c in cells if c["id"] in records])
             for name, cells in by_exp.items()}
     _share_default_cthresh(plan, rows)
 
-    offline = _offline_table(plan, keys, root, out, jobs, log)
+    offline = _offline_table(plan, keys, root, out, jobs, log, versions, code)
     report = _assemble(plan, rows, offline, households, out, records, by_exp)
     report["wall_seconds"] = time.perf_counter() - t0
     report["wall_seconds_closed_loop"] = wall_cells
@@ -196,7 +215,8 @@ def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> 
 OFFLINE_METHODS = ("slatepro", "streak", "markov", "fremen")
 
 
-def _offline_one(method: str, household: str, data: str, days: int | None, path: str) -> str:
+def _offline_one(method: str, household: str, data: str, days: int | None, path: str,
+                 versions: dict[str, str] | None = None) -> str:
     """One (method, household) offline evaluation in a worker process, written to its own file."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
@@ -207,13 +227,22 @@ def _offline_one(method: str, household: str, data: str, days: int | None, path:
     r = evaluate_offline(method, households=[household], data=data, progress=False, days=days)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_suffix(f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps({k: v for k, v in r.items() if not k.startswith("_")}, default=str))
-    os.replace(tmp, p)
+    r = {k: v for k, v in r.items() if not k.startswith("_")}
+    r["reuse_key"] = versions or {}  # the data and code it was computed with, checked before reuse
+    atomic_write(p, json.dumps(r, default=str))
     return path
 
 
-def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log) -> dict:
+def _reusable(path: Path, want: dict[str, str]) -> bool:
+    """An offline result on disk that was computed with the same data and code (and parses)."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("reuse_key") == want
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log, versions: dict[str, str] | None = None,
+                   code: str | None = None) -> dict:
     """Table I's offline column: one resumable offline evaluation per (method, household), in parallel."""
     methods = [m for m in OFFLINE_METHODS if m in ROBOTS]
     try:
@@ -223,11 +252,13 @@ def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log) -> dict:
     import joblib
 
     todo = [(m, hk, out / "offline" / f"{m}-{hk}.json") for m in methods for hk in keys]
-    missing = [t for t in todo if not t[2].exists()]
+    want = {hk: {"data_version": (versions or {}).get(hk), "code_version": code, "days": plan.opts.days}
+            for hk in keys}
+    missing = [t for t in todo if not _reusable(t[2], want[t[1]])]
     if missing:
         log(f"offline evaluation: {len(missing)} (method, household) runs")
         joblib.Parallel(n_jobs=jobs if len(missing) > 1 else 1)(
-            joblib.delayed(_offline_one)(m, hk, str(root), plan.opts.days, str(p)) for m, hk, p in missing)
+            joblib.delayed(_offline_one)(m, hk, str(root), plan.opts.days, str(p), want[hk]) for m, hk, p in missing)
     res = {}
     for m in methods:
         per = {hk: json.loads((out / "offline" / f"{m}-{hk}.json").read_text())["households"][hk] for hk in keys}
@@ -546,10 +577,10 @@ def _write_report(rep: dict, out: Path) -> None:
             "unless stated", ""]
     if rep["not_run"]:
         head += ["Not run here:", "", *[f"- {s}" for s in rep["not_run"]], ""]
-    (out / "report.md").write_text("\n".join(head + rep["markdown"]) + "\n")
+    atomic_write(out / "report.md", "\n".join(head + rep["markdown"]) + "\n")
     public = {k: v for k, v in rep.items() if k != "markdown"}
-    (out / "results.json").write_text(json.dumps(public, indent=1, default=str) + "\n")
-    with open(out / "results.csv", "w", newline="") as f:
+    atomic_write(out / "results.json", json.dumps(public, indent=1, default=str) + "\n")
+    with atomic_open(out / "results.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["experiment", "robot", "user", "robot_options", "warmup_days", "household", *HEADLINE])
         for name, rr in rep["sweeps"].items():

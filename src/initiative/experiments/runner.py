@@ -21,7 +21,9 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from .. import __version__
+from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps
 from ..data.model import Household
+from ..errors import UsageError
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import aggregate, day_record, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_privileged, robot_factory
@@ -72,6 +74,13 @@ class RunSpec:
     days: int | None = None  # run only the first N days of each stream (quick runs)
     llm: dict[str, Any] = field(default_factory=dict)  # LLM client settings (model, cache, ...)
 
+    def __post_init__(self) -> None:
+        if self.days is not None and (not isinstance(self.days, int) or isinstance(self.days, bool) or self.days < 1):
+            raise UsageError(f"--days {self.days!r}: must be an integer >= 1")
+        if self.days is not None and self.loop.warmup_days >= self.days:
+            raise UsageError(f"--warmup-days {self.loop.warmup_days} leaves none of --days {self.days} evaluated "
+                             "(warm-up days must be fewer than days)")
+
     def config(self, root: Path, keys: Sequence[str]) -> dict:
         return {
             "robot": canonical(self.robot),
@@ -113,6 +122,9 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     """Run one household's stream and return its section of ``results.json``."""
     if spec.days is not None:
         household = household.subset(range(min(spec.days, len(household.days))))
+    if spec.loop.warmup_days >= len(household.days):
+        raise UsageError(f"--warmup-days {spec.loop.warmup_days} leaves none of the {len(household.days)} days of "
+                         f"household {household.key} evaluated (warm-up days must be fewer than days)")
     name = canonical(spec.robot)
     ctx = RobotContext(
         household=household.info,
@@ -186,8 +198,7 @@ def strip_private(results: dict) -> dict:
 
 
 def write_results(results: dict, out_dir: str | os.PathLike) -> Path:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "results.json"
-    path.write_text(json.dumps(strip_private(results), indent=1) + "\n")
-    return path
+    """Write ``results.json`` atomically: a kill or a full disk keeps the previous file whole."""
+    out = ensure_output_dir(out_dir)
+    remove_stale_temps(out)
+    return atomic_write(out / "results.json", json.dumps(strip_private(results), indent=1) + "\n")

@@ -36,6 +36,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import yaml
 
+from ..atomic import atomic_open, atomic_write, remove_stale_temps
 from ..errors import UsageError
 from ..metrics import HEADLINE, aggregate
 
@@ -74,6 +75,7 @@ class SweepConfig:
         for k in ("robots", "users", "households", "seeds"):
             if k in d and not isinstance(d[k], list):
                 d[k] = [d[k]] if not isinstance(d[k], str) else [x.strip() for x in d[k].split(",")]
+        _check_types(d, source)
         for k in ("grid", "user_grid"):
             for key, vals in (d.get(k) or {}).items():
                 if not isinstance(vals, list) or not vals:
@@ -84,6 +86,13 @@ class SweepConfig:
         bad = sorted(set(d.get("loop") or {}) - lk)
         if bad:
             raise UsageError(f"{source}: unknown loop setting(s) {', '.join(bad)} (known: {', '.join(sorted(lk))})")
+        try:
+            loop = LoopConfig(**(d.get("loop") or {}))
+        except UsageError as exc:
+            raise UsageError(f"{source}: {exc}") from None
+        if d.get("days") is not None and loop.warmup_days >= d["days"]:
+            raise UsageError(f"{source}: loop.warmup_days={loop.warmup_days} leaves none of days={d['days']} "
+                             "evaluated (warm-up days must be fewer than days)")
         return cls(**d)
 
     @classmethod
@@ -126,9 +135,52 @@ class SweepConfig:
         return out
 
 
+def _check_types(d: dict, source: str) -> None:
+    """Every field of a sweep file has the type the runner needs; a wrong one is a UsageError naming it."""
+    def fail(key: str, want: str) -> None:
+        raise UsageError(f"{source}: {key} must be {want}, got {d[key]!r}")
+
+    for key in ("robots", "users", "households"):
+        if key in d:
+            vals = d[key]
+            if not vals or not all(isinstance(v, str) and v.strip() for v in vals):
+                fail(key, "a non-empty list of names")
+            if len(set(vals)) != len(vals):
+                fail(key, "a list without duplicates")
+    if "seeds" in d:
+        if not d["seeds"] or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in d["seeds"]):
+            fail("seeds", "a non-empty list of integers >= 0")
+        if len(set(d["seeds"])) != len(d["seeds"]):
+            fail("seeds", "a list without duplicates")
+    for key in ("robot_options", "user_options", "grid", "user_grid", "loop", "llm"):
+        if key in d and d[key] is not None and not isinstance(d[key], dict):
+            fail(key, "a mapping")
+        if d.get(key) is None and key in d:
+            d[key] = {}
+    if "name" in d and (not isinstance(d["name"], str) or not d["name"].strip() or "/" in d["name"]):
+        fail("name", "a non-empty name without '/'")
+    days = d.get("days")
+    if days is not None and (not isinstance(days, int) or isinstance(days, bool) or days < 1):
+        fail("days", "null or an integer >= 1")
+    if "keep_days" in d and (not isinstance(d["keep_days"], list) or not all(
+            isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in d["keep_days"])):
+        fail("keep_days", "a list of day indices >= 0")
+
+
+def public_cell(cell: dict) -> dict:
+    """The cell as it may be written to disk: LLM settings without credentials (see runner.public_llm_settings)."""
+    from .runner import public_llm_settings
+
+    return {**cell, "llm": public_llm_settings(dict(cell.get("llm") or {}))}
+
+
 def cell_id(cell: dict) -> str:
-    """A stable id from everything that changes a cell's figures (not where the data lives)."""
-    key = {k: v for k, v in cell.items() if k not in ("id", "data")}
+    """A stable id from everything that changes a cell's figures (not where the data lives, nor credentials).
+
+    The data and code a cell was computed with are not in the id; they are stored in the cell
+    file and checked before it is reused (:func:`finished_cells`).
+    """
+    key = {k: v for k, v in public_cell(cell).items() if k not in ("id", "data")}
     blob = json.dumps(key, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -159,7 +211,7 @@ def run_cell(cell: dict, out_dir: str) -> dict:
         res["ledgers"] = {str(led.day): led.to_dict() for led in ledgers if led.day in keep}
     record = {
         "format": CELL_FORMAT,
-        "cell": cell,
+        "cell": public_cell(cell),
         "code_version": code_version(),
         "data_version": h.data_version,
         "result": res,
@@ -170,35 +222,61 @@ def run_cell(cell: dict, out_dir: str) -> dict:
         record["llm"] = llm.stats()
     path = Path(out_dir) / "cells" / f"{cell['id']}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(record) + "\n")
-    os.replace(tmp, path)  # atomic: a killed worker never leaves a half-written cell
+    atomic_write(path, json.dumps(record) + "\n")  # a killed worker never leaves a half-written cell
     return {"id": cell["id"], "wall_seconds": record["wall_seconds"]}
 
 
-def finished_cells(out_dir: str | os.PathLike) -> dict[str, dict]:
-    """Cells already on disk (unreadable or foreign files are ignored and recomputed)."""
+def finished_cells(out_dir: str | os.PathLike, data_versions: dict[str, str] | None = None,
+                   code: str | None = None, stale: list[str] | None = None) -> dict[str, dict]:
+    """Cells already on disk that may be reused.
+
+    Unreadable or foreign files are ignored (and recomputed). With ``data_versions`` (household
+    key -> data version) and ``code`` (the code version), a cell computed with other data or
+    other code is not reused either; a line saying why is appended to ``stale``.
+    """
     found = {}
     for p in sorted((Path(out_dir) / "cells").glob("*.json")):
         try:
-            rec = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
+            rec = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
             continue
-        if rec.get("format") == CELL_FORMAT and rec.get("cell", {}).get("id") == p.stem:
-            found[p.stem] = rec
+        if not isinstance(rec, dict) or rec.get("format") != CELL_FORMAT or not isinstance(rec.get("cell"), dict) \
+                or rec["cell"].get("id") != p.stem:
+            continue
+        hh = rec["cell"].get("household")
+        if data_versions is not None and hh in data_versions and rec.get("data_version") != data_versions[hh]:
+            if stale is not None:
+                stale.append(f"{p.stem}: household {hh} data {rec.get('data_version')} != {data_versions[hh]}")
+            continue
+        if code is not None and rec.get("code_version") != code:
+            if stale is not None:
+                stale.append(f"{p.stem}: code {rec.get('code_version')} != {code}")
+            continue
+        found[p.stem] = rec
     return found
 
 
 def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, backend: str = "loky",
               ray_address: str | None = None, progress: bool = True,
-              on_done: Callable[[dict], None] | None = None) -> dict[str, dict]:
-    """Run the cells not yet on disk; return every finished cell record (old and new)."""
+              on_done: Callable[[dict], None] | None = None, data_versions: dict[str, str] | None = None,
+              code: str | None = None, log: Callable[[str], None] | None = None) -> dict[str, dict]:
+    """Run the cells not yet on disk; return every finished cell record (old and new).
+
+    With ``data_versions`` and ``code`` (see :func:`finished_cells`) a cell on disk computed with
+    other data or code is recomputed, and ``log`` says so.
+    """
     import joblib
     from tqdm import tqdm
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    done = finished_cells(out)
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out / "cells")
+    stale: list[str] = []
+    done = finished_cells(out, data_versions, code, stale)
+    wanted = {c["id"] for c in cells}
+    stale = [s for s in stale if s.split(":", 1)[0] in wanted]
+    if stale and log is not None:
+        log(f"recomputing {len(stale)} cell(s) computed with other data or code, e.g. {stale[0]}")
     todo = [c for c in cells if c["id"] not in done]
     if todo:
         if backend == "ray":
@@ -218,7 +296,7 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
                 bar.update(1)
                 if on_done:
                     on_done(info)
-        done = finished_cells(out)
+        done = finished_cells(out, data_versions, code)
     return {c["id"]: done[c["id"]] for c in cells if c["id"] in done}
 
 
@@ -268,7 +346,7 @@ def write_summary(rows: Sequence[dict], out_dir: str | os.PathLike) -> tuple[Pat
     csv_path, md_path = out / "summary.csv", out / "summary.md"
     varying = sorted({k for r in rows for k in r["robot_options"]})
     uvarying = sorted({k for r in rows for k in r["user_options"]})
-    with open(csv_path, "w", newline="") as f:
+    with atomic_open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["robot", "user", "seed", *[f"robot.{k}" for k in varying], *[f"user.{k}" for k in uvarying],
                     "household", *HEADLINE, "skipped", "as_is", "corrected", "undo", "robot_moves", "rejected"])
@@ -290,5 +368,5 @@ def write_summary(rows: Sequence[dict], out_dir: str | os.PathLike) -> tuple[Pat
                      f"{s['net_saved_pct']['mean']:.1f} ± {s['net_saved_pct']['std']:.1f}",
                      f"{s['perturbed_pct']['mean']:.1f} ± {s['perturbed_pct']['std']:.1f}",
                      f"{s['f1']['mean']:.3f} ± {s['f1']['std']:.3f}"])
-    md_path.write_text(markdown_table(header, body) + "\n")
+    atomic_write(md_path, markdown_table(header, body) + "\n")
     return csv_path, md_path

@@ -15,6 +15,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..atomic import atomic_save
+
 DEFAULT_CASES = ((0.05, 0.05, 0.1), (0.1, 0.1, 0.05), (0.2, 0.02, 0.1), (0.02, 0.1, 0.01), (0.3, 0.05, 0.2))
 
 
@@ -102,5 +104,5 @@ def theorem_figure(cases: list[TheoremCase], path, runs: int = 4000, seed: int =
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
+    atomic_save(path, fig.savefig)
     plt.close(fig)

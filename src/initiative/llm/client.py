@@ -45,6 +45,14 @@ ENV_MODEL = "INITIATIVE_LLM_MODEL"
 ENV_CACHE = "INITIATIVE_LLM_CACHE"
 ENV_CACHE_ONLY = "INITIATIVE_LLM_CACHE_ONLY"
 ENV_TIMEOUT = "INITIATIVE_LLM_TIMEOUT"
+ENV_MAX_TOKENS = "INITIATIVE_LLM_MAX_TOKENS"
+# Output-token cap sent with every chat request, per purpose (the schema's name). Without one a
+# small local model once wrote a 3,700-token rationale (5 minutes on 2 cores) before its grammar
+# closed the JSON. The caps leave several times the room a valid answer needs: a decision and a
+# sentence or two of rationale; a list of predicted moves; one segment per move of a whole day.
+DEFAULT_MAX_TOKENS = {"human_decision_observe_redirect": 300, "check": 300, "predict_relocations": 1500,
+                      "curate_day": 6000}
+FALLBACK_MAX_TOKENS = 2000  # purposes not listed above
 # Placeholder sent to a local server when no key is configured (Ollama, vLLM and llama.cpp ignore it).
 NO_KEY = "no-key-configured"
 EMBED_BATCH = 128
@@ -61,6 +69,11 @@ class LLMCacheMiss(LLMError):
 
 class LLMFatalError(InitiativeError):
     """The endpoint cannot be used at all (bad key, unknown model or path, unreachable): the run stops."""
+
+
+class LLMCacheOnlyMiss(LLMFatalError):
+    """A request missing from the cache in cache-only mode: the run stops, since --llm-cache-only promises a
+    replay of recorded answers, not a run of fallbacks."""
 
 
 class _BadAnswer(Exception):
@@ -112,12 +125,14 @@ class LLMClient:
         max_retries: int = 4,
         backoff: float = 1.0,
         max_consecutive_failures: int = 5,
+        max_tokens: int | Mapping[str, int] | None = None,
         sleep: Callable[[float], None] = time.sleep,
     ):
         if timeout <= 0:
             raise UsageError(f"LLM timeout must be > 0 seconds, got {timeout}")
         if max_retries < 0:
             raise UsageError(f"LLM max_retries must be >= 0, got {max_retries}")
+        self.max_tokens = _max_tokens(max_tokens)
         if cache_only and cache_dir is None:
             raise UsageError("cache-only mode needs a cache directory (--llm-cache DIR or $INITIATIVE_LLM_CACHE)")
         self.model = model
@@ -240,11 +255,18 @@ class LLMClient:
         }
 
     # -- the retry loop shared by chat and embeddings ---------------------------------------
-    def _miss_error(self, purpose: str, key: str) -> LLMCacheMiss:
+    def max_tokens_for(self, purpose: str) -> int:
+        """The output-token cap sent for one purpose (see DEFAULT_MAX_TOKENS)."""
+        return int(self.max_tokens.get(purpose, self.max_tokens.get("*", FALLBACK_MAX_TOKENS)))
+
+    def _miss_error(self, purpose: str, key: str) -> LLMError | LLMFatalError:
         where = f"in {self.cache_dir}" if self.cache else "(no cache configured)"
-        why = "cache-only mode" if self.cache_only else "no LLM endpoint configured"
-        return LLMCacheMiss(f"{purpose}: request {key[:12]} is not in the LLM cache {where} and {why}; "
-                            "set OPENAI_API_KEY or --llm-base-url to ask an endpoint")
+        if self.cache_only:
+            return LLMCacheOnlyMiss(f"{purpose}: request {key[:12]} is not in the LLM cache {where} (cache-only "
+                                    "mode: every answer must come from the cache); fill the cache with a run "
+                                    "against an endpoint, or drop --llm-cache-only")
+        return LLMCacheMiss(f"{purpose}: request {key[:12]} is not in the LLM cache {where} and no LLM endpoint "
+                            "is configured; set OPENAI_API_KEY or --llm-base-url to ask an endpoint")
 
     def _attempts(self, purpose: str, send: Callable[[], Any], check: Callable[[Any], Any]) -> Any:
         """Send until an answer checks; raise LLMError (or LLMFatalError) when it never does."""
@@ -341,6 +363,9 @@ class LLMClient:
                    "response_format": {"type": "json_schema", "json_schema": dict(schema)},
                    "temperature": float(temperature)}
         key = cache_key({"kind": "chat", **request, "sample": int(sample)})
+        # The cap is sent but is not part of the cache key: an answer that completed under one cap is the
+        # same answer under another (a cut-off one is never cached), and recorded caches stay valid.
+        sent = {**request, "max_tokens": self.max_tokens_for(purpose)}
         self._count(purpose, queries=1)
 
         def check_content(content: Any) -> dict:
@@ -381,7 +406,7 @@ class LLMClient:
         state: dict[str, Any] = {}
 
         def send() -> Any:
-            return self._post(lambda: self._sdk().chat.completions.create(**request))
+            return self._post(lambda: self._sdk().chat.completions.create(**sent))
 
         def check(resp: Any) -> dict:
             usage = getattr(resp, "usage", None)
@@ -468,7 +493,23 @@ class LLMClient:
 
 # -- configuration from settings / environment ----------------------------------------------
 SETTING_KEYS = ("model", "base_url", "api_key", "cache_dir", "cache_only", "timeout", "max_retries", "backoff",
-                "max_consecutive_failures")
+                "max_consecutive_failures", "max_tokens")
+
+
+def _max_tokens(value: int | Mapping[str, int] | None) -> dict[str, int]:
+    """Caps per purpose: the defaults, overridden by one int for every purpose or a {purpose: int} mapping."""
+    caps = dict(DEFAULT_MAX_TOKENS)
+    if value is None:
+        return caps
+    if isinstance(value, Mapping):
+        items = dict(value)
+    else:
+        items = {p: value for p in [*caps, "*"]}
+    for purpose, n in items.items():
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise UsageError(f"LLM max_tokens for {purpose!r} must be an integer >= 1, got {n!r}")
+        caps[str(purpose)] = n
+    return caps
 
 
 def _truthy(value: str | None) -> bool:
@@ -506,6 +547,9 @@ def client_from_settings(settings: Mapping[str, Any] | None = None) -> LLMClient
         max_retries = int(s.get("max_retries", 4))
         backoff = float(s.get("backoff", 1.0))
         max_fail = int(s.get("max_consecutive_failures", 5))
+        max_tokens = s.get("max_tokens")
+        if max_tokens is None and env.get(ENV_MAX_TOKENS):
+            max_tokens = int(env[ENV_MAX_TOKENS])
     except (TypeError, ValueError) as exc:
         raise UsageError(f"bad LLM setting: {exc}") from None
     has_endpoint = bool(base_url or api_key)
@@ -516,4 +560,5 @@ def client_from_settings(settings: Mapping[str, Any] | None = None) -> LLMClient
     if cache_dir is None:
         cache_dir = default_cache_dir()
     return LLMClient(model=model, base_url=base_url, api_key=api_key, cache_dir=cache_dir, cache_only=cache_only,
-                     timeout=timeout, max_retries=max_retries, backoff=backoff, max_consecutive_failures=max_fail)
+                     timeout=timeout, max_retries=max_retries, backoff=backoff, max_consecutive_failures=max_fail,
+                     max_tokens=max_tokens)

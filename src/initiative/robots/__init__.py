@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 from typing import Callable
 
 from ..errors import UsageError
@@ -52,13 +53,32 @@ def robot_factory(name: str) -> Callable[[RobotContext], Robot]:
         spec = name
     mod, _, attr = spec.partition(":")
     try:
-        return getattr(importlib.import_module(mod), attr)
-    except (ImportError, AttributeError) as exc:
+        factory = getattr(importlib.import_module(mod), attr)
+    except (ImportError, AttributeError, ValueError) as exc:
         raise UsageError(f"cannot load robot {name!r} from {spec!r}: {exc}") from None
+    if not _takes_one_argument(factory):
+        raise UsageError(f"--robot {name}: {spec!r} is not a robot factory (a callable taking one RobotContext)")
+    return factory
+
+
+def _takes_one_argument(factory: object) -> bool:
+    if not callable(factory):
+        return False
+    try:
+        inspect.signature(factory).bind(None)
+    except TypeError:
+        return False
+    except ValueError:  # a builtin without a signature: let the call decide
+        return True
+    return True
 
 
 def make_robot(name: str, ctx: RobotContext) -> Robot:
-    return robot_factory(name)(ctx)
+    robot = robot_factory(name)(ctx)
+    if not isinstance(robot, Robot):
+        raise UsageError(f"--robot {name}: the factory returned {type(robot).__name__}, not a robot "
+                         "(it needs start_day, act, observe and end_of_day)")
+    return robot
 
 
 __all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "PRIVILEGED", "make_robot", "needs_privileged",

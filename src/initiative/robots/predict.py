@@ -164,6 +164,8 @@ def parse_options(cls: type, options: Mapping[str, Any], robot: str) -> Any:
     """The robot's typed config from ``--robot-opt`` values (unknown keys and wrong types are
     UsageErrors, see :func:`initiative.options.config_from_options`), then its own ``check()``."""
     cfg = config_from_options(cls, options, f"robot {robot!r}")
+    if isinstance(cfg, ActConfig):
+        check_act_config(cfg, robot)
     check = getattr(cfg, "check", None)
     if callable(check):
         check()
@@ -179,6 +181,18 @@ class ActConfig:
     max_moves: int = 0  # per tick; 0 = the loop's cap (8)
     guard_children: bool = False  # never place X onto a node that has been seen inside/on X
     hold: bool = False  # leave objects the robot placed alone until the person moves them
+
+
+def check_act_config(cfg: ActConfig, robot: str) -> None:
+    """Ranges of the options every predictive robot shares (a confidence, a window, a cap)."""
+    from ..errors import UsageError
+
+    if not 0.0 <= cfg.threshold <= 1.0:
+        raise UsageError(f"robot {robot!r} option threshold={cfg.threshold!r}: must be a confidence in [0, 1]")
+    if cfg.horizon < 1:
+        raise UsageError(f"robot {robot!r} option horizon={cfg.horizon!r}: must be >= 1 tick")
+    if cfg.max_moves < 0:
+        raise UsageError(f"robot {robot!r} option max_moves={cfg.max_moves!r}: must be >= 0 (0 = the loop's cap)")
 
 
 # --------------------------------------------------------------------------------------------

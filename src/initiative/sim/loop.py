@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 import numpy as np
 
 from ..data.model import Day, Household, Move
-from ..errors import InvariantError
+from ..errors import InvariantError, UsageError
 from . import ledger as L
 from .events import ROBOT, USER, DayLog, Event, View
 from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove, ReactionContext, User
@@ -51,6 +51,17 @@ class LoopConfig:
     max_moves_per_tick: int = 8
     window: int = 120  # the adaptive user's predictive window, minutes
     seed: int = 0
+
+    # smallest valid value of each setting: fewer retrain days than 1 would never train
+    MINIMUM = {"warmup_days": 0, "n_retrain": 1, "max_moves_per_tick": 0, "window": 0, "seed": 0}
+
+    def __post_init__(self) -> None:
+        for name, low in self.MINIMUM.items():
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise UsageError(f"loop setting {name}={value!r}: must be an integer >= {low}")
+        if self.seed >= 2**63:
+            raise UsageError(f"loop setting seed={self.seed}: must be below 2**63")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -13,6 +13,7 @@ naming the key.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass, fields
@@ -180,6 +181,8 @@ def _coerce(name: str, value: Any, hint: Any) -> Any:
         if isinstance(value, bool):
             return value
         raise UsageError(f"GAP option {name} expects true or false, got {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise UsageError(f"GAP option {name} expects a finite number, got {value!r}")
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
             raise UsageError(f"GAP option {name} expects an integer, got {value!r}")

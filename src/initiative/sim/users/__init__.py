@@ -10,7 +10,7 @@ from .base import ALLOW, DECISIONS, REDIRECT, UNDO, PlannedMove, Reaction, React
 
 # name -> "module:factory"; factories take keyword options and return a User.
 USERS: dict[str, str] = {
-    "scripted": "initiative.sim.users.base:ScriptedUser",
+    "scripted": "initiative.sim.users.base:make_scripted",
     "adaptive": "initiative.sim.users.adaptive:make",
     "llm": "initiative.sim.users.llm_user:make",
 }

@@ -63,6 +63,16 @@ class User(Protocol):
     def report(self) -> dict: ...
 
 
+def make_scripted(**options: object) -> "ScriptedUser":
+    """The scripted user has no options; any given one is a usage error, not a silent no-op."""
+    if options:
+        from ...errors import UsageError
+
+        raise UsageError(f"the scripted user takes no options (got --user-opt {', '.join(sorted(options))}); "
+                         "the adaptive and llm users do")
+    return ScriptedUser()
+
+
 class ScriptedUser:
     """The paper's scripted user: follows the recorded plan and never reacts to the robot.
 

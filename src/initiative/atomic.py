@@ -1,0 +1,139 @@
+"""Writes that never leave a half-written or empty result, and output directories checked before any work.
+
+Every result file goes through :func:`atomic_write`: the text goes to a temporary file in the
+same directory (``.NAME.tmpPID``), is flushed and fsynced, and then renamed over the target,
+so a kill or a full disk leaves either the previous file or the new one, never a mix. A
+process killed between the two steps leaves only its temporary file, which
+:func:`remove_stale_temps` deletes on the next run (only files of processes no longer alive).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+from pathlib import Path
+from typing import IO, Callable, Iterator
+
+from .errors import UsageError
+
+_TEMP = re.compile(r"^\.(?P<name>.+)\.tmp(?P<pid>\d+)$")
+
+
+def temp_path(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp{os.getpid()}")
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "w", newline: str | None = None) -> Iterator[IO]:
+    """A file object whose content replaces ``path`` only when the block completes."""
+    path = Path(path)
+    tmp = temp_path(path)
+    kwargs = {} if "b" in mode else {"encoding": "utf-8", "newline": newline}
+    try:
+        with open(tmp, mode, **kwargs) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    _fsync_dir(path.parent)
+
+
+def atomic_write(path: str | os.PathLike, text: str | bytes) -> Path:
+    """Replace ``path`` with ``text`` atomically (see the module docstring)."""
+    with atomic_open(path, "wb" if isinstance(text, bytes) else "w") as f:
+        f.write(text)
+    return Path(path)
+
+
+def atomic_save(path: str | os.PathLike, save: Callable[[Path], None]) -> Path:
+    """Atomically produce ``path`` with a writer that takes a file name (e.g. a figure's ``savefig``).
+
+    The temporary name keeps the suffix, so writers that pick the format from it still do.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    try:
+        save(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    return path
+
+
+def _fsync_dir(d: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temps(directory: str | os.PathLike) -> list[Path]:
+    """Delete temporary files left in ``directory`` by killed writers (never those of a live process)."""
+    removed = []
+    d = Path(directory)
+    if not d.is_dir():
+        return removed
+    for p in d.iterdir():
+        m = _TEMP.match(p.name) or re.match(r"^(?P<name>.+)\.tmp(?P<pid>\d+)$", p.name)  # older cell temps
+        if m and p.is_file() and not _alive(int(m["pid"])):
+            with contextlib.suppress(OSError):
+                p.unlink()
+                removed.append(p)
+    return removed
+
+
+def check_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Prove now, before a run spends any time, that ``path`` can become the output directory.
+
+    Creates nothing: an existing directory gets a probe file written and removed; a missing one
+    needs its nearest existing ancestor to be a writable directory. Raises a :class:`UsageError`
+    naming the option when the path is a file, lies under a file, or cannot be written.
+    """
+    p = Path(path)
+    for parent in [p, *p.parents]:
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                what = "is not a directory" if parent == p else f"lies under {parent}, which is not a directory"
+                raise UsageError(f"{option} {p}: {what}")
+            if parent == p:
+                try:
+                    probe = p / f".write-test.tmp{os.getpid()}"
+                    probe.write_bytes(b"")
+                    probe.unlink()
+                except OSError as exc:
+                    raise UsageError(f"{option} {p}: cannot write there ({exc.strerror or exc})") from None
+            elif not os.access(parent, os.W_OK | os.X_OK):
+                raise UsageError(f"{option} {p}: cannot create it ({parent} is not writable)")
+            break
+    return p
+
+
+def ensure_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """Check the output directory (:func:`check_output_dir`) and create it."""
+    p = check_output_dir(path, option)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {p}: cannot create it ({exc.strerror or exc})") from None
+    return p
