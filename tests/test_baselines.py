@@ -12,6 +12,7 @@ from initiative.errors import UsageError
 from initiative.experiments.offline import feed_training_days
 from initiative.robots import ROBOTS, make_robot
 from initiative.robots.base import RobotContext
+from initiative.sim.robot import Robot
 from initiative.robots.predict import supports_prediction
 from initiative.sim.events import USER, Event, View
 from initiative.sim.loop import LoopConfig, run_stream
@@ -111,10 +112,10 @@ def test_shapes_and_masks(name, periodic, trained):
     sums = np.zeros(sp.O)
     np.add.at(sums, pr.obj_of_pair.numpy(), probs[0].detach().numpy())
     assert np.allclose(sums, 1.0, atol=1e-5)
-    with pytest.raises(ValueError):
-        bowl = robot.builder.index[node_id(periodic, "bowl")]
-        bad = sp.to_index(robot.builder.state_of(world.arrangement))[None].clone()
-        bad[0, bowl] = sp.index[node_id(periodic, "desk")]  # the bowl has never been on the desk
+    bowl = robot.builder.index[node_id(periodic, "bowl")]
+    bad = sp.to_index(robot.builder.state_of(world.arrangement))[None].clone()
+    bad[0, bowl] = sp.index[node_id(periodic, "desk")]  # the bowl has never been on the desk
+    with pytest.raises(ValueError):  # only the encoding may raise, not the setup above
         sp.one_hot(bad)
 
 
@@ -160,9 +161,11 @@ def test_unknown_option_is_a_usage_error(periodic):
         make("markov", periodic, threshold="high")
 
 
-def test_registered():
+def test_registered(periodic):
+    """Each baseline's name resolves to a factory that builds that robot, satisfying the loop's protocol."""
     for name in ("slatepro", "streak", "markov", "fremen"):
-        assert name in ROBOTS
+        robot = make_robot(name, RobotContext(periodic.info))
+        assert isinstance(robot, Robot) and robot.name == name and supports_prediction(robot)
 
 
 @pytest.mark.parametrize("name", ["markov", "slatepro"])

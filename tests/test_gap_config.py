@@ -10,8 +10,8 @@ from initiative.robots.gap.config import GapConfig
 
 def test_defaults_are_the_papers_values():
     c = GapConfig()
-    # grounding / task graphs
-    assert c.curator == "offline" and c.train_on == "all" and c.laplace_alpha == 0.5
+    # grounding / task graphs (the curator is not the paper's: see the next test)
+    assert c.train_on == "all" and c.laplace_alpha == 0.5
     assert c.gamma_grid == (0.85, 0.90, 0.95, 0.98, 1.0) and c.gamma is None
     # particle filter
     assert (c.n_particles, c.pf_seed, c.max_open, c.cont_hops) == (1000, 0, 3, 4)
@@ -24,7 +24,14 @@ def test_defaults_are_the_papers_values():
     assert (c.c_thresh, c.beam_depth, c.future_horizon, c.next_goal_conf, c.future_discount) == (0.1, 3, 60, 0.5, 1.0)
     assert (c.lead_init, c.lead_alpha, c.lead_step, c.lead_min, c.lead_max) == (30.0, 1 / 3, 5.0, 0.0, 120.0)
     assert c.accept_gamma == 0.9
+
+
+def test_defaults_that_differ_from_the_paper_are_the_documented_ones():
+    """The paper grounds goals with an LLM; the default here is the offline curator (no LLM, no labels)."""
+    c = GapConfig()
+    assert c.curator == "offline" and c.embedder == "auto"
     assert c.changed() == {}
+    assert GapConfig(curator="llm", c_thresh=0.2).changed() == {"curator": "llm", "c_thresh": 0.2}
 
 
 def test_options_are_parsed_and_typed():

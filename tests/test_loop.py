@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+import subprocess
+import sys
+
 import pytest
 
 from initiative.data.model import Move
@@ -187,7 +191,10 @@ def test_warmup_retrain_schedule_and_what_the_robot_sees():
     day2 = [e for e in robot.logs[2].events]
     assert [e.actor for e in day2].count("robot") == 1
     assert len(day2) == 1 + 4  # 1 robot move + 4 user moves (the bowl move was skipped)
-    assert not hasattr(robot.logs[2], "outcomes")
+    # the end-of-day log holds what a robot could observe, nothing of the ledger's outcomes
+    log = robot.logs[2]
+    assert {f.name for f in dataclasses.fields(log)} == {"day", "events", "retrain_due", "final_arrangement"}
+    assert {f.name for f in dataclasses.fields(log.events[0])} == {"t", "obj", "src", "dst", "actor"}
 
 
 class FixedUser:
@@ -242,3 +249,12 @@ def test_redirect_without_planned_move_in_window_is_counted_and_allowed():
     led = run_day(h, h.days[0], ScriptRobot(h, script), FixedUser(REDIRECT), NO_WARMUP)
     assert led.decisions["redirect_without_plan"] == 1 and led.decisions[ALLOW] == 1
     assert led.robot_moves[0].fate == L.UNRESOLVED and led.counts()["unresolved"] == 1
+
+
+def test_the_simulation_never_imports_a_robot():
+    """The loop's Robot protocol lives beside it (initiative.sim.robot): no import circle with robots.base."""
+    code = ("import sys, initiative.sim, initiative.sim.loop; "
+            "bad = [m for m in sys.modules if m.startswith('initiative.robots')]; assert not bad, bad; "
+            "from initiative.robots.base import Robot, BaseRobot, RobotContext; "
+            "from initiative.sim.robot import Robot as R; assert Robot is R")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -68,4 +68,6 @@ def _info(args: argparse.Namespace) -> int:
         print(f"  {h.name}: {splits['train']} train + {splits['test']} test days, {h.num_moves} moves "
               f"(per day {per_day[0]}/{per_day[len(per_day)//2]}/{per_day[-1]} min/median/max), "
               f"{sum(n.movable for n in h.nodes.values())} movable of {len(h.nodes)} nodes, {h.data_version}")
+        for note in h.notes:
+            print(f"    accepted: {note}")
     return 0

@@ -15,6 +15,7 @@ import json
 import os
 import platform
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -164,6 +165,9 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     root = resolve_data_root(spec.data).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
+    for h in households:
+        for note in h.notes:
+            print(f"initiative: note: accepted {note}", file=sys.stderr)
     llm = make_llm_client(spec.llm)
     t0 = time.perf_counter()
     per: dict[str, dict] = {}

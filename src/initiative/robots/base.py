@@ -30,33 +30,12 @@ and run it with ``initiative run --robot my_robot:make`` (any importable ``modul
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Mapping, Protocol, Sequence, runtime_checkable
+from typing import Any, Mapping, Sequence
 
 from ..data.model import Day, HouseholdInfo, Move
 from ..sim.events import DayLog, Event, View
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..sim.loop import LoopConfig
-
-
-@runtime_checkable
-class Robot(Protocol):
-    """A proactive robot policy.
-
-    The loop calls, for every day: ``start_day``; then for every tick ``act`` (except on
-    warm-up days) and ``observe``; then ``end_of_day`` (retrain there when
-    ``log.retrain_due``).
-    """
-
-    name: str
-
-    def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None: ...
-
-    def act(self, t: int, view: View) -> Sequence[Move]: ...
-
-    def observe(self, t: int, events: Sequence[Event]) -> None: ...
-
-    def end_of_day(self, log: DayLog) -> None: ...
+from ..sim.loop import LoopConfig
+from ..sim.robot import Robot  # the protocol lives beside the loop that calls it; re-exported here
 
 
 @dataclass
@@ -71,7 +50,7 @@ class RobotContext:
     household: HouseholdInfo
     options: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
-    loop: "LoopConfig | None" = None
+    loop: LoopConfig | None = None
     llm: Any = None  # an initiative.llm client when an endpoint or cache is configured
     privileged_days: Sequence[Day] | None = None
     embedder: Any = None  # optional text embedder shared by methods that need one
@@ -101,3 +80,6 @@ class BaseRobot:
     def report(self) -> dict[str, Any]:
         """Method-specific figures for ``results.json`` (learned state, chosen parameters, ...)."""
         return {}
+
+
+__all__ = ["BaseRobot", "DayLog", "Event", "Robot", "RobotContext", "View"]

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Callable, Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -35,11 +35,9 @@ from ..data.model import Day, Household, Move
 from ..errors import InvariantError, UsageError
 from . import ledger as L
 from .events import ROBOT, USER, DayLog, Event, View
+from .robot import Robot
 from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove, ReactionContext, User
 from .world import OVER_CAP, World
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..robots.base import Robot
 
 
 @dataclass(frozen=True)
