@@ -4,6 +4,8 @@
         srv.script.append({"status": 500})         # next request: HTTP 500
         srv.script.append({"sleep": 2.0})          # then: answer after 2 s (a client timeout)
         srv.script.append({"content": "not json"}) # then: a 200 whose content is not JSON
+        srv.script.append({"raw": b"<html>"})      # then: a 200 whose whole body is not JSON
+        srv.script.append({"drop": True})          # then: the connection dropped halfway through the body
         srv.chat = lambda body: {...}              # otherwise: the answer (a dict, sent as JSON content)
         ...
         srv.requests                               # [{"path", "headers", "body"}, ...] every request received
@@ -85,12 +87,14 @@ class FakeOpenAI:
                                             "usage": {"prompt_tokens": 3 * len(inputs), "total_tokens": 3 * len(inputs)}})
                 if not self.path.endswith("/chat/completions"):
                     return self._send(404, {"error": {"message": "not found", "type": "invalid_request_error"}})
+                if "raw" in step:
+                    return self._send(200, None, raw=step["raw"])
                 if "content" in step:
                     content = step["content"]
                 else:
                     answer = outer.answer(body)
                     content = answer if isinstance(answer, str) else json.dumps(answer)
-                self._send(200, {
+                response = {
                     "id": f"chatcmpl-fake-{len(outer.requests)}", "object": "chat.completion", "created": 1700000000,
                     "model": body.get("model", "fake-model"),
                     "choices": [{"index": 0, "finish_reason": step.get("finish_reason", "stop"),
@@ -98,7 +102,19 @@ class FakeOpenAI:
                                              "refusal": step.get("refusal")}}],
                     "usage": {"prompt_tokens": len(json.dumps(body["messages"])) // 4, "completion_tokens": 7,
                               "total_tokens": len(json.dumps(body["messages"])) // 4 + 7},
-                })
+                }
+                if step.get("drop"):
+                    data = json.dumps(response).encode()
+                    self.send_response(200)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(data)))
+                    self.end_headers()
+                    self.wfile.write(data[: len(data) // 2])
+                    self.wfile.flush()
+                    self.close_connection = True
+                    self.connection.shutdown(socket.SHUT_RDWR)
+                    return
+                self._send(200, response)
 
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.server.daemon_threads = True

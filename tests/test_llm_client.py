@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import pickle
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -293,3 +294,72 @@ def test_schema_checker_subset():
         assert info.value.path == where
     with pytest.raises(SchemaError, match="pattern"):
         validate("x", {"type": "string", "pattern": "^x$"})  # not implemented: refused, never half-checked
+
+
+# -- transport failures that must stay retryable, counted, one-line errors ----------------------------------
+
+
+def test_a_200_whose_body_is_not_json_is_retried(srv, tmp_path):
+    llm = client(srv, tmp_path)
+    srv.script.append({"raw": b"<html><body>proxy error</body></html>"})
+    assert llm.chat_json(MSGS, schemas.HUMAN_DECISION)["decision"] == "allow"
+    s = llm.stats()
+    assert s["retries"] == 1 and s["failures"] == 0 and s["errors"] == {"bad_response": 1}
+
+
+def test_a_body_that_is_never_json_ends_in_llm_error(srv, tmp_path):
+    llm = client(srv, tmp_path, max_retries=1)
+    srv.script.extend([{"raw": b"not json"}] * 2)
+    with pytest.raises(LLMError, match="after 2 attempt") as info:
+        llm.chat_json(MSGS, schemas.HUMAN_DECISION)
+    assert "\n" not in str(info.value) and llm.stats()["failures"] == 1
+
+
+def test_a_timeout_on_every_retry_gives_up_in_bounded_time(srv, tmp_path):
+    llm = client(srv, tmp_path, timeout=0.2, max_retries=2)
+    srv.script.extend([{"sleep": 1.0}] * 3)
+    t0 = time.perf_counter()
+    with pytest.raises(LLMError, match="timeout"):
+        llm.chat_json(MSGS, schemas.HUMAN_DECISION)
+    assert time.perf_counter() - t0 < 3 * 0.2 + 2.0  # three attempts, each cut at the timeout
+    s = llm.stats()
+    assert s["errors"] == {"timeout": 3} and s["calls"] == 3 and s["failures"] == 1
+    assert not list((tmp_path / "cache").rglob("*.json"))
+
+
+def test_a_connection_dropped_mid_response_is_retried(srv, tmp_path):
+    llm = client(srv, tmp_path)
+    srv.script.append({"drop": True})
+    assert llm.chat_json(MSGS, schemas.HUMAN_DECISION)["decision"] == "allow"
+    s = llm.stats()
+    assert s["retries"] == 1 and s["failures"] == 0 and s["errors"] == {"connection": 1}
+
+
+def test_output_token_cap_per_purpose_and_configurable(srv, tmp_path):
+    from initiative.llm.client import DEFAULT_MAX_TOKENS
+
+    llm = client(srv, tmp_path)
+    llm.chat_json(MSGS, schemas.HUMAN_DECISION)
+    llm.chat_json(MSGS + [{"role": "user", "content": "Again."}], schemas.HUMAN_DECISION, purpose="other")
+    caps = [r["body"]["max_tokens"] for r in srv.chat_requests()]
+    assert caps == [DEFAULT_MAX_TOKENS["human_decision_observe_redirect"], 2000]
+    one = client(srv, tmp_path, cache_dir=tmp_path / "c2", max_tokens=64)
+    one.chat_json(MSGS, schemas.HUMAN_DECISION)
+    per = client(srv, tmp_path, cache_dir=tmp_path / "c3", max_tokens={"human_decision_observe_redirect": 99})
+    per.chat_json(MSGS, schemas.HUMAN_DECISION)
+    assert [r["body"]["max_tokens"] for r in srv.chat_requests()[2:]] == [64, 99]
+    # the cap is not part of the cache key: the first client's answer replays under another cap
+    replay = LLMClient(model="fake-model", cache_dir=tmp_path / "cache", cache_only=True, max_tokens=5)
+    assert replay.chat_json(MSGS, schemas.HUMAN_DECISION)["decision"] == "allow"
+    with pytest.raises(UsageError, match="max_tokens"):
+        client(srv, tmp_path, max_tokens=0)
+    assert client_from_settings({"base_url": srv.base_url, "cache_dir": str(tmp_path / "c4"),
+                                 "max_tokens": 128}).max_tokens_for("curate_day") == 128
+
+
+def test_a_cut_off_answer_is_retried_not_cached(srv, tmp_path):
+    llm = client(srv, tmp_path, max_retries=1)
+    srv.script.extend([{"content": '{"decision": "undo", "rationale": "a very long', "finish_reason": "length"}] * 2)
+    with pytest.raises(LLMError, match="finish_reason=length"):
+        llm.chat_json(MSGS, schemas.HUMAN_DECISION)
+    assert llm.stats()["errors"] == {"truncated": 2} and not list((tmp_path / "cache").rglob("*.json"))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import random
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,10 +34,20 @@ def test_theorem_holds_in_monte_carlo():
         assert c.holds and c.p_degraded >= c.bound
 
 
+# Six days (the first five observed without acting) keep the end-to-end runs to seconds, not minutes.
+QUICK = ["reproduce", "--quick", "--days", "6", "--jobs", "2", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory, data_root) -> Path:
+    out = tmp_path_factory.mktemp("quick") / "report"
+    assert main([*QUICK, "--data", str(data_root), "--out", str(out)]) == 0
+    return out
+
+
 @pytest.mark.slow
-def test_reproduce_quick(tmp_path, data_root, capsys):
-    out = tmp_path / "report"
-    assert main(["reproduce", "--quick", "--data", str(data_root), "--out", str(out), "--jobs", "2", "--quiet"]) == 0
+def test_reproduce_quick(quick_report, data_root):
+    out = quick_report
     md = (out / "report.md").read_text()
     assert "## Table II" in md and "## Theorem 1" in md and "Oracle" in md
     assert (out / "figures" / "timeline.png").stat().st_size > 10_000
@@ -49,5 +61,27 @@ def test_reproduce_quick(tmp_path, data_root, capsys):
     assert "Table II alone:" in md and res["worker_seconds"]["table2"] > 0
     # a second run finds every cell on disk and recomputes nothing
     cells = sorted(p.stat().st_mtime_ns for p in (out / "cells").glob("*.json"))
-    assert main(["reproduce", "--quick", "--data", str(data_root), "--out", str(out), "--quiet"]) == 0
+    csv_before = (out / "results.csv").read_text()
+    assert main([*QUICK, "--data", str(data_root), "--out", str(out)]) == 0
     assert sorted(p.stat().st_mtime_ns for p in (out / "cells").glob("*.json")) == cells
+    assert (out / "results.csv").read_text() == csv_before
+
+
+@pytest.mark.slow
+def test_reproduce_killed_at_random_points_then_resumed(quick_report, data_root, tmp_path):
+    """SIGKILL twice (early, then later), every file left parses, and the resumed run gives the same figures."""
+    from test_kill import all_results_parse, cmd, kill_at_random
+
+    out = tmp_path / "report"
+    argv = cmd(*QUICK[:-1], "--data", str(data_root), "--out", str(out))
+    rng = random.Random(5)
+    for seconds in (6.0, 20.0):
+        kill_at_random(argv, tmp_path, seconds, rng)
+        if out.exists():
+            all_results_parse(out)
+    assert main([*QUICK, "--data", str(data_root), "--out", str(out)]) == 0
+    all_results_parse(out)
+    assert (out / "results.csv").read_text() == (quick_report / "results.csv").read_text()
+    assert json.loads((out / "results.json").read_text())["table2"] == \
+        json.loads((quick_report / "results.json").read_text())["table2"]
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]

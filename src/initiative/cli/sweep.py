@@ -7,7 +7,7 @@ import json
 import sys
 import time
 
-from ..atomic import atomic_write, check_output_dir
+from ..atomic import atomic_write, check_output_dir, remove_stale_temps
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..errors import UsageError
 from ..experiments.runner import code_version, public_llm_settings
@@ -60,6 +60,8 @@ def main(args: argparse.Namespace) -> int:
             make_user(user)
     cfg.households = keys
     cells = cfg.cells(str(root))
+    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out)
     t0 = time.perf_counter()
     records = run_cells(cells, out, jobs=args.jobs, backend=args.backend, ray_address=args.ray_address,
                         progress=not args.quiet, data_versions={h.key: h.data_version for h in households},

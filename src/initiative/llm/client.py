@@ -344,6 +344,8 @@ class LLMClient:
             raise _Transport(f"http_{code}", msg, retry_after, retryable) from exc
         except openai.APIResponseValidationError as exc:
             raise _Transport("bad_response", self._redact(str(exc))) from exc
+        except ValueError as exc:  # a 200 whose body is not JSON (a proxy's error page, a broken server)
+            raise _Transport("bad_response", f"the endpoint's answer is not JSON ({exc})") from exc
 
     # -- chat ----------------------------------------------------------------------------
     def chat_json(self, messages: list[dict], schema: dict, *, temperature: float = 0.0, sample: int = 0,
