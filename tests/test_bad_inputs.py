@@ -485,6 +485,10 @@ OTHER_COMMANDS: list[tuple[Callable[[Path, Path], list[str]], tuple[str, ...], i
     (lambda d, t: ["run", "--data", str(t / "nowhere")], ("nowhere", "no HOMER+"), 1),
     (lambda d, t: ["run", "--data", str(t / "f")], ("no HOMER+",), 1),
     (lambda d, t: ["data", "info", "--data", str(t / "nowhere")], ("no HOMER+",), 1),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--out", str(t / "f"), "--data", str(d)], ("--out",), 2),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--days", "0", "--data", str(d)], ("--days",), 2),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--seed", "-1", "--data", str(d)], ("--seed",), 2),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--horizon", "0", "--data", str(d)], ("--horizon",), 2),
 ]
 
 

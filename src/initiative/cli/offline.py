@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..atomic import check_output_dir
+from ..errors import UsageError
 from ..experiments.offline import WINDOW_STEPS, OfflineSpec, offline_table, run_offline
 from ..experiments.runner import write_results
 from .common import add_data_option, parse_kv
@@ -38,6 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    for flag, value, low in (("--days", args.days, 1), ("--seed", args.seed, 0), ("--horizon", args.horizon, 1)):
+        if value is not None and value < low:
+            raise UsageError(f"{flag} {value}: must be >= {low}")
+    if args.out:
+        check_output_dir(args.out)  # before any work: a bad --out must not cost a whole evaluation
     spec = OfflineSpec(robot=args.robot, households=args.households, robot_options=parse_kv(args.robot_opt, "--robot-opt"),
                        data=args.data, seed=args.seed, horizon=args.horizon, n_retrain=max(0, args.n_retrain),
                        privileged_activity=args.privileged_activity)

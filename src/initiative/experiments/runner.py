@@ -37,8 +37,8 @@ RESULTS_SCHEMA_VERSION = 1
 def code_version() -> str:
     """Package version plus the last git commit that changed the package source, when run from a checkout.
 
-    Only ``src/`` counts, so a documentation commit does not change the version of results; ``.dirty`` marks
-    uncommitted changes to the source itself.
+    Only ``src/`` counts, so a documentation commit does not change the version of results; ``.dirty.HASH``
+    marks uncommitted changes to the source itself (HASH of the diff, so two different edits differ).
     """
     here = Path(__file__).resolve().parent.parent  # the package directory
     try:
@@ -48,7 +48,11 @@ def code_version() -> str:
         if not sha:
             return __version__
         dirty = run("status", "--porcelain", "--untracked-files=no", "--", ".")
-        return f"{__version__}+g{sha}{'.dirty' if dirty else ''}"
+        if not dirty:
+            return f"{__version__}+g{sha}"
+        # which uncommitted change: two different edits must not look like the same code to a resumed sweep
+        diff = hashlib.sha256(run("diff", "HEAD", "--", ".").encode()).hexdigest()[:8]
+        return f"{__version__}+g{sha}.dirty.{diff}"
     except (OSError, subprocess.SubprocessError):
         return __version__
 
