@@ -307,6 +307,7 @@ def evaluate_household(spec: OfflineSpec, household: Household, test_days: int |
                 w_counts[k] += wc[k]
             anchors += len(cs)
             rec["window_f1"] = window_scores(wc)["window_f1"]
+            rec["window_counts"] = {k: wc[k].tolist() for k in ("tp", "fp", "fn")}  # for bootstraps over days
         ec = event_counts(day.moves, out["proposals"])
         for k, v in ec.items():
             e_counts[k] += v

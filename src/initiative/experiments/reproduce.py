@@ -354,27 +354,43 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
                markdown_table(["Method", "user", "queries", "allow", "undo", "redirect"], dec_rows), ""]
 
     # ---- Table I --------------------------------------------------------------------------------
+    from .table1 import fmt_drop, method_table1
+
     md += ["## Table I: offline vs closed-loop F1", ""]
     t1 = {}
     if offline.get("available"):
-        body = []
+        body, verdicts = [], []
         for m, res in offline["results"].items():
             off = res.get("summary", {}).get("offline", {})
             ev = off.get("event_f1", {})
             win = off.get("window_f1", [])
             w3 = win[2] if len(win) >= 3 else None
+            closed = {u: _row(t2, m, u) for u in users}
+            t = method_table1(res, closed)
             line = [METHOD_NAMES.get(m, m),
                     _fmt(w3["mean"], w3["std"], False) if isinstance(w3, dict) else "–",
                     _fmt(ev["mean"], ev["std"], False) if ev else "–"]
             for u in users:
                 s = table2.get(m, {}).get(u)
                 line.append(_fmt(s["f1"]["mean"], s["f1"]["std"], False) if s else "–")
+            for kind in ("window", "event"):
+                line += [fmt_drop(t["drop"].get(kind, {}).get(u)) for u in users]
             p = paper.TABLE1.get(m, {})
             line.append(f"{p.get('offline', '–')} / {p.get('llm', '–')} / {p.get('scripted', '–')}")
             body.append(line)
-            t1[m] = {"offline": off, "closed_loop": {u: table2.get(m, {}).get(u) for u in users}}
-        md += [markdown_table(["Method", "offline window F1 (30 min)", "offline event F1",
-                               *[f"closed loop F1 ({u})" for u in users], "paper: offline / LLM / scripted"], body), ""]
+            verdicts.append(f"- **{METHOD_NAMES.get(m, m)}**: {t['verdict']}.")
+            t1[m] = {"offline": off, "closed_loop": {u: table2.get(m, {}).get(u) for u in users},
+                     "drop": t["drop"], "verdict": t["verdict"]}
+        md += ["Mean ± std across households. Drop = offline F1 − closed-loop F1, with a 95 % interval from a "
+               "bootstrap over days (offline test days and closed-loop days resampled within each household). The "
+               "window F1 (30 min) is the figure SLaTe-PRO publishes; the event F1 scores each proposed move once, "
+               "as the closed loop does. *Collapse* = closed-loop F1 at most half the offline window F1, with an "
+               "interval above zero.", "",
+               markdown_table(["Method", "offline window F1 (30 min)", "offline event F1",
+                               *[f"closed loop F1 ({u})" for u in users],
+                               *[f"drop from window F1 ({u})" for u in users],
+                               *[f"drop from event F1 ({u})" for u in users],
+                               "paper: offline / LLM / scripted"], body), "", *verdicts, ""]
     else:
         md += [f"Not run: {offline.get('why')}.", ""]
     rep["table1"] = t1
