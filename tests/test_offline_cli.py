@@ -66,3 +66,37 @@ def test_slatepro_offline_with_activity_short(data_root, tmp_path):
     rep = res["households"]["B"]["robot_report"]
     assert rep["variant"] == "slatepro+activity(privileged)" and rep["fits"] == 1
     assert len(res["households"]["B"]["offline"]["window_f1"]) == 6
+
+
+@pytest.mark.parametrize("robot", ["slatepro", "streak"])
+def test_saved_checkpoint_reloaded_gives_the_same_offline_figures(robot, data_root, tmp_path):
+    ckpt = tmp_path / f"{robot}.pt"
+    quick = ["--robot", robot, "--households", "C", "--data", str(data_root), "--days", "8",
+             "--robot-opt", "max_epochs=2"]
+    first = run_cli(tmp_path / "a", *quick, "--robot-opt", f"save={ckpt}")
+    assert ckpt.is_file() and first["households"]["C"]["robot_report"]["fits"] == 1
+    again = run_cli(tmp_path / "b", *quick, "--robot-opt", f"checkpoint={ckpt}")
+    assert again["households"]["C"]["robot_report"]["fits"] == 0  # fitted on exactly these days: not refitted
+    a, b = first["households"]["C"]["offline"], again["households"]["C"]["offline"]
+    assert a["window_counts"] == b["window_counts"] and a["event_counts"] == b["event_counts"]
+    assert sum(a["window_counts"]["tp"]) > 0  # a model that predicts something, so the comparison means something
+
+
+def test_bad_checkpoint_is_one_clear_error(data_root, tmp_path, capsys):
+    base = ["evaluate-offline", "--robot", "slatepro", "--households", "C", "--data", str(data_root), "--days", "4",
+            "--quiet", "--out", str(tmp_path / "out")]
+    assert main([*base, "--robot-opt", f"checkpoint={tmp_path / 'missing.pt'}"]) == 2
+    assert "missing.pt: no such file" in capsys.readouterr().err
+    junk = tmp_path / "junk.pt"
+    junk.write_text("not a model")
+    assert main([*base, "--robot-opt", f"checkpoint={junk}"]) in (1, 2)  # a data error (1) once the CLI splits them
+    err = capsys.readouterr().err
+    assert "junk.pt" in err and "not a slatepro checkpoint" in err and "Traceback" not in err
+    # a model of another household, or of another architecture, is refused with the reason
+    ckpt = tmp_path / "c.pt"
+    assert main([*base, "--robot-opt", "max_epochs=1", "--robot-opt", f"save={ckpt}"]) == 0
+    other = [a if a != "C" else "A" for a in base]
+    assert main([*other, "--robot-opt", f"checkpoint={ckpt}"]) in (1, 2)
+    assert "trained on household 'C'" in capsys.readouterr().err
+    assert main([*base, "--robot-opt", f"checkpoint={ckpt}", "--robot-opt", "ff=32"]) == 2
+    assert "ff=64" in capsys.readouterr().err

@@ -23,13 +23,18 @@ relocated within ``horizon`` ticks with confidence above ``threshold`` is moved 
 
 from __future__ import annotations
 
+import hashlib
+import os
 import time
 from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from ..data.errors import DataError
 from ..data.model import HouseholdInfo, Move
+from ..errors import UsageError
 from ..options import config_from_options
 from ..sim.events import DayLog, Event, View
 from .base import BaseRobot, RobotContext
@@ -181,6 +186,26 @@ class ActConfig:
     hold: bool = False  # leave objects the robot placed alone until the person moves them
 
 
+@dataclass
+class CheckpointConfig(ActConfig):
+    """Act rule plus sharing a trained model between runs (learned baselines only)."""
+
+    checkpoint: str = ""  # load a trained model from this file (written by save=)
+    save: str = ""  # write the model to this file after every training round
+
+
+CHECKPOINT_FORMAT = 1
+
+
+def traces_fingerprint(traces: Sequence["DayTrace"]) -> str:
+    """Identifies the exact days a model was fitted on (so a loaded model is not refitted on them)."""
+    h = hashlib.sha256()
+    for tr in traces:
+        h.update(np.ascontiguousarray(tr.parents, dtype=np.int64).tobytes())
+        h.update(repr(tr.activity).encode())
+    return f"{len(traces)}:{h.hexdigest()[:32]}"
+
+
 # --------------------------------------------------------------------------------------------
 # Base class
 
@@ -215,6 +240,69 @@ class PredictiveRobot(BaseRobot):
             self._children.setdefault(parent, set()).add(o)
         self._privileged_activity: dict[int, tuple[str, ...]] = {}
         self._start_state = self.builder.initial.copy()
+        self._fitted_on: str | None = None  # fingerprint of the days the current model was fitted on
+
+    # -- checkpoints ------------------------------------------------------------------------
+    #: config fields that must match between a checkpoint and the robot loading it (architecture)
+    architecture_fields: tuple[str, ...] = ()
+
+    def checkpoint_state(self) -> dict[str, Any]:  # pragma: no cover - subclasses
+        raise NotImplementedError
+
+    def load_checkpoint_state(self, state: Mapping[str, Any]) -> None:  # pragma: no cover - subclasses
+        raise NotImplementedError
+
+    def save_checkpoint(self, path: str | Path) -> None:
+        """Write the trained model atomically (temporary file + rename): a killed run never leaves half a file."""
+        import torch
+
+        path = Path(path)
+        cfg = self.act_cfg
+        state = {"format": CHECKPOINT_FORMAT, "robot": self.name, "household": self.household.key,
+                 "nodes": [int(n) for n in self.household.nodes], "objects": [int(o) for o in self.objects],
+                 "architecture": {k: getattr(cfg, k) for k in self.architecture_fields},
+                 "fitted_on": self._fitted_on or "", "fits": self.fits, "model": self.checkpoint_state()}
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            torch.save(state, tmp)
+            os.replace(tmp, path)
+        except OSError as e:
+            raise UsageError(f"robot {self.name!r}: save={path}: cannot write ({e.strerror or e})") from None
+
+    def load_checkpoint(self, path: str | Path) -> None:
+        """Load a model written by ``save=``; a missing, unreadable or mismatched file is one clear error."""
+        import torch
+
+        path = Path(path)
+        if not path.is_file():
+            raise UsageError(f"robot {self.name!r}: checkpoint={path}: no such file")
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
+            raise DataError(path, None, f"not a {self.name} checkpoint ({type(e).__name__})") from None
+        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT or "model" not in state:
+            raise DataError(path, "format", f"not a {self.name} checkpoint (format {CHECKPOINT_FORMAT} expected)")
+        if state.get("robot") != self.name:
+            raise DataError(path, "robot", f"a {state.get('robot')!r} checkpoint, not {self.name!r}")
+        if state.get("household") != self.household.key:
+            raise DataError(path, "household", f"trained on household {state.get('household')!r}, not "
+                            f"{self.household.key!r} (a model is tied to its household's routine)")
+        if state.get("nodes") != [int(n) for n in self.household.nodes] or \
+                state.get("objects") != [int(o) for o in self.objects]:
+            raise DataError(path, "household", f"trained on a household {state.get('household')!r} whose scene "
+                            "graph differs from this one")
+        arch = state.get("architecture", {})
+        for k in self.architecture_fields:
+            if arch.get(k) != getattr(self.act_cfg, k):
+                raise UsageError(f"robot {self.name!r}: checkpoint={path} has {k}={arch.get(k)!r}, this robot "
+                                 f"{k}={getattr(self.act_cfg, k)!r} (pass --robot-opt {k}={arch.get(k)})")
+        try:
+            self.load_checkpoint_state(state["model"])
+        except (KeyError, RuntimeError, ValueError, TypeError) as e:
+            raise DataError(path, "model", f"does not fit this robot ({type(e).__name__}: {str(e)[:120]})") from None
+        self._fitted_on = state.get("fitted_on") or None
+        self.trained = True
 
     # -- privileged path (offline evaluation of the activity-input variant only) -----------
     def give_privileged_activity(self, day: int, labels: Sequence[str]) -> None:
@@ -228,11 +316,18 @@ class PredictiveRobot(BaseRobot):
         if not self._retrain_pending:
             return False
         self._retrain_pending = False
+        fingerprint = traces_fingerprint(self.traces)
+        if self.trained and fingerprint == self._fitted_on:
+            return False  # a loaded checkpoint was fitted on exactly these days: nothing to learn
         t0 = time.perf_counter()
         self.fit(self.traces, warm=self.trained)
         self.fit_seconds.append(time.perf_counter() - t0)
         self.fits += 1
         self.trained = True
+        self._fitted_on = fingerprint
+        save = getattr(self.act_cfg, "save", "")
+        if save:
+            self.save_checkpoint(save)
         return True
 
     def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
