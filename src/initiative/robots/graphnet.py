@@ -278,13 +278,18 @@ def argmax_per_object(space: GraphSpace, probs: torch.Tensor) -> tuple[torch.Ten
 
 
 def early_stopping_fit(step_epoch, evaluate, state_dict, load_state_dict, max_epochs: int, patience: int,
-                       min_epochs: int = 1) -> dict:
+                       min_epochs: int = 1, optimizer=None, lr_patience: int = 0, lr_factor: float = 0.5) -> dict:
     """Train epoch by epoch, keep the best validation score, stop after ``patience`` epochs without improvement.
 
     ``evaluate`` returns a number or a tuple compared lexicographically (a tie-breaker, such as
     the negative validation loss while a relocation F1 is still 0); values are rounded to 6
-    decimals so that noise-level changes do not count as improvements."""
+    decimals so that noise-level changes do not count as improvements. With ``optimizer`` and
+    ``lr_patience`` > 0 the learning rate is multiplied by ``lr_factor`` whenever ``lr_patience``
+    epochs pass without improvement (reduce-on-plateau: a large rate to get going, smaller ones to
+    settle, so convergence takes fewer epochs than one small constant rate)."""
     best, best_state, best_epoch, history = None, None, 0, []
+    last_change = 0
+    decays = 0
     for epoch in range(1, max_epochs + 1):
         loss = step_epoch()
         raw = evaluate()
@@ -292,9 +297,15 @@ def early_stopping_fit(step_epoch, evaluate, state_dict, load_state_dict, max_ep
         history.append((round(float(loss), 5), *score))
         if best is None or score > best:
             best, best_state, best_epoch = score, {k: v.clone() for k, v in state_dict().items()}, epoch
+            last_change = epoch
         elif epoch - best_epoch >= patience and epoch >= min_epochs:
             break
+        elif optimizer is not None and lr_patience > 0 and epoch - last_change >= lr_patience:
+            for g in optimizer.param_groups:
+                g["lr"] *= lr_factor
+            last_change = epoch
+            decays += 1
     if best_state is not None:
         load_state_dict(best_state)
     return {"epochs": len(history), "best_epoch": best_epoch, "best_val": best[0] if best else None,
-            "history": history}
+            "lr_decays": decays, "history": history}

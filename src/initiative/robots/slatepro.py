@@ -49,13 +49,13 @@ from ..errors import UsageError
 from .base import RobotContext
 from .graphnet import (GraphSpace, GraphTranslator, argmax_per_object, early_stopping_fit, pair_nll, set_torch_threads,
                        sine_time, unit)
-from .predict import ActConfig, DayTrace, PredictiveRobot, Rollout, parse_options
+from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, parse_options
 
 UNKNOWN = -1  # activity id of masked / unknown ticks (ignored by every activity loss)
 
 
 @dataclass
-class SlateProConfig(ActConfig):
+class SlateProConfig(CheckpointConfig):
     encoder: str = "deepsets"  # or "transformer" (the paper's: 1 encoder + 3 decoder layers)
     ff: int = 64  # feed-forward width of the transformer layers (PyTorch's default, used by SLaTe-PRO: 2048)
     token_hidden: int = 148
@@ -67,8 +67,9 @@ class SlateProConfig(ActConfig):
     activity_dropout: float = 0.2
     lr: float = 1e-2
     batch_days: int = 4
-    max_epochs: int = 40
-    patience: int = 8
+    max_epochs: int = 120  # a cap for the time budget; early stopping normally ends training first
+    patience: int = 15
+    lr_patience: int = 0  # >0: halve the learning rate after this many epochs without improvement (not evaluated on A-C)
     warm_epochs: int = 5  # closed-loop retraining continues from the previous weights
     warm_patience: int = 2
     val_days: int = 5
@@ -157,6 +158,7 @@ def info_nce(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 class SlateProRobot(PredictiveRobot):
     name = "slatepro"
     accepts_activity_labels = True
+    architecture_fields = ("encoder", "ff", "token_hidden", "latent", "features")
 
     def __init__(self, ctx: RobotContext):
         super().__init__(ctx)
@@ -174,6 +176,28 @@ class SlateProRobot(PredictiveRobot):
         self.train_log: list[dict] = []
         self._lat_day = None
         self._lat: list[torch.Tensor] = []
+        self._lr: float | None = None
+        if self.cfg.checkpoint:
+            self.load_checkpoint(self.cfg.checkpoint)
+
+    # -- checkpoints ------------------------------------------------------------------------
+    def checkpoint_state(self) -> dict[str, Any]:
+        return {"net": self.net.state_dict(), "candidates": [sorted(c) for c in self.space.cands],
+                "activity_ids": dict(self.activity_ids), "uses_activity": self.uses_activity,
+                "lr": self._lr or 0.0, "training": self.train_log}
+
+    def load_checkpoint_state(self, state: Any) -> None:
+        self.net.load_state_dict(state["net"])
+        cands = state["candidates"]
+        if len(cands) != self.space.O:
+            raise ValueError("candidate sets for another number of objects")
+        self.space.cands = [set(self.space.cands[i]) | {int(j) for j in c} for i, c in enumerate(cands)]
+        self.space._pairs = None
+        self.activity_ids = {str(k): int(v) for k, v in state["activity_ids"].items()}
+        self.uses_activity = bool(state["uses_activity"])
+        self.train_log = list(state.get("training", []))
+        self._lr = float(state.get("lr") or 0.0) or None
+        self.net.eval()
 
     # -- data -----------------------------------------------------------------------------
     def _act_ids(self, labels: Sequence[str] | None) -> torch.Tensor:
@@ -287,7 +311,8 @@ class SlateProRobot(PredictiveRobot):
         va_idx, va_act = (idx[D - n_val:], acts[D - n_val:]) if n_val else (tr_idx, tr_act)
         gen = torch.Generator().manual_seed(self.ctx.seed * 1000 + len(traces))
         torch.manual_seed(self.ctx.seed * 1000 + len(traces))
-        opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+        # a warm retraining continues at the learning rate the previous round settled at
+        opt = torch.optim.Adam(self.net.parameters(), lr=self._lr if warm and self._lr else cfg.lr)
 
         def epoch() -> float:
             self.net.train()
@@ -304,8 +329,10 @@ class SlateProRobot(PredictiveRobot):
 
         log = early_stopping_fit(epoch, lambda: self._validation_score(va_idx, va_act), self.net.state_dict,
                                  self.net.load_state_dict, cfg.warm_epochs if warm else cfg.max_epochs,
-                                 cfg.warm_patience if warm else cfg.patience)
-        log.update({"days": D, "val_days": n_val, "warm": warm})
+                                 cfg.warm_patience if warm else cfg.patience,
+                                 optimizer=opt, lr_patience=0 if warm else cfg.lr_patience)
+        self._lr = float(opt.param_groups[0]["lr"])
+        log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr})
         self.train_log.append(log)
         self.net.eval()
         self._lat_day = None

@@ -23,6 +23,7 @@ robot ever proposes a move into the object's own current descendants. Both are o
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -32,11 +33,11 @@ import torch
 from ..errors import UsageError
 from .base import RobotContext
 from .graphnet import GraphSpace, GraphTranslator, argmax_per_object, early_stopping_fit, pair_nll, set_torch_threads, sine_time
-from .predict import ActConfig, DayTrace, PredictiveRobot, Rollout, parse_options
+from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, parse_options
 
 
 @dataclass
-class StreakConfig(ActConfig):
+class StreakConfig(CheckpointConfig):
     horizon: int = 1  # Markovian: act on the next state only
     ewc_lambda: float = 100.0
     fisher_samples: int = 256  # transitions used to estimate the Fisher information after each round
@@ -50,6 +51,7 @@ class StreakConfig(ActConfig):
     patience: int = 5
     warm_epochs: int = 20
     warm_patience: int = 3
+    round_days: int = 5  # new days per continual-learning round (0: all new days in one round)
     threads: int = 1
 
     def check(self) -> None:
@@ -61,6 +63,7 @@ class StreakConfig(ActConfig):
 
 class StreakRobot(PredictiveRobot):
     name = "streak"
+    architecture_fields = ("hidden", "features")
 
     def __init__(self, ctx: RobotContext):
         super().__init__(ctx)
@@ -82,6 +85,31 @@ class StreakRobot(PredictiveRobot):
         self.fisher: dict[str, torch.Tensor] | None = None
         self.anchor: dict[str, torch.Tensor] | None = None
         self.train_log: list[dict] = []
+        if self.cfg.checkpoint:
+            self.load_checkpoint(self.cfg.checkpoint)
+
+    # -- checkpoints ------------------------------------------------------------------------
+    def checkpoint_state(self) -> dict[str, Any]:
+        return {"net": self.net.state_dict(), "candidates": [sorted(c) for c in self.space.cands],
+                "fisher": self.fisher or {}, "anchor": self.anchor or {},
+                "buffer": [self.buf_prev, self.buf_cur, self.buf_tick], "seen_transitions": self.n_seen_transitions,
+                "rng": json.dumps(self.rng.bit_generator.state), "training": self.train_log}
+
+    def load_checkpoint_state(self, state: Any) -> None:
+        self.net.load_state_dict(state["net"])
+        cands = state["candidates"]
+        if len(cands) != self.space.O:
+            raise ValueError("candidate sets for another number of objects")
+        self.space.cands = [set(self.space.cands[i]) | {int(j) for j in c} for i, c in enumerate(cands)]
+        self.space._pairs = None
+        self.fisher = dict(state["fisher"]) or None
+        self.anchor = dict(state["anchor"]) or None
+        self.buf_prev, self.buf_cur, self.buf_tick = state["buffer"]
+        self.n_seen_transitions = int(state["seen_transitions"])
+        self.rng.bit_generator.state = json.loads(state["rng"])
+        self.train_log = list(state.get("training", []))
+        self.n_seen_days = 0  # every day of this stream is new to the loaded model
+        self.net.eval()
 
     # -- data -----------------------------------------------------------------------------
     def _transitions(self, traces: Sequence[DayTrace]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -140,13 +168,24 @@ class StreakRobot(PredictiveRobot):
 
     # -- training -------------------------------------------------------------------------
     def fit(self, traces: Sequence[DayTrace], warm: bool) -> None:
-        cfg = self.cfg
-        set_torch_threads(cfg.threads)
+        """One continual-learning round per ``round_days`` new days (STREAK learns from a stream:
+        given 65 days at once, as offline, it still sees them as 13 rounds of 5 days, each with
+        rehearsal and the EWC penalty of the rounds before)."""
+        set_torch_threads(self.cfg.threads)
         new = list(traces[self.n_seen_days:])
         self.n_seen_days = len(traces)
         if not new:
             return
-        seed = self.ctx.seed * 1000 + len(traces)
+        step = self.cfg.round_days if self.cfg.round_days > 0 else len(new)
+        seen = len(traces) - len(new)
+        for i in range(0, len(new), step):
+            chunk = new[i:i + step]
+            seen += len(chunk)
+            self._round(chunk, warm or i > 0, seen)
+
+    def _round(self, new: list[DayTrace], warm: bool, n_days: int) -> None:
+        cfg = self.cfg
+        seed = self.ctx.seed * 1000 + n_days
         torch.manual_seed(seed)
         gen = torch.Generator().manual_seed(seed)
         # validation: the newest day when the round has several, else a random tenth of the transitions
@@ -191,7 +230,7 @@ class StreakRobot(PredictiveRobot):
         self.fisher = fisher if self.fisher is None else {k: self.fisher[k] + fisher[k] for k in fisher}
         self.anchor = {k: p.detach().clone() for k, p in self.net.named_parameters()}
         self._update_buffer(all_p, all_c, all_t)
-        log.update({"new_days": len(new), "rehearsal": int(len(self.buf_tick)), "warm": warm})
+        log.update({"new_days": len(new), "days": n_days, "rehearsal": int(len(self.buf_tick)), "warm": warm})
         self.train_log.append(log)
         self.net.eval()
 
