@@ -47,6 +47,13 @@ def test_reproduce_quick(tmp_path, data_root, capsys):
     assert res["cthresh"]["0.1"] == res["table2"]["gap"]["scripted"]
     assert set(res["cthresh"]) == {"0.05", "0.1", "0.3"}
     assert "Table II alone:" in md and res["worker_seconds"]["table2"] > 0
+    # Table I: the drop with its interval, and one verdict sentence per method
+    assert "drop from window F1 (scripted)" in md
+    for m in ("slatepro", "streak"):
+        t1 = res["table1"][m]
+        assert "collapse" in t1["verdict"] and f"**{'SLaTe-PRO' if m == 'slatepro' else 'STREAK'}**" in md
+        lo, hi = t1["drop"]["window"]["scripted"]["ci"]
+        assert -1 <= lo <= hi <= 1
     # a second run finds every cell on disk and recomputes nothing
     cells = sorted(p.stat().st_mtime_ns for p in (out / "cells").glob("*.json"))
     assert main(["reproduce", "--quick", "--data", str(data_root), "--out", str(out), "--quiet"]) == 0

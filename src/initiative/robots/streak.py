@@ -47,9 +47,9 @@ class StreakConfig(CheckpointConfig):
     hidden: int = 8
     lr: float = 1e-2
     batch: int = 256  # transitions per step
-    max_epochs: int = 40
+    max_epochs: int = 200  # caps, not budgets: early stopping on the round's newest day ends each round
     patience: int = 5
-    warm_epochs: int = 20
+    warm_epochs: int = 60
     warm_patience: int = 3
     round_days: int = 5  # new days per continual-learning round (0: all new days in one round)
     threads: int = 1
