@@ -52,11 +52,17 @@ def summarize(ledgers: Iterable[L.DayLedger], evaluated_only: bool = True) -> di
     decisions: Counter = Counter()
     fates: Counter = Counter()
     by_tag: dict[str, Counter] = {}
+    missed: Counter = Counter()
+    missed_first: Counter = Counter()
     queries = matches = days = 0
     for led in ledgers:
         if evaluated_only and not led.evaluated:
             continue
         days += 1
+        for _i, why, first in led.misses:
+            missed[why] += 1
+            if first:
+                missed_first[why] += 1
         counts.update(led.counts())
         reasons.update(r.reason for r in led.rejections)
         decisions.update(led.decisions)
@@ -82,6 +88,9 @@ def summarize(ledgers: Iterable[L.DayLedger], evaluated_only: bool = True) -> di
         "rejected_by_reason": dict(sorted(reasons.items())),
         "robot_move_fates": {f: int(fates[f]) for f in L.FATES if fates[f]},
         "by_tag": tags,
+        # why the as-is moves were missed (sim/misses.py); the second count: objects' first moves of the day
+        "missed_by_reason": dict(missed.most_common()),
+        "missed_first_of_day_by_reason": dict(missed_first.most_common()),
         "user": {"queries": queries, "unqueried_matches": matches, "decisions": dict(sorted(decisions.items()))},
     }
 

@@ -19,6 +19,7 @@ COMMANDS = [
     "initiative.cli.info",
     "initiative.cli.llm",
     "initiative.cli.offline",
+    "initiative.cli.explain",
 ]
 
 

@@ -88,6 +88,8 @@ class DayLedger:
     decisions: Counter = field(default_factory=Counter)  # allow / undo / redirect, and fallbacks
     queries: int = 0  # times the adaptive user was asked
     unqueried_matches: int = 0  # robot moves that matched the next planned move (no question)
+    # why each as-is move was missed: [plan index, reason, object's first move of the day] (sim/misses.py)
+    misses: list = field(default_factory=list)
 
     def counts(self) -> dict[str, int]:
         oc = Counter(self.outcomes)
@@ -116,4 +118,5 @@ class DayLedger:
         d["robot_moves"] = [RobotMoveRecord(**r) for r in d.get("robot_moves", [])]
         d["rejections"] = [Rejection(**r) for r in d.get("rejections", [])]
         d["decisions"] = Counter(d.get("decisions", {}))
+        d["misses"] = [tuple(m) for m in d.get("misses", [])]
         return cls(**d)

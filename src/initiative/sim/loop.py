@@ -11,6 +11,7 @@ For each day (every day starts from the household's initial arrangement)::
             elsewhere             -> corrected (fetched from where the robot left it)
         robot.observe(t, everything that happened at t)
     robot.end_of_day(log)                          # log.retrain_due every n_retrain days
+                                                   # (before it: why each as-is move was missed, sim/misses.py)
 
 An adaptive user is asked about a robot move of ``obj`` to ``d`` unless ``d`` is the
 destination of the person's next planned move of ``obj`` within the predictive window.
@@ -35,6 +36,7 @@ from ..data.model import Day, Household, Move
 from ..errors import InvariantError
 from . import ledger as L
 from .events import ROBOT, USER, DayLog, Event, View
+from .misses import explain_day, first_of_day_indices
 from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove, ReactionContext, User
 from .world import OVER_CAP, World
 
@@ -216,6 +218,10 @@ class DaySim:
         return events
 
     def finish(self, retrain_due: bool) -> L.DayLedger:
+        if self.ledger.evaluated:
+            reasons = explain_day(self.ledger, self.plan, self.h.day_start, self.robot)
+            first = first_of_day_indices(self.plan)
+            self.ledger.misses = [(i, reasons[i], i in first) for i in sorted(reasons)]
         if self.robot is not None:
             self.robot.end_of_day(DayLog(self.day.index, tuple(self.events), retrain_due, dict(self.world.arrangement)))
         check_invariants(self.ledger)

@@ -48,6 +48,42 @@ CURRENT = "current"
 FUTURE = "future"
 Pair = tuple[int, int]  # (object, destination)
 
+# How far a placement got on its way to being made, per tick (for the miss reasons, sim/misses.py)
+BELOW_THRESHOLD = 1  # proposed with confidence under c_thresh
+EXPECTED_LATER = 2  # confident, but its expected time was more than the lead time ahead
+NOT_PLACEABLE = 3  # the world would not take it now (inside the object, unknown node)
+WAITING_PREREQUISITE = 4  # utility under c_thresh from the soft precedence factor
+LOW_ACCEPTANCE = 5  # utility under c_thresh from the acceptance estimate (earlier rejections)
+OUTRANKED = 6  # another destination of the same object was worth more
+OVER_CAP = 7  # cut by max_moves_per_tick
+CHOSEN = 8
+STAGE_NAMES = {BELOW_THRESHOLD: "conf_below_threshold", EXPECTED_LATER: "expected_later",
+               NOT_PLACEABLE: "not_placeable", WAITING_PREREQUISITE: "waiting_on_prerequisite",
+               LOW_ACCEPTANCE: "low_acceptance", OUTRANKED: "outranked_same_object", OVER_CAP: "over_move_cap",
+               CHOSEN: "chosen"}
+
+
+class Trace:
+    """The furthest stage each (object, destination) reached at each tick of the day."""
+
+    def __init__(self) -> None:
+        self.t = 0
+        self.stages: dict[Pair, dict[int, int]] = defaultdict(dict)
+
+    def note(self, pair: Pair, stage: int) -> None:
+        d = self.stages[pair]
+        if d.get(self.t, 0) < stage:
+            d[self.t] = stage
+
+    def best(self, pair: Pair, since: int, until: int) -> int:
+        d = self.stages.get(pair)
+        if not d:
+            return 0
+        return max((s for t, s in d.items() if since < t <= until), default=0)
+
+    def clear(self) -> None:
+        self.stages.clear()
+
 
 @dataclass
 class Candidate:
@@ -148,6 +184,7 @@ class Planner:
         self.max_moves = max_moves
         self.proposed = proposed if proposed is not None else {CURRENT: 0, FUTURE: 0}
         self._future_cache: dict[int, list[tuple[int, float, float, tuple[int, ...]]]] = {}
+        self.trace: Trace | None = None
 
     # -- P2: candidates --------------------------------------------------------------------
     def current_candidates(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
@@ -181,6 +218,10 @@ class Planner:
                         cur.goal, cur.prereqs = og.goal, pre
                     cur.conf = tot
         out = [c for c in agg.values() if c.conf >= self.cfg.c_thresh]
+        if self.trace is not None:
+            for pair, c in agg.items():
+                if c.conf < self.cfg.c_thresh:
+                    self.trace.note(pair, BELOW_THRESHOLD)
         self.proposed[CURRENT] += len(out)
         return out
 
@@ -213,9 +254,11 @@ class Planner:
             since = fg.start - self.cfg.lead_max
             for node, p_node, offset, pre in self._goal_nodes(fg.goal):
                 c = fg.prob * p_node
-                if c < self.cfg.c_thresh:
-                    continue
                 obj, dst = self.g.index.nodes[node]
+                if c < self.cfg.c_thresh:
+                    if self.trace is not None:
+                        self.trace.note((obj, dst), BELOW_THRESHOLD)
+                    continue
                 if done.get((obj, dst), -1) >= since:
                     continue
                 out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node,
@@ -263,24 +306,39 @@ class Planner:
         that object on."""
         best: dict[int, Candidate] = {}
         placed = placed or {}
+        trace = self.trace
+        note = trace.note if trace is not None else (lambda pair, stage: None)
         for c in candidates:
             here = arrangement.get(c.obj)
-            if here is None or here == c.dst or not self._placeable(c.obj, c.dst, arrangement):
+            if here is None or here == c.dst:
+                continue
+            if not self._placeable(c.obj, c.dst, arrangement):
+                note((c.obj, c.dst), NOT_PLACEABLE)
                 continue
             if c.time - t > leads.get((c.obj, c.dst)):
+                note((c.obj, c.dst), EXPECTED_LATER)
                 continue
             prec = self.precedence(c, here)
             mine = placed.get(c.obj)
             if mine is not None and mine[0] == here and t <= mine[1]:
                 prec *= self.cfg.precedence_factor  # the user has not used our placement yet
-            u = c.conf * prec * accept.factor((c.obj, c.dst))
+            acc = accept.factor((c.obj, c.dst))
+            u = c.conf * prec * acc
             if u < self.cfg.c_thresh:
+                note((c.obj, c.dst), LOW_ACCEPTANCE if c.conf * acc < self.cfg.c_thresh else WAITING_PREREQUISITE)
                 continue
             c.utility = u
             cur = best.get(c.obj)
             if cur is None or u > cur.utility:
+                if cur is not None:
+                    note((cur.obj, cur.dst), OUTRANKED)
                 best[c.obj] = c
+            else:
+                note((c.obj, c.dst), OUTRANKED)
         chosen = sorted(best.values(), key=lambda c: (-c.utility, c.time, c.obj))
+        if trace is not None:
+            for k, c in enumerate(chosen):
+                note((c.obj, c.dst), CHOSEN if k < self.max_moves else OVER_CAP)
         return chosen[: self.max_moves]
 
     def _placeable(self, obj: int, dst: int, arrangement: Mapping[int, int | None]) -> bool:

@@ -31,7 +31,7 @@ from .embeddings import Embedder, make_embedder
 from .observations import (REJECTIONS, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
                            placements)
 from .particle_filter import ParticleFilter
-from .planner import CURRENT, FUTURE, Acceptance, LeadTimes, Planner
+from .planner import CURRENT, FUTURE, STAGE_NAMES, Acceptance, LeadTimes, Planner, Trace
 from .taskgraph import NodeIndex, TaskGraphs, select_gamma
 
 
@@ -108,6 +108,7 @@ class GapRobot(BaseRobot):
         self._expected: dict[tuple[int, int], float] = {}  # (tick, object) of a robot move -> expected user time
         self._tracker = PlacementTracker(self.habits, cfg.reject_window)
         self._embedder_dim: int | None = None
+        self._trace = Trace()
 
     # -- the loop's calls ------------------------------------------------------------------
     def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
@@ -118,6 +119,7 @@ class GapRobot(BaseRobot):
         self._placed.clear()
         self._expected.clear()
         self._tracker = PlacementTracker(self.habits, self.cfg.reject_window)
+        self._trace.clear()
         if self.pf is not None:
             self.pf.reset()
 
@@ -125,6 +127,8 @@ class GapRobot(BaseRobot):
         if self.pf is None or self.planner is None:
             return ()
         c0 = time.perf_counter()
+        self._trace.t = t
+        self.planner.trace = self._trace
         hyps = self.pf.open_goals()
         cands = self.planner.current_candidates(hyps, self._done)
         if self.model is not None:
@@ -196,6 +200,25 @@ class GapRobot(BaseRobot):
         self.days[day.index] = train
         if log.retrain_due:
             self.retrain(day.index)
+
+    def explain_misses(self, misses: Sequence[Any]) -> list[str]:
+        """The loop's miss-reason hook (sim/misses.py): the furthest a missed placement got in its
+        window, from today's planner trace; ``not_in_task_graphs`` when no goal has that step
+        (the curator never grouped it into a goal), ``never_proposed`` when a goal has it but
+        neither the filter nor the transformer brought it up."""
+        if self.graphs is None:
+            return ["no_model"] * len(misses)
+        out = []
+        g = self.graphs
+        for m in misses:
+            stage = self._trace.best((m.obj, m.dst), m.since, m.t)
+            if stage:
+                out.append(STAGE_NAMES[stage])
+                continue
+            v = g.index.get(m.obj, m.dst)
+            known = v is not None and v < g.V and bool((g.count[:, v] > 0).any())
+            out.append("never_proposed" if known else "not_in_task_graphs")
+        return out
 
     # -- continual learning ----------------------------------------------------------------
     def retrain(self, day: int) -> None:
