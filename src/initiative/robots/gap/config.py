@@ -24,6 +24,14 @@ CURATORS = ("offline", "label", "llm")
 EMBEDDERS = ("auto", "minilm", "openai")
 TRAIN_ON = ("all", "accepted")
 
+# ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
+# "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "shipped": {},
+}
+DEFAULT_PRESET = "shipped"
+
 
 @dataclass(frozen=True)
 class GapConfig:
@@ -101,22 +109,30 @@ class GapConfig:
     reject_window: int = 10  # minutes: a user move of the object this soon after a robot move is a rejection
     max_moves_per_tick: int | None = None  # default: the loop's cap (8)
 
+    # -- routine priors (not in the paper; routine.py, docs/gap.md "Beyond the paper") ----------
+    routine: bool = False  # propose moves from per-object time-of-day routine priors
+    routine_conf: float = 0.6  # least share of past days with that next move from here at this time
+    routine_horizon: float = 60.0  # minutes: the next move must come this soon on those days
+    routine_min_days: float = 3.0  # least (γ-weighted) past days with the object here at this time
+
     # -- bookkeeping ----------------------------------------------------------------------
     seed: int | None = None  # torch seed (default: the run's seed)
+    preset: str = "paper"  # which preset the other values started from (PRESETS); set by from_options
 
     def __post_init__(self) -> None:
         _choice("curator", self.curator, CURATORS)
         _choice("embedder", self.embedder, EMBEDDERS)
         _choice("train_on", self.train_on, TRAIN_ON)
+        _choice("preset", self.preset, tuple(PRESETS))
         positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
                     "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
-                    "max_epochs", "torch_threads", "batch_days")
+                    "max_epochs", "torch_threads", "batch_days", "routine_horizon")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")
         unit = ("epsilon", "robot_advance_p", "dropout", "c_thresh", "next_goal_conf", "lead_alpha", "accept_gamma",
                 "precedence_factor", "reject_backoff", "llm_max_unassigned", "link_affinity", "goal_match",
-                "goal_merge", "end_close_p", "resample_frac")
+                "goal_merge", "end_close_p", "resample_frac", "routine_conf")
         for name in unit:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -136,15 +152,19 @@ class GapConfig:
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any] | None) -> "GapConfig":
-        """Build from ``--robot-opt`` values; unknown keys and wrong types raise a UsageError."""
+        """Build from ``--robot-opt`` values on top of a preset (``preset=paper`` for the paper's
+        configuration, the shipped one otherwise); unknown keys and wrong types raise a UsageError."""
         options = dict(options or {})
         known = {f.name: f for f in fields(cls)}
         unknown = sorted(k for k in options if k not in known)
         if unknown:
             raise UsageError(f"unknown GAP option(s) {', '.join(unknown)} "
                              f"(known: {', '.join(sorted(known))}; see docs/gap.md)")
+        preset = options.pop("preset", DEFAULT_PRESET)
+        if preset not in PRESETS:
+            raise UsageError(f"GAP option preset must be one of {', '.join(PRESETS)}, got {preset!r}")
         hints = typing.get_type_hints(cls)
-        values = {k: _coerce(k, v, hints[k]) for k, v in options.items()}
+        values = {**PRESETS[preset], **{k: _coerce(k, v, hints[k]) for k, v in options.items()}, "preset": preset}
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
@@ -153,7 +173,8 @@ class GapConfig:
     def changed(self) -> dict[str, Any]:
         """The options that differ from the paper's defaults (for reports)."""
         base = GapConfig()
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(base, f.name)}
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.name != "preset" and getattr(self, f.name) != getattr(base, f.name)}
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -195,4 +216,4 @@ def _coerce(name: str, value: Any, hint: Any) -> Any:
     return value  # pragma: no cover - every field has one of the types above
 
 
-__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON"]
+__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "PRESETS", "DEFAULT_PRESET"]

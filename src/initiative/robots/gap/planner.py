@@ -46,6 +46,7 @@ from .taskgraph import TaskGraphs
 
 CURRENT = "current"
 FUTURE = "future"
+ROUTINE = "routine"
 Pair = tuple[int, int]  # (object, destination)
 
 # How far a placement got on its way to being made, per tick (for the miss reasons, sim/misses.py)
@@ -183,6 +184,7 @@ class Planner:
         self.cfg, self.g, self.info = cfg, graphs, info
         self.max_moves = max_moves
         self.proposed = proposed if proposed is not None else {CURRENT: 0, FUTURE: 0}
+        self.proposed.setdefault(ROUTINE, 0)
         self._future_cache: dict[int, list[tuple[int, float, float, tuple[int, ...]]]] = {}
         self.trace: Trace | None = None
 
@@ -264,6 +266,19 @@ class Planner:
                 out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node,
                                      goal_start=fg.start))
         self.proposed[FUTURE] += len(out)
+        return out
+
+    def routine_candidates(self, priors: Sequence[tuple[int, int, float, float]]) -> list[Candidate]:
+        """Routine-prior moves (routine.py) whose share of past days reaches ``routine_conf``; their
+        confidence is that share (it is already conditioned on where the object is now)."""
+        out = []
+        for obj, dst, share, t_exp in priors:
+            if share < self.cfg.routine_conf:
+                if self.trace is not None:
+                    self.trace.note((obj, dst), BELOW_THRESHOLD)
+                continue
+            out.append(Candidate(obj, dst, t_exp, share, ROUTINE, -1))
+        self.proposed[ROUTINE] += len(out)
         return out
 
     def _goal_nodes(self, goal: int):

@@ -31,7 +31,8 @@ from .embeddings import Embedder, make_embedder
 from .observations import (REJECTIONS, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
                            placements)
 from .particle_filter import ParticleFilter
-from .planner import CURRENT, FUTURE, STAGE_NAMES, Acceptance, LeadTimes, Planner, Trace
+from .planner import CURRENT, FUTURE, ROUTINE, STAGE_NAMES, Acceptance, LeadTimes, Planner, Trace
+from .routine import RoutinePrior
 from .taskgraph import NodeIndex, TaskGraphs, select_gamma
 
 
@@ -98,7 +99,9 @@ class GapRobot(BaseRobot):
         self.moves_by_tag: Counter = Counter()
         self.fates: Counter = Counter()
         self.seconds: Counter = Counter()
-        self.proposed: dict[str, int] = {CURRENT: 0, FUTURE: 0}
+        self.proposed: dict[str, int] = {CURRENT: 0, FUTURE: 0, ROUTINE: 0}
+        self.routine: RoutinePrior | None = None
+        self._routine_days: dict[int, ObservedDay] = {}  # the person's times: rejected moves out, retimed
         self.pf_stats: Counter = Counter()
         self._day = -1
         self._tags: dict[tuple[int, int], str] = {}
@@ -137,6 +140,9 @@ class GapRobot(BaseRobot):
                                           self.cfg.future_discount, self.cfg.future_max_goals,
                                           self.graphs.duration, exclude=open_now)
             cands += self.planner.future_candidates(futures, self._done)
+        if self.routine is not None:
+            cands += self.planner.routine_candidates(
+                self.routine.candidates(t, view.arrangement, self.cfg.routine_horizon, self.cfg.routine_min_days))
         chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept, self._placed)
         moves = []
         for c in chosen:
@@ -198,6 +204,8 @@ class GapRobot(BaseRobot):
         if self.cfg.retime_robot_moves:
             train = retime(train, self._expected, self.household.day_end)
         self.days[day.index] = train
+        if self.cfg.routine:
+            self._routine_days[day.index] = retime(accepted_only(day, fates), self._expected, self.household.day_end)
         if log.retrain_due:
             self.retrain(day.index)
 
@@ -246,6 +254,11 @@ class GapRobot(BaseRobot):
                                  stale_minutes=cfg.stale_minutes, end_close_p=cfg.end_close_p,
                                  resample_frac=cfg.resample_frac, seed=cfg.pf_seed)
         self.planner = Planner(cfg, graphs, info, self.max_moves, proposed=self.proposed)
+        if cfg.routine:
+            rd = [self._routine_days[d] for d in sorted(self._routine_days)]
+            objects = {e.obj for dd in rd for e in dd.moves}
+            self.routine = RoutinePrior(rd, [gamma ** (day - dd.index) for dd in rd], objects,
+                                        info.initial_arrangement, info.ticks)
         c2 = time.perf_counter()
         report = None
         if graphs.goals:

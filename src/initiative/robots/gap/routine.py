@@ -1,0 +1,87 @@
+"""Routine priors per object and time of day, the third source of GAP's anticipation.
+
+The task graphs and the transformer anticipate *goals*: a step is proposed once the
+filter sees its goal open, or once the transformer expects the goal within the horizon.
+The miss counts (``initiative explain``) show where that leaves recall: most missed moves
+that were never proposed at all are an object's first move of the day, made before any
+step of its goal is visible. The routine prior answers the question a person's habits
+answer: *on past days, when this object stood where it stands now at this time of day,
+where did it go next, and how soon?*
+
+For tick ``t`` and an object at ``here``, over past days ``d`` (weight ``γ^age``) on which
+the object was at ``here`` at ``t``: the share of them on which its next move went to
+``dst`` within ``horizon`` minutes is the candidate's confidence, the mean time of those
+moves its expected time. A prior needs ``min_days`` such days; the destination must be
+the most frequent one. The days are the robot's training days with its rejected moves
+dropped and its accepted ones moved to the time of the user move they stood in for, so
+the prior learns the person's times, not the robot's.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .observations import ObservedDay
+
+NO_MOVE = -1
+
+
+class RoutinePrior:
+    def __init__(self, days: Sequence[ObservedDay], weights: Sequence[float], objects: Sequence[int],
+                 initial: Mapping[int, int], ticks: Sequence[int]):
+        self.objects = np.array(sorted(objects), dtype=np.int64)
+        self.col = {int(o): i for i, o in enumerate(self.objects)}
+        self.ticks = np.array(list(ticks), dtype=np.int64)
+        self.t0, self.dt = int(self.ticks[0]), int(self.ticks[1] - self.ticks[0]) if len(self.ticks) > 1 else 1
+        D, K, n = len(days), len(self.ticks), len(self.objects)
+        self.w = np.asarray(weights, dtype=float)
+        self.loc = np.zeros((D, K, n), dtype=np.int64)  # parent when the robot acts at tick k
+        self.next_t = np.full((D, K, n), np.iinfo(np.int64).max // 4, dtype=np.int64)  # time of the next move
+        self.next_dst = np.full((D, K, n), NO_MOVE, dtype=np.int64)
+        init = np.array([int(initial.get(int(o), NO_MOVE)) for o in self.objects], dtype=np.int64)
+        for d, day in enumerate(days):
+            by_obj: dict[int, list] = {}
+            for e in day.moves:
+                if e.obj in self.col:
+                    by_obj.setdefault(self.col[e.obj], []).append(e)
+            self.loc[d] = init[None, :]
+            for i, evs in by_obj.items():
+                times = np.array([e.t for e in evs], dtype=np.int64)
+                dsts = np.array([e.dst for e in evs], dtype=np.int64)
+                # moves before tick k (strictly): the robot acts before the person at k
+                before = np.searchsorted(times, self.ticks, side="left")
+                self.loc[d, :, i] = np.where(before > 0, dsts[np.maximum(before - 1, 0)], evs[0].src)
+                has = before < len(evs)
+                idx = np.minimum(before, len(evs) - 1)
+                self.next_t[d, :, i] = np.where(has, times[idx], self.next_t[d, :, i])
+                self.next_dst[d, :, i] = np.where(has, dsts[idx], NO_MOVE)
+
+    def candidates(self, t: int, arrangement: Mapping[int, int | None], horizon: float, min_days: float
+                   ) -> list[tuple[int, int, float, float]]:
+        """(object, destination, confidence, expected time) of every object with a routine prior now."""
+        if not len(self.w):
+            return []
+        k = int(np.clip((t - self.t0) // self.dt, 0, len(self.ticks) - 1))
+        here = np.array([arrangement.get(int(o), NO_MOVE) if arrangement.get(int(o)) is not None else NO_MOVE
+                         for o in self.objects], dtype=np.int64)
+        same = self.loc[:, k, :] == here[None, :]  # [D, n]
+        support = (same * self.w[:, None]).sum(axis=0)
+        soon = same & (self.next_t[:, k, :] - t <= horizon) & (self.next_dst[:, k, :] != NO_MOVE)
+        cols = np.flatnonzero(soon.any(axis=0) & (support >= min_days))
+        out = []
+        for i in cols:
+            rows = np.flatnonzero(soon[:, i])
+            dsts = self.next_dst[rows, k, i]
+            w = self.w[rows]
+            uniq, inv = np.unique(dsts, return_inverse=True)
+            mass = np.bincount(inv, weights=w)
+            j = int(np.argmax(mass))
+            sel = inv == j
+            t_exp = float((self.next_t[rows[sel], k, i] * w[sel]).sum() / max(w[sel].sum(), 1e-12))
+            out.append((int(self.objects[i]), int(uniq[j]), float(mass[j] / support[i]), t_exp))
+        return out
+
+
+__all__ = ["RoutinePrior"]
