@@ -118,7 +118,8 @@ class AnticipationModel:
                  n_heads: int = 4, d_ff: int = 192, name_dim: int = 64, dropout: float = 0.2, lr: float = 1e-3,
                  val_days: int = 7, patience: int = 50, clock_loss_weight: float = 0.5,
                  periods_h: Sequence[float] = (24, 18, 12, 8, 4, 2, 1), max_epochs: int = 300, batch_days: int = 16,
-                 seed: int = 0, threads: int = 1):
+                 seed: int = 0, threads: int = 1, init_from: "AnticipationModel | None" = None,
+                 warm_patience: int | None = None):
         torch = _torch()
         if threads:
             torch.set_num_threads(threads)
@@ -133,6 +134,16 @@ class AnticipationModel:
         torch.manual_seed(seed)
         self.net = _Net.build(goal_embeddings.shape[1], self.n_time, d_model, n_layers, n_heads, d_ff, name_dim,
                               dropout)
+        # Warm start: the network never indexes goals (it scores them through their name embeddings), so
+        # the previous retraining's weights fit a new vocabulary; training then stops after warm_patience.
+        self.warm = False
+        if init_from is not None:
+            try:
+                self.net.load_state_dict(init_from.net.state_dict())
+                self.warm = True
+            except (RuntimeError, KeyError):  # another architecture: train from scratch
+                self.warm = False
+        self.warm_patience = warm_patience if warm_patience is not None else patience
         self.emb = torch.tensor(np.asarray(goal_embeddings, dtype=np.float32))
         self.tick_feats = torch.tensor(time_features(self.ticks, self.periods))
         self._cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
@@ -150,8 +161,13 @@ class AnticipationModel:
                                 ((en - st) / 180.0)[:, None].astype(np.float32)], axis=1)
         return goals, feats
 
-    def _batch(self, seqs: Sequence[Sequence[SegmentToken]]):
-        """Inputs are all tokens of each day; position i predicts token i (BOS predicts the first)."""
+    def _day_tokens(self, seq: Sequence[SegmentToken]) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        g, f = self._tokens(seq)
+        return g, f, [self._tick_index(st) for _, st, _ in seq]
+
+    def _batch(self, seqs: Sequence[Sequence[SegmentToken]], tokens: Sequence[tuple] | None = None):
+        """Inputs are all tokens of each day; position i predicts token i (BOS predicts the first).
+        ``tokens``: the days' (goals, features, start ticks), when already computed (fit computes them once)."""
         torch = _torch()
         L = max(len(s) for s in seqs)
         B = len(seqs)
@@ -161,13 +177,13 @@ class AnticipationModel:
         tgt_goal = np.full((B, L + 1), -1, dtype=np.int64)
         tgt_tick = np.zeros((B, L + 1), dtype=np.int64)
         for b, s in enumerate(seqs):
-            g, f = self._tokens(s)
+            g, f, ticks = tokens[b] if tokens is not None else self._day_tokens(s)
             n = len(s)
             tok_goal[b, :n], tok_time[b, :n] = g, f
             pad[b, : n + 1] = False
             tgt_goal[b, :n] = g  # position i (BOS = 0) predicts token i
             tgt_goal[b, n] = self.G  # after the last token: end of day
-            tgt_tick[b, :n] = [self._tick_index(st) for _, st, _ in s]
+            tgt_tick[b, :n] = ticks
         return (torch.tensor(tok_goal), torch.tensor(tok_time), torch.tensor(pad), torch.tensor(tgt_goal),
                 torch.tensor(tgt_tick))
 
@@ -211,15 +227,18 @@ class AnticipationModel:
         best_state, best_val, best_epoch, bad = None, math.inf, 0, 0
         train_loss = math.nan
         epochs = 0
-        fixed_epochs = max(1, min(self.max_epochs, 2 * self.patience)) if not val else self.max_epochs
+        patience = self.warm_patience if self.warm else self.patience
+        fixed_epochs = max(1, min(self.max_epochs, 2 * patience)) if not val else self.max_epochs
+        train_tokens = [self._day_tokens(s) for s, _ in train]  # once, not every epoch
         for epoch in range(fixed_epochs):
             epochs = epoch + 1
             self.net.train()
             order = torch.randperm(len(train), generator=gen).tolist()
             tot, cnt = 0.0, 0
             for i in range(0, len(order), self.batch_days):
-                chunk = [train[j] for j in order[i: i + self.batch_days]]
-                batch = self._batch([s for s, _ in chunk])
+                idx = order[i: i + self.batch_days]
+                chunk = [train[j] for j in idx]
+                batch = self._batch([s for s, _ in chunk], [train_tokens[j] for j in idx])
                 w = torch.tensor([wt for _, wt in chunk], dtype=torch.float32)
                 opt.zero_grad()
                 loss = self._loss(batch, w)
@@ -239,7 +258,7 @@ class AnticipationModel:
                 best_state = {k: v.detach().clone() for k, v in self.net.state_dict().items()}
             else:
                 bad += 1
-                if bad >= self.patience:
+                if bad >= patience:
                     break
         if best_state is not None:
             self.net.load_state_dict(best_state)

@@ -87,6 +87,8 @@ class GapConfig:
     max_epochs: int = 300  # cap on epochs per retraining (performance target)  # not given in the paper
     batch_days: int = 16  # days per optimiser step  # not given in the paper
     torch_threads: int = 1
+    warm_start: bool = False  # start each retraining from the previous weights (not in the paper)
+    warm_patience: int = 15  # early-stopping patience of a warm-started retraining, epochs
 
     # -- P1/P2 planner --------------------------------------------------------------------
     c_thresh: float = 0.1  # candidate confidence threshold
@@ -126,7 +128,7 @@ class GapConfig:
         _choice("preset", self.preset, tuple(PRESETS))
         positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
                     "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
-                    "max_epochs", "torch_threads", "batch_days", "routine_horizon")
+                    "max_epochs", "torch_threads", "batch_days", "routine_horizon", "warm_patience")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")

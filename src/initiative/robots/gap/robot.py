@@ -278,7 +278,8 @@ class GapRobot(BaseRobot):
                 name_dim=cfg.name_dim, dropout=cfg.dropout, lr=cfg.lr, val_days=cfg.val_days,
                 patience=cfg.patience, clock_loss_weight=cfg.clock_loss_weight, periods_h=cfg.time_periods_h,
                 max_epochs=cfg.max_epochs, batch_days=cfg.batch_days, seed=self.seed + len(self.retrains),
-                threads=cfg.torch_threads)
+                threads=cfg.torch_threads, init_from=self.model if cfg.warm_start else None,
+                warm_patience=cfg.warm_patience)
             report = self.model.fit(seqs, weights)
             self.seconds["transformer"] += time.perf_counter() - c3
         st = graphs.stats()
@@ -290,6 +291,7 @@ class GapRobot(BaseRobot):
             "goals": st.goals, "nodes": st.nodes, "robot_share_of_nodes": round(st.robot_share, 4),
             "transformer": None if report is None else {
                 "epochs": report.epochs, "best_epoch": report.best_epoch, "sequences": report.sequences,
+                "warm_start": self.model.warm,
                 "train_loss": round(report.train_loss, 4),
                 "val_loss": None if report.val_loss is None else round(report.val_loss, 4),
                 "seconds": round(report.seconds, 2)},
