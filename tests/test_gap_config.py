@@ -29,7 +29,7 @@ def test_defaults_are_the_papers_values():
 
 def test_options_are_parsed_and_typed():
     c = GapConfig.from_options({"c_thresh": 0.2, "n_particles": 500, "curator": "label", "gamma": 1,
-                                "gamma_grid": [0.9, 1], "lead_init": 40})
+                                "gamma_grid": [0.9, 1], "lead_init": 40, "preset": "paper"})
     assert c.c_thresh == 0.2 and c.n_particles == 500 and c.curator == "label"
     assert c.gamma == 1.0 and isinstance(c.gamma, float) and c.gamma_grid == (0.9, 1.0)
     assert c.lead_init == 40.0 and isinstance(c.lead_init, float)
@@ -51,6 +51,7 @@ def test_options_are_parsed_and_typed():
     ({"d_model": 90}, "d_model"),
     ({"lead_init": 500}, "lead"),
     ({"n_particles": True}, "n_particles"),
+    ({"preset": "best"}, "preset"),
 ])
 def test_bad_options_are_usage_errors_naming_the_key(opts, needle):
     with pytest.raises(UsageError, match=needle):
@@ -64,3 +65,15 @@ def test_unknown_option_through_the_cli_is_a_clear_error(capsys, data_root, tmp_
                "--days", "1", "--quiet", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert rc == 2 and "bogus_key" in err
+
+
+def test_presets_paper_and_shipped():
+    from initiative.robots.gap.config import DEFAULT_PRESET, PRESETS
+
+    paper = GapConfig.from_options({"preset": "paper"})
+    assert paper == GapConfig(preset="paper") and paper.changed() == {}
+    shipped = GapConfig.from_options({})
+    assert shipped.preset == DEFAULT_PRESET == "shipped"
+    assert shipped.changed() == {k: (tuple(v) if isinstance(v, list) else v) for k, v in PRESETS["shipped"].items()}
+    # an option given on top of a preset wins over the preset's value
+    assert GapConfig.from_options({"c_thresh": 0.3}).c_thresh == 0.3
