@@ -100,6 +100,9 @@ class Plan:
                                                        robot_options={"train_on": "accepted"}, **base)
             self.sweeps["label_curator"] = SweepConfig(name="label_curator", robots=["gap"], users=["scripted"],
                                                        robot_options={"curator": "label"}, **base)
+            # Table II's second GAP row: the paper's configuration beside the shipped one (docs/gap.md)
+            self.sweeps["table2_gap_paper"] = SweepConfig(name="table2_gap_paper", robots=["gap"], users=self.users,
+                                                          robot_options={"preset": "paper"}, **base)
         else:
             self.skipped.append("c_thresh sweep, GAP split, accepted-only ablation: the `gap` robot is not installed")
 
@@ -252,6 +255,31 @@ def _last_days_summary(row: dict, n: int) -> dict:
     return aggregate(per)
 
 
+def _miss_section(plan: Plan, sources: list[tuple[str, list[dict]]]) -> list[str]:
+    """Where recall goes (scripted user): the as-is moves of every method by miss reason (sim/misses.py)."""
+    body = []
+    for m, source in sources:
+        r = _row(source, "gap" if m == "gap-paper" else m, "scripted")
+        if r is None or m == "nothing":
+            continue
+        agg: dict[str, int] = {}
+        for h in r["households"].values():
+            for k, v in (h.get("missed_by_reason") or {}).items():
+                agg[k] = agg.get(k, 0) + int(v)
+        total = sum(agg.values())
+        if not total:
+            continue
+        top = sorted(agg.items(), key=lambda kv: -kv[1])[:5]
+        name = "GAP (paper configuration)" if m == "gap-paper" else METHOD_NAMES.get(m, m)
+        body.append([name, str(total), "; ".join(f"{k} {100 * v / total:.0f}%" for k, v in top)])
+    if not body:
+        return []
+    return ["### Where recall goes (scripted user)", "",
+            "Every planned move the person did as-is (a false negative) with why the robot missed it, summed over "
+            "households (`initiative explain RUN_DIR` shows one run; reasons in docs/gap.md).", "",
+            markdown_table(["Method", "as-is moves", "largest reasons (share of as-is moves)"], body), ""]
+
+
 def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, records: dict, by_exp: dict) -> dict:
     from .figures import threshold_figure, timeline
     from .theory import check_theorem, theorem_figure
@@ -270,10 +298,17 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
     for u in users:
         header += [f"{u}: Net Saved (%) ↑", f"{u}: Perturbed (%) ↓", f"{u}: F1 ↑"]
     body, table2 = [], {}
-    for m in plan.robots:
-        line = [METHOD_NAMES.get(m, m)]
+    gap_paper = rows.get("table2_gap_paper", [])
+    table_rows = [(m, t2) for m in plan.robots]
+    if gap_paper and "gap" in plan.robots:
+        k = plan.robots.index("gap")
+        table_rows.insert(k + 1, ("gap-paper", gap_paper))
+    for m, source in table_rows:
+        name = {"gap": "GAP (shipped)", "gap-paper": "GAP (paper configuration)"}.get(m, METHOD_NAMES.get(m, m)) \
+            if gap_paper else METHOD_NAMES.get(m, m)
+        line = [name]
         for u in users:
-            r = _row(t2, m, u)
+            r = _row(source, "gap" if m == "gap-paper" else m, u)
             if r is None:
                 line += ["–"] * 3
                 continue
@@ -305,6 +340,12 @@ def _assemble(plan: Plan, rows: dict, offline: dict, households, out: Path, reco
         md += ["Our `adaptive` column is the rule-based stand-in for the paper's LLM user (no endpoint or cache "
                "was configured); it follows the LLM prompt's rules without an LLM, so compare its *direction*, not "
                "its exact figures, with the paper's LLM-user column.", ""]
+
+    if gap_paper:
+        md += ["*GAP (shipped)* is `--robot gap` as installed; *GAP (paper configuration)* is `--robot gap "
+               "--robot-opt preset=paper`, the paper's §6 values (docs/gap.md lists what differs and where each "
+               "shipped value was chosen).", ""]
+    md += _miss_section(plan, [(m, t2) for m in plan.robots] + ([("gap-paper", gap_paper)] if gap_paper else []))
 
     # ---- robot effort: what the paper's metrics do not charge -------------------------------
     eff_rows = []
