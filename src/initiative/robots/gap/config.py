@@ -116,6 +116,14 @@ class GapConfig:
     routine_conf: float = 0.6  # least share of past days with that next move from here at this time
     routine_horizon: float = 60.0  # minutes: the next move must come this soon on those days
     routine_min_days: float = 3.0  # least (γ-weighted) past days with the object here at this time
+    routine_early: bool = False  # make a routine move as soon as it qualifies (its prior covers routine_horizon)
+
+    # -- c_thresh per household (not in the paper; docs/gap.md) -------------------------------
+    c_thresh_target: float | None = None  # aim: this share of the placements the robot saw rejected
+    c_thresh_step: float = 1.25  # daily multiplicative step of the threshold toward the target
+    c_thresh_min: float = 0.02
+    c_thresh_max: float = 0.5
+    c_thresh_memory: float = 0.8  # daily decay of the rejection and success counts it steers by
 
     # -- bookkeeping ----------------------------------------------------------------------
     seed: int | None = None  # torch seed (default: the run's seed)
@@ -147,6 +155,12 @@ class GapConfig:
             raise UsageError(f"GAP option gamma must be in (0, 1], got {self.gamma!r}")
         if not self.lead_min <= self.lead_init <= self.lead_max:
             raise UsageError("GAP options need lead_min <= lead_init <= lead_max")
+        if self.c_thresh_target is not None and not 0.0 < self.c_thresh_target < 1.0:
+            raise UsageError(f"GAP option c_thresh_target must be in (0, 1), got {self.c_thresh_target!r}")
+        if not (self.c_thresh_step >= 1.0 and 0.0 < self.c_thresh_min <= self.c_thresh_max <= 1.0
+                and 0.0 <= self.c_thresh_memory <= 1.0):
+            raise UsageError("GAP options need c_thresh_step >= 1, 0 < c_thresh_min <= c_thresh_max <= 1 and "
+                             "c_thresh_memory in [0, 1]")
         if self.laplace_alpha <= 0:
             raise UsageError("GAP option laplace_alpha must be > 0")
         if self.accept_prior_success <= 0 or self.accept_prior_reject < 0:

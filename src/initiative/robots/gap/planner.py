@@ -187,6 +187,8 @@ class Planner:
         self.proposed.setdefault(ROUTINE, 0)
         self._future_cache: dict[int, list[tuple[int, float, float, tuple[int, ...]]]] = {}
         self.trace: Trace | None = None
+        self.c_thresh = cfg.c_thresh  # the robot may move it per household (c_thresh_target)
+        self._beam_cache: dict[tuple[int, int], list] = {}
 
     # -- P2: candidates --------------------------------------------------------------------
     def current_candidates(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
@@ -219,16 +221,24 @@ class Planner:
                     if c > cur.conf:
                         cur.goal, cur.prereqs = og.goal, pre
                     cur.conf = tot
-        out = [c for c in agg.values() if c.conf >= self.cfg.c_thresh]
+        out = [c for c in agg.values() if c.conf >= self.c_thresh]
         if self.trace is not None:
             for pair, c in agg.items():
-                if c.conf < self.cfg.c_thresh:
+                if c.conf < self.c_thresh:
                     self.trace.note(pair, BELOW_THRESHOLD)
         self.proposed[CURRENT] += len(out)
         return out
 
     def _beam(self, goal: int, marker: int):
-        """(node, path probability, nodes before it on the path) for nodes 1..beam_depth steps ahead."""
+        """(node, path probability, nodes before it on the path) for nodes 1..beam_depth steps ahead.
+        Memoised: the task graphs do not change between retrainings (a new planner comes with new graphs)."""
+        key = (goal, marker)
+        hit = self._beam_cache.get(key)
+        if hit is None:
+            hit = self._beam_cache[key] = self._beam_search(goal, marker)
+        return hit
+
+    def _beam_search(self, goal: int, marker: int):
         g = self.g
         beams: list[tuple[float, int, tuple[int, ...]]] = [(1.0, marker, ())]
         out = []
@@ -257,7 +267,7 @@ class Planner:
             for node, p_node, offset, pre in self._goal_nodes(fg.goal):
                 c = fg.prob * p_node
                 obj, dst = self.g.index.nodes[node]
-                if c < self.cfg.c_thresh:
+                if c < self.c_thresh:
                     if self.trace is not None:
                         self.trace.note((obj, dst), BELOW_THRESHOLD)
                     continue
@@ -330,7 +340,8 @@ class Planner:
             if not self._placeable(c.obj, c.dst, arrangement):
                 note((c.obj, c.dst), NOT_PLACEABLE)
                 continue
-            if c.time - t > leads.get((c.obj, c.dst)):
+            early = c.source == ROUTINE and self.cfg.routine_early  # its prior already says "next, and soon"
+            if not early and c.time - t > leads.get((c.obj, c.dst)):
                 note((c.obj, c.dst), EXPECTED_LATER)
                 continue
             prec = self.precedence(c, here)
@@ -339,8 +350,8 @@ class Planner:
                 prec *= self.cfg.precedence_factor  # the user has not used our placement yet
             acc = accept.factor((c.obj, c.dst))
             u = c.conf * prec * acc
-            if u < self.cfg.c_thresh:
-                note((c.obj, c.dst), LOW_ACCEPTANCE if c.conf * acc < self.cfg.c_thresh else WAITING_PREREQUISITE)
+            if u < self.c_thresh:
+                note((c.obj, c.dst), LOW_ACCEPTANCE if c.conf * acc < self.c_thresh else WAITING_PREREQUISITE)
                 continue
             c.utility = u
             cur = best.get(c.obj)

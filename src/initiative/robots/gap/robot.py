@@ -28,7 +28,7 @@ from .anticipation import AnticipationModel
 from .config import GapConfig
 from .curators import Curator, LabelCurator, OfflineCurator
 from .embeddings import Embedder, make_embedder
-from .observations import (REJECTIONS, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
+from .observations import (REJECTIONS, SUCCESSES, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
                            placements)
 from .particle_filter import ParticleFilter
 from .planner import CURRENT, FUTURE, ROUTINE, STAGE_NAMES, Acceptance, LeadTimes, Planner, Trace
@@ -112,6 +112,9 @@ class GapRobot(BaseRobot):
         self._tracker = PlacementTracker(self.habits, cfg.reject_window)
         self._embedder_dim: int | None = None
         self._trace = Trace()
+        self.c_thresh = cfg.c_thresh  # moved per household toward c_thresh_target, when one is set
+        self._seen_rejected = self._seen_accepted = 0.0
+        self.c_thresh_history: list[float] = []
 
     # -- the loop's calls ------------------------------------------------------------------
     def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
@@ -132,6 +135,7 @@ class GapRobot(BaseRobot):
         c0 = time.perf_counter()
         self._trace.t = t
         self.planner.trace = self._trace
+        self.planner.c_thresh = self.c_thresh
         hyps = self.pf.open_goals()
         cands = self.planner.current_candidates(hyps, self._done)
         if self.model is not None:
@@ -200,6 +204,7 @@ class GapRobot(BaseRobot):
         self.leads.update_day(fates)
         self.accept.end_day(fates)
         self.habits.add_day(day)
+        self._steer_threshold(fates)
         train = accepted_only(day, fates) if self.cfg.train_on == "accepted" else day
         if self.cfg.retime_robot_moves:
             train = retime(train, self._expected, self.household.day_end)
@@ -208,6 +213,24 @@ class GapRobot(BaseRobot):
             self._routine_days[day.index] = retime(accepted_only(day, fates), self._expected, self.household.day_end)
         if log.retrain_due:
             self.retrain(day.index)
+
+    def _steer_threshold(self, fates: Sequence[Any]) -> None:
+        """c_thresh per household: lower it while the user rejects fewer of the robot's placements
+        (as far as the robot can tell) than ``c_thresh_target``, raise it while more."""
+        cfg = self.cfg
+        if cfg.c_thresh_target is None:
+            return
+        rej = sum(1 for p in fates if p.fate in REJECTIONS)
+        ok = sum(1 for p in fates if p.fate in SUCCESSES)
+        self._seen_rejected = cfg.c_thresh_memory * self._seen_rejected + rej
+        self._seen_accepted = cfg.c_thresh_memory * self._seen_accepted + ok
+        total = self._seen_rejected + self._seen_accepted
+        if total < 1.0:
+            return
+        share = self._seen_rejected / total
+        step = cfg.c_thresh_step if share > cfg.c_thresh_target else 1.0 / cfg.c_thresh_step
+        self.c_thresh = float(min(cfg.c_thresh_max, max(cfg.c_thresh_min, self.c_thresh * step)))
+        self.c_thresh_history.append(round(self.c_thresh, 4))
 
     def explain_misses(self, misses: Sequence[Any]) -> list[str]:
         """The loop's miss-reason hook (sim/misses.py): the furthest a missed placement got in its
@@ -317,6 +340,8 @@ class GapRobot(BaseRobot):
             "moves_by_source": {k: int(v) for k, v in sorted(self.moves_by_tag.items())},
             "future_share": round(self.moves_by_tag[FUTURE] / total, 4) if total else 0.0,
             "candidates_proposed": dict(self.proposed),
+            "c_thresh": {"start": self.cfg.c_thresh, "end": round(self.c_thresh, 4),
+                         "target": self.cfg.c_thresh_target, "per_day": self.c_thresh_history},
             "placements_as_seen": dict(sorted(self.fates.items())),
             "particle_filter": dict(self.pf_stats + Counter(self.pf.stats if self.pf else {})),
             "seconds": {k: round(v, 2) for k, v in sorted(self.seconds.items())},
