@@ -31,6 +31,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.add_argument("out", help="output directory (gets householdX/meta.json and days/)")
     i.set_defaults(func=_import)
 
+    g = dsub.add_parser("generate", help="generate households (homes and routines) in the compact format",
+                        description="Generate households from the activity library, deterministic by seed: household "
+                        "i of seed S is the same whatever N or --jobs. Seeds 9000-9999 are reserved for held-out "
+                        "evaluation (tune nothing on them). Writes DIR/householdgNNNN/ and DIR/generated.json.")
+    g.add_argument("--households", type=int, default=20, metavar="N", help="how many households (default 20)")
+    g.add_argument("--days", type=int, default=75, metavar="D", help="days per household (default 75, as HOMER+)")
+    g.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the run (default 0)")
+    g.add_argument("--out", required=True, metavar="DIR", help="output data root")
+    g.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (default 1)")
+    g.add_argument("--scenario", action="append", metavar="NAME[:KEY=VALUE,...]",
+                   help="a change in the routine, repeatable: shift:day=K,minutes=M[,activities=a|b], "
+                   "new_object:day=K[,object=CLASS], away:day=K[,days=N], destination:day=K[,object=CLASS,to=CLASS], "
+                   "second_person[:day=K,share=S]")
+    g.add_argument("--library", metavar="FILE", help="activity library (YAML or JSON; default the shipped one)")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(func=_generate)
+
     s = dsub.add_parser("info", help="summarise the data that a run would use",
                         description="Validate the data a run would use and print a summary per household.")
     add_data_option(s)
@@ -56,6 +73,24 @@ def _import(args: argparse.Namespace) -> int:
                              progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False, disable=None))
     for h in households:
         print(f"{h.name}: {len(h.days)} days, {h.num_moves} moves -> {h.path} ({h.data_version})")
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from ..data.generator import generate
+
+    t0 = time.perf_counter()
+    keys = generate(args.out, households=args.households, days=args.days, seed=args.seed, jobs=args.jobs,
+                    scenarios=args.scenario or (), library=args.library,
+                    progress=lambda xs: tqdm(xs, total=args.households, desc="generate", unit="household",
+                                             leave=False, disable=True if args.quiet else None))
+    wall = time.perf_counter() - t0
+    print(f"{len(keys)} households x {args.days} days (seed {args.seed}) -> {args.out} in {wall:.1f}s "
+          f"({len(keys) / wall:.1f} households/s); households {keys[0]}..{keys[-1]}")
     return 0
 
 
