@@ -28,7 +28,14 @@ TRAIN_ON = ("all", "accepted")
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "shipped": {},
+    "shipped": {  # chosen on generated households (seed 0, households 0-3, 30 days; docs/gap.md)
+        "routine": True,
+        "routine_conf": 0.75,
+        "routine_min_days": 5.0,
+        "routine_early": True,
+        "next_goal_conf": 0.7,
+        "warm_start": True,
+    },
 }
 DEFAULT_PRESET = "shipped"
 
