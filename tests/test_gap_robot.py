@@ -10,6 +10,7 @@ from initiative.errors import UsageError
 from initiative.metrics import summarize
 from initiative.robots import make_robot
 from initiative.robots.base import RobotContext
+from initiative.robots.gap.config import PRESETS
 from initiative.robots.gap.robot import GapRobot
 from initiative.sim.loop import LoopConfig, run_stream
 from initiative.sim.users import ScriptedUser
@@ -39,8 +40,8 @@ def test_gap_helps_on_a_regular_routine_after_the_warm_up(routine_run):
     assert res["net_saved_pct"] > 30 and res["perturbed_pct"] < 10 and res["precision"] > 0.8
     assert res["counts"]["rejected"] == 0
     tags = {rm.tag for led in ledgers for rm in led.robot_moves}
-    assert tags <= {"current", "future"} and "current" in tags
-    assert set(res["by_tag"]) <= {"current", "future"}
+    assert tags <= {"current", "future", "routine"} and "current" in tags
+    assert set(res["by_tag"]) <= {"current", "future", "routine"}
 
 
 def test_report_has_what_the_results_need(routine_run):
@@ -53,7 +54,7 @@ def test_report_has_what_the_results_need(routine_run):
     assert rep["retrains"][0]["day"] == 4 and rep["retrains"][-1]["transformer"]["epochs"] >= 1
     assert {"init", "actions_updated"} <= set(rep["lead_time"]) and "pairs" in rep["acceptance"]
     assert sum(rep["moves_by_source"].values()) == sum(len(led.robot_moves) for led in routine_run[1])
-    assert rep["train_on"] == "all" and rep["options_changed"] == FAST
+    assert rep["train_on"] == "all" and rep["options_changed"] == {**PRESETS["shipped"], **FAST}
 
 
 def test_runs_are_deterministic():
