@@ -25,6 +25,21 @@ CURATORS = ("offline", "label", "llm")
 EMBEDDERS = ("auto", "minilm", "openai")
 TRAIN_ON = ("all", "accepted")
 
+# ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
+# "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "shipped": {  # chosen on generated households (seed 0, households 0-3, 30 days; docs/gap.md)
+        "routine": True,
+        "routine_conf": 0.75,
+        "routine_min_days": 5.0,
+        "routine_early": True,
+        "next_goal_conf": 0.7,
+        "warm_start": True,
+    },
+}
+DEFAULT_PRESET = "shipped"
+
 
 @dataclass(frozen=True)
 class GapConfig:
@@ -80,6 +95,8 @@ class GapConfig:
     max_epochs: int = 300  # cap on epochs per retraining (performance target)  # not given in the paper
     batch_days: int = 16  # days per optimiser step  # not given in the paper
     torch_threads: int = 1
+    warm_start: bool = False  # start each retraining from the previous weights (not in the paper)
+    warm_patience: int = 15  # early-stopping patience of a warm-started retraining, epochs
 
     # -- P1/P2 planner --------------------------------------------------------------------
     c_thresh: float = 0.1  # candidate confidence threshold
@@ -102,22 +119,38 @@ class GapConfig:
     reject_window: int = 10  # minutes: a user move of the object this soon after a robot move is a rejection
     max_moves_per_tick: int | None = None  # default: the loop's cap (8)
 
+    # -- routine priors (not in the paper; routine.py, docs/gap.md "Beyond the paper") ----------
+    routine: bool = False  # propose moves from per-object time-of-day routine priors
+    routine_conf: float = 0.6  # least share of past days with that next move from here at this time
+    routine_horizon: float = 60.0  # minutes: the next move must come this soon on those days
+    routine_min_days: float = 3.0  # least (γ-weighted) past days with the object here at this time
+    routine_early: bool = False  # make a routine move as soon as it qualifies (its prior covers routine_horizon)
+
+    # -- c_thresh per household (not in the paper; docs/gap.md) -------------------------------
+    c_thresh_target: float | None = None  # aim: this share of the placements the robot saw rejected
+    c_thresh_step: float = 1.25  # daily multiplicative step of the threshold toward the target
+    c_thresh_min: float = 0.02
+    c_thresh_max: float = 0.5
+    c_thresh_memory: float = 0.8  # daily decay of the rejection and success counts it steers by
+
     # -- bookkeeping ----------------------------------------------------------------------
     seed: int | None = None  # torch seed (default: the run's seed)
+    preset: str = "paper"  # which preset the other values started from (PRESETS); set by from_options
 
     def __post_init__(self) -> None:
         _choice("curator", self.curator, CURATORS)
         _choice("embedder", self.embedder, EMBEDDERS)
         _choice("train_on", self.train_on, TRAIN_ON)
+        _choice("preset", self.preset, tuple(PRESETS))
         positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
                     "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
-                    "max_epochs", "torch_threads", "batch_days")
+                    "max_epochs", "torch_threads", "batch_days", "routine_horizon", "warm_patience")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")
         unit = ("epsilon", "robot_advance_p", "dropout", "c_thresh", "next_goal_conf", "lead_alpha", "accept_gamma",
                 "precedence_factor", "reject_backoff", "llm_max_unassigned", "link_affinity", "goal_match",
-                "goal_merge", "end_close_p", "resample_frac")
+                "goal_merge", "end_close_p", "resample_frac", "routine_conf")
         for name in unit:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -130,6 +163,12 @@ class GapConfig:
             raise UsageError(f"GAP option gamma must be in (0, 1], got {self.gamma!r}")
         if not self.lead_min <= self.lead_init <= self.lead_max:
             raise UsageError("GAP options need lead_min <= lead_init <= lead_max")
+        if self.c_thresh_target is not None and not 0.0 < self.c_thresh_target < 1.0:
+            raise UsageError(f"GAP option c_thresh_target must be in (0, 1), got {self.c_thresh_target!r}")
+        if not (self.c_thresh_step >= 1.0 and 0.0 < self.c_thresh_min <= self.c_thresh_max <= 1.0
+                and 0.0 <= self.c_thresh_memory <= 1.0):
+            raise UsageError("GAP options need c_thresh_step >= 1, 0 < c_thresh_min <= c_thresh_max <= 1 and "
+                             "c_thresh_memory in [0, 1]")
         if self.laplace_alpha <= 0:
             raise UsageError("GAP option laplace_alpha must be > 0")
         if self.accept_prior_success <= 0 or self.accept_prior_reject < 0:
@@ -137,15 +176,19 @@ class GapConfig:
 
     @classmethod
     def from_options(cls, options: Mapping[str, Any] | None) -> "GapConfig":
-        """Build from ``--robot-opt`` values; unknown keys and wrong types raise a UsageError."""
+        """Build from ``--robot-opt`` values on top of a preset (``preset=paper`` for the paper's
+        configuration, the shipped one otherwise); unknown keys and wrong types raise a UsageError."""
         options = dict(options or {})
         known = {f.name: f for f in fields(cls)}
         unknown = sorted(k for k in options if k not in known)
         if unknown:
             raise UsageError(f"unknown GAP option(s) {', '.join(unknown)} "
                              f"(known: {', '.join(sorted(known))}; see docs/gap.md)")
+        preset = options.pop("preset", DEFAULT_PRESET)
+        if preset not in PRESETS:
+            raise UsageError(f"GAP option preset must be one of {', '.join(PRESETS)}, got {preset!r}")
         hints = typing.get_type_hints(cls)
-        values = {k: _coerce(k, v, hints[k]) for k, v in options.items()}
+        values = {**PRESETS[preset], **{k: _coerce(k, v, hints[k]) for k, v in options.items()}, "preset": preset}
         return cls(**values)
 
     def to_dict(self) -> dict[str, Any]:
@@ -154,7 +197,8 @@ class GapConfig:
     def changed(self) -> dict[str, Any]:
         """The options that differ from the paper's defaults (for reports)."""
         base = GapConfig()
-        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) != getattr(base, f.name)}
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.name != "preset" and getattr(self, f.name) != getattr(base, f.name)}
 
 
 def _choice(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -198,4 +242,4 @@ def _coerce(name: str, value: Any, hint: Any) -> Any:
     return value  # pragma: no cover - every field has one of the types above
 
 
-__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON"]
+__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "PRESETS", "DEFAULT_PRESET"]

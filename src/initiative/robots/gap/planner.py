@@ -46,7 +46,44 @@ from .taskgraph import TaskGraphs
 
 CURRENT = "current"
 FUTURE = "future"
+ROUTINE = "routine"
 Pair = tuple[int, int]  # (object, destination)
+
+# How far a placement got on its way to being made, per tick (for the miss reasons, sim/misses.py)
+BELOW_THRESHOLD = 1  # proposed with confidence under c_thresh
+EXPECTED_LATER = 2  # confident, but its expected time was more than the lead time ahead
+NOT_PLACEABLE = 3  # the world would not take it now (inside the object, unknown node)
+WAITING_PREREQUISITE = 4  # utility under c_thresh from the soft precedence factor
+LOW_ACCEPTANCE = 5  # utility under c_thresh from the acceptance estimate (earlier rejections)
+OUTRANKED = 6  # another destination of the same object was worth more
+OVER_CAP = 7  # cut by max_moves_per_tick
+CHOSEN = 8
+STAGE_NAMES = {BELOW_THRESHOLD: "conf_below_threshold", EXPECTED_LATER: "expected_later",
+               NOT_PLACEABLE: "not_placeable", WAITING_PREREQUISITE: "waiting_on_prerequisite",
+               LOW_ACCEPTANCE: "low_acceptance", OUTRANKED: "outranked_same_object", OVER_CAP: "over_move_cap",
+               CHOSEN: "chosen"}
+
+
+class Trace:
+    """The furthest stage each (object, destination) reached at each tick of the day."""
+
+    def __init__(self) -> None:
+        self.t = 0
+        self.stages: dict[Pair, dict[int, int]] = defaultdict(dict)
+
+    def note(self, pair: Pair, stage: int) -> None:
+        d = self.stages[pair]
+        if d.get(self.t, 0) < stage:
+            d[self.t] = stage
+
+    def best(self, pair: Pair, since: int, until: int) -> int:
+        d = self.stages.get(pair)
+        if not d:
+            return 0
+        return max((s for t, s in d.items() if since < t <= until), default=0)
+
+    def clear(self) -> None:
+        self.stages.clear()
 
 
 @dataclass
@@ -147,7 +184,11 @@ class Planner:
         self.cfg, self.g, self.info = cfg, graphs, info
         self.max_moves = max_moves
         self.proposed = proposed if proposed is not None else {CURRENT: 0, FUTURE: 0}
+        self.proposed.setdefault(ROUTINE, 0)
         self._future_cache: dict[int, list[tuple[int, float, float, tuple[int, ...]]]] = {}
+        self.trace: Trace | None = None
+        self.c_thresh = cfg.c_thresh  # the robot may move it per household (c_thresh_target)
+        self._beam_cache: dict[tuple[int, int], list] = {}
 
     # -- P2: candidates --------------------------------------------------------------------
     def current_candidates(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
@@ -180,12 +221,24 @@ class Planner:
                     if c > cur.conf:
                         cur.goal, cur.prereqs = og.goal, pre
                     cur.conf = tot
-        out = [c for c in agg.values() if c.conf >= self.cfg.c_thresh]
+        out = [c for c in agg.values() if c.conf >= self.c_thresh]
+        if self.trace is not None:
+            for pair, c in agg.items():
+                if c.conf < self.c_thresh:
+                    self.trace.note(pair, BELOW_THRESHOLD)
         self.proposed[CURRENT] += len(out)
         return out
 
     def _beam(self, goal: int, marker: int):
-        """(node, path probability, nodes before it on the path) for nodes 1..beam_depth steps ahead."""
+        """(node, path probability, nodes before it on the path) for nodes 1..beam_depth steps ahead.
+        Memoised: the task graphs do not change between retrainings (a new planner comes with new graphs)."""
+        key = (goal, marker)
+        hit = self._beam_cache.get(key)
+        if hit is None:
+            hit = self._beam_cache[key] = self._beam_search(goal, marker)
+        return hit
+
+    def _beam_search(self, goal: int, marker: int):
         g = self.g
         beams: list[tuple[float, int, tuple[int, ...]]] = [(1.0, marker, ())]
         out = []
@@ -213,14 +266,29 @@ class Planner:
             since = fg.start - self.cfg.lead_max
             for node, p_node, offset, pre in self._goal_nodes(fg.goal):
                 c = fg.prob * p_node
-                if c < self.cfg.c_thresh:
-                    continue
                 obj, dst = self.g.index.nodes[node]
+                if c < self.c_thresh:
+                    if self.trace is not None:
+                        self.trace.note((obj, dst), BELOW_THRESHOLD)
+                    continue
                 if done.get((obj, dst), -1) >= since:
                     continue
                 out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node,
                                      goal_start=fg.start))
         self.proposed[FUTURE] += len(out)
+        return out
+
+    def routine_candidates(self, priors: Sequence[tuple[int, int, float, float]]) -> list[Candidate]:
+        """Routine-prior moves (routine.py) whose share of past days reaches ``routine_conf``; their
+        confidence is that share (it is already conditioned on where the object is now)."""
+        out = []
+        for obj, dst, share, t_exp in priors:
+            if share < self.cfg.routine_conf:
+                if self.trace is not None:
+                    self.trace.note((obj, dst), BELOW_THRESHOLD)
+                continue
+            out.append(Candidate(obj, dst, t_exp, share, ROUTINE, -1))
+        self.proposed[ROUTINE] += len(out)
         return out
 
     def _goal_nodes(self, goal: int):
@@ -263,24 +331,40 @@ class Planner:
         that object on."""
         best: dict[int, Candidate] = {}
         placed = placed or {}
+        trace = self.trace
+        note = trace.note if trace is not None else (lambda pair, stage: None)
         for c in candidates:
             here = arrangement.get(c.obj)
-            if here is None or here == c.dst or not self._placeable(c.obj, c.dst, arrangement):
+            if here is None or here == c.dst:
                 continue
-            if c.time - t > leads.get((c.obj, c.dst)):
+            if not self._placeable(c.obj, c.dst, arrangement):
+                note((c.obj, c.dst), NOT_PLACEABLE)
+                continue
+            early = c.source == ROUTINE and self.cfg.routine_early  # its prior already says "next, and soon"
+            if not early and c.time - t > leads.get((c.obj, c.dst)):
+                note((c.obj, c.dst), EXPECTED_LATER)
                 continue
             prec = self.precedence(c, here)
             mine = placed.get(c.obj)
             if mine is not None and mine[0] == here and t <= mine[1]:
                 prec *= self.cfg.precedence_factor  # the user has not used our placement yet
-            u = c.conf * prec * accept.factor((c.obj, c.dst))
-            if u < self.cfg.c_thresh:
+            acc = accept.factor((c.obj, c.dst))
+            u = c.conf * prec * acc
+            if u < self.c_thresh:
+                note((c.obj, c.dst), LOW_ACCEPTANCE if c.conf * acc < self.c_thresh else WAITING_PREREQUISITE)
                 continue
             c.utility = u
             cur = best.get(c.obj)
             if cur is None or u > cur.utility:
+                if cur is not None:
+                    note((cur.obj, cur.dst), OUTRANKED)
                 best[c.obj] = c
+            else:
+                note((c.obj, c.dst), OUTRANKED)
         chosen = sorted(best.values(), key=lambda c: (-c.utility, c.time, c.obj))
+        if trace is not None:
+            for k, c in enumerate(chosen):
+                note((c.obj, c.dst), CHOSEN if k < self.max_moves else OVER_CAP)
         return chosen[: self.max_moves]
 
     def _placeable(self, obj: int, dst: int, arrangement: Mapping[int, int | None]) -> bool:

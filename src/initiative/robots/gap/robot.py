@@ -28,10 +28,11 @@ from .anticipation import AnticipationModel
 from .config import GapConfig
 from .curators import Curator, LabelCurator, OfflineCurator
 from .embeddings import Embedder, make_embedder
-from .observations import (REJECTIONS, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
+from .observations import (REJECTIONS, SUCCESSES, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
                            placements)
 from .particle_filter import ParticleFilter
-from .planner import CURRENT, FUTURE, Acceptance, LeadTimes, Planner
+from .planner import CURRENT, FUTURE, ROUTINE, STAGE_NAMES, Acceptance, LeadTimes, Planner, Trace
+from .routine import RoutinePrior
 from .taskgraph import NodeIndex, TaskGraphs, select_gamma
 
 
@@ -98,7 +99,9 @@ class GapRobot(BaseRobot):
         self.moves_by_tag: Counter = Counter()
         self.fates: Counter = Counter()
         self.seconds: Counter = Counter()
-        self.proposed: dict[str, int] = {CURRENT: 0, FUTURE: 0}
+        self.proposed: dict[str, int] = {CURRENT: 0, FUTURE: 0, ROUTINE: 0}
+        self.routine: RoutinePrior | None = None
+        self._routine_days: dict[int, ObservedDay] = {}  # the person's times: rejected moves out, retimed
         self.pf_stats: Counter = Counter()
         self._day = -1
         self._tags: dict[tuple[int, int], str] = {}
@@ -108,6 +111,10 @@ class GapRobot(BaseRobot):
         self._expected: dict[tuple[int, int], float] = {}  # (tick, object) of a robot move -> expected user time
         self._tracker = PlacementTracker(self.habits, cfg.reject_window)
         self._embedder_dim: int | None = None
+        self._trace = Trace()
+        self.c_thresh = cfg.c_thresh  # moved per household toward c_thresh_target, when one is set
+        self._seen_rejected = self._seen_accepted = 0.0
+        self.c_thresh_history: list[float] = []
 
     # -- the loop's calls ------------------------------------------------------------------
     def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
@@ -118,6 +125,7 @@ class GapRobot(BaseRobot):
         self._placed.clear()
         self._expected.clear()
         self._tracker = PlacementTracker(self.habits, self.cfg.reject_window)
+        self._trace.clear()
         if self.pf is not None:
             self.pf.reset()
 
@@ -125,6 +133,9 @@ class GapRobot(BaseRobot):
         if self.pf is None or self.planner is None:
             return ()
         c0 = time.perf_counter()
+        self._trace.t = t
+        self.planner.trace = self._trace
+        self.planner.c_thresh = self.c_thresh
         hyps = self.pf.open_goals()
         cands = self.planner.current_candidates(hyps, self._done)
         if self.model is not None:
@@ -133,6 +144,9 @@ class GapRobot(BaseRobot):
                                           self.cfg.future_discount, self.cfg.future_max_goals,
                                           self.graphs.duration, exclude=open_now)
             cands += self.planner.future_candidates(futures, self._done)
+        if self.routine is not None:
+            cands += self.planner.routine_candidates(
+                self.routine.candidates(t, view.arrangement, self.cfg.routine_horizon, self.cfg.routine_min_days))
         chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept, self._placed)
         moves = []
         for c in chosen:
@@ -190,12 +204,52 @@ class GapRobot(BaseRobot):
         self.leads.update_day(fates)
         self.accept.end_day(fates)
         self.habits.add_day(day)
+        self._steer_threshold(fates)
         train = accepted_only(day, fates) if self.cfg.train_on == "accepted" else day
         if self.cfg.retime_robot_moves:
             train = retime(train, self._expected, self.household.day_end)
         self.days[day.index] = train
+        if self.cfg.routine:
+            self._routine_days[day.index] = retime(accepted_only(day, fates), self._expected, self.household.day_end)
         if log.retrain_due:
             self.retrain(day.index)
+
+    def _steer_threshold(self, fates: Sequence[Any]) -> None:
+        """c_thresh per household: lower it while the user rejects fewer of the robot's placements
+        (as far as the robot can tell) than ``c_thresh_target``, raise it while more."""
+        cfg = self.cfg
+        if cfg.c_thresh_target is None:
+            return
+        rej = sum(1 for p in fates if p.fate in REJECTIONS)
+        ok = sum(1 for p in fates if p.fate in SUCCESSES)
+        self._seen_rejected = cfg.c_thresh_memory * self._seen_rejected + rej
+        self._seen_accepted = cfg.c_thresh_memory * self._seen_accepted + ok
+        total = self._seen_rejected + self._seen_accepted
+        if total < 1.0:
+            return
+        share = self._seen_rejected / total
+        step = cfg.c_thresh_step if share > cfg.c_thresh_target else 1.0 / cfg.c_thresh_step
+        self.c_thresh = float(min(cfg.c_thresh_max, max(cfg.c_thresh_min, self.c_thresh * step)))
+        self.c_thresh_history.append(round(self.c_thresh, 4))
+
+    def explain_misses(self, misses: Sequence[Any]) -> list[str]:
+        """The loop's miss-reason hook (sim/misses.py): the furthest a missed placement got in its
+        window, from today's planner trace; ``not_in_task_graphs`` when no goal has that step
+        (the curator never grouped it into a goal), ``never_proposed`` when a goal has it but
+        neither the filter nor the transformer brought it up."""
+        if self.graphs is None:
+            return ["no_model"] * len(misses)
+        out = []
+        g = self.graphs
+        for m in misses:
+            stage = self._trace.best((m.obj, m.dst), m.since, m.t)
+            if stage:
+                out.append(STAGE_NAMES[stage])
+                continue
+            v = g.index.get(m.obj, m.dst)
+            known = v is not None and v < g.V and bool((g.count[:, v] > 0).any())
+            out.append("never_proposed" if known else "not_in_task_graphs")
+        return out
 
     # -- continual learning ----------------------------------------------------------------
     def retrain(self, day: int) -> None:
@@ -223,6 +277,11 @@ class GapRobot(BaseRobot):
                                  stale_minutes=cfg.stale_minutes, end_close_p=cfg.end_close_p,
                                  resample_frac=cfg.resample_frac, seed=cfg.pf_seed)
         self.planner = Planner(cfg, graphs, info, self.max_moves, proposed=self.proposed)
+        if cfg.routine:
+            rd = [self._routine_days[d] for d in sorted(self._routine_days)]
+            objects = {e.obj for dd in rd for e in dd.moves}
+            self.routine = RoutinePrior(rd, [gamma ** (day - dd.index) for dd in rd], objects,
+                                        info.initial_arrangement, info.ticks)
         c2 = time.perf_counter()
         report = None
         if graphs.goals:
@@ -242,7 +301,8 @@ class GapRobot(BaseRobot):
                 name_dim=cfg.name_dim, dropout=cfg.dropout, lr=cfg.lr, val_days=cfg.val_days,
                 patience=cfg.patience, clock_loss_weight=cfg.clock_loss_weight, periods_h=cfg.time_periods_h,
                 max_epochs=cfg.max_epochs, batch_days=cfg.batch_days, seed=self.seed + len(self.retrains),
-                threads=cfg.torch_threads)
+                threads=cfg.torch_threads, init_from=self.model if cfg.warm_start else None,
+                warm_patience=cfg.warm_patience)
             report = self.model.fit(seqs, weights)
             self.seconds["transformer"] += time.perf_counter() - c3
         st = graphs.stats()
@@ -254,6 +314,7 @@ class GapRobot(BaseRobot):
             "goals": st.goals, "nodes": st.nodes, "robot_share_of_nodes": round(st.robot_share, 4),
             "transformer": None if report is None else {
                 "epochs": report.epochs, "best_epoch": report.best_epoch, "sequences": report.sequences,
+                "warm_start": self.model.warm,
                 "train_loss": round(report.train_loss, 4),
                 "val_loss": None if report.val_loss is None else round(report.val_loss, 4),
                 "seconds": round(report.seconds, 2)},
@@ -279,6 +340,8 @@ class GapRobot(BaseRobot):
             "moves_by_source": {k: int(v) for k, v in sorted(self.moves_by_tag.items())},
             "future_share": round(self.moves_by_tag[FUTURE] / total, 4) if total else 0.0,
             "candidates_proposed": dict(self.proposed),
+            "c_thresh": {"start": self.cfg.c_thresh, "end": round(self.c_thresh, 4),
+                         "target": self.cfg.c_thresh_target, "per_day": self.c_thresh_history},
             "placements_as_seen": dict(sorted(self.fates.items())),
             "particle_filter": dict(self.pf_stats + Counter(self.pf.stats if self.pf else {})),
             "seconds": {k: round(v, 2) for k, v in sorted(self.seconds.items())},
