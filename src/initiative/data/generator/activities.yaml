@@ -25,7 +25,7 @@
 #                   left out (in a follow-up). `then:` follow-ups [{activity, delay: [min, max], prob}].
 #                   `follow_up: true` marks an activity that only runs after another.
 # person            how a household's person picks activities: `always`, then `choose` groups
-#                   ({from: [...], n: k or [min, max]}); `filler` activities are added or removed
+#                   ({from: [...], n: k or [min, max][, weights]}); `filler` activities are added or removed
 #                   (in a random order) until the expected moves per day reach a target drawn from
 #                   `moves_per_day` (HOMER+'s range).
 # one_off           occasional moves outside any activity: per-day rate, chance of being put back.
@@ -196,7 +196,7 @@ activities:
     start: "07:40"
     sd: 15
     prob: 0.97
-    weekend: {start: "09:20", sd: 35}
+    weekend: {start: "09:00", sd: 30}
     duration: [25, 45]
     parts:
       - prob: 1.0
@@ -204,12 +204,14 @@ activities:
           - name: cereal
             weight: 3
             steps:
-              - {at: 0, obj: bowl, to: table}
-              - {at: 3, obj: food_cereal|food_oatmeal, to: table}
-              - {at: 4, obj: milk, to: table}
-              - {at: 6, obj: spoon, to: "@bowl"}
-              - {at: end-10, obj: food_cereal|food_oatmeal, to: home}
-              - {at: end-10, obj: milk, to: home}
+              - {at: 0, obj: bowl, to: kitchen_counter}
+              - {at: 1, obj: food_cereal|food_oatmeal, to: kitchen_counter}
+              - {at: 2, obj: milk, to: kitchen_counter}
+              - {at: 10, obj: bowl, to: table}
+              - {at: 10, obj: spoon, to: "@bowl"}
+              - {at: 21, obj: food_cereal|food_oatmeal, to: home}
+              - {at: 12, obj: milk, to: table}
+              - {at: end-3, obj: milk, to: home}
           - name: toast
             weight: 2
             steps:
@@ -217,20 +219,23 @@ activities:
               - {at: 0, obj: food_bread, to: toaster|kitchen_counter}
               - {at: 2, obj: food_butter|food_jam|food_peanut_butter, to: kitchen_counter}
               - {at: 3, obj: knife, to: kitchen_counter}
-              - {at: 10, obj: plate, to: table}
-              - {at: 10, obj: food_bread, to: home}
-              - {at: 12, obj: food_butter|food_jam|food_peanut_butter, to: home}
+              - {at: 11, obj: plate, to: table}
+              - {at: 21, obj: food_bread, to: home}
+              - {at: 12, obj: food_butter|food_jam|food_peanut_butter, to: table}
+              - {at: 13, obj: knife, to: table|sink}
+              - {at: end-3, obj: food_butter|food_jam|food_peanut_butter, to: home}
           - name: eggs
             weight: 1
             steps:
               - {at: 0, obj: fryingpan, to: stove}
               - {at: 1, obj: food_egg, to: kitchen_counter}
               - {at: 1, obj: oil, to: kitchen_counter}
-              - {at: 8, obj: food_egg, to: home}
-              - {at: 8, obj: oil, to: home}
+              - {at: 2, obj: plate, to: kitchen_counter}
+              - {at: 21, obj: food_egg, to: home}
+              - {at: 21, obj: oil, to: home}
               - {at: 12, obj: plate, to: table}
               - {at: 12, obj: fork, to: table}
-              - {at: 14, obj: fryingpan, to: sink}
+              - {at: 13, obj: fryingpan, to: sink}
       - prob: 0.85
         variants:
           - name: coffee
@@ -239,35 +244,35 @@ activities:
               - {at: 0, obj: mug|coffee_cup, to: coffee_maker|kitchen_counter}
               - {at: 0, obj: coffee_filter, to: coffee_maker|kitchen_counter}
               - {at: 1, obj: ground_coffee|coffee, to: kitchen_counter}
-              - {at: 8, obj: ground_coffee|coffee, to: home}
-              - {at: 12, obj: mug|coffee_cup, to: table}
-              - {at: 14, obj: coffee_filter, to: "sink|@trashbag"}
+              - {at: 20, obj: ground_coffee|coffee, to: home}
+              - {at: 11, obj: mug|coffee_cup, to: table}
+              - {at: 12, obj: coffee_filter, to: "sink|@trashbag"}
           - name: tea
             weight: 1
             steps:
-              - {at: 2, obj: mug|cup, to: kitchen_counter}
-              - {at: 2, obj: tea, to: kitchen_counter}
-              - {at: 10, obj: tea, to: home}
-              - {at: 12, obj: mug|cup, to: table}
+              - {at: 0, obj: mug|cup, to: kitchen_counter}
+              - {at: 0, obj: tea, to: kitchen_counter}
+              - {at: 20, obj: tea, to: home}
+              - {at: 11, obj: mug|cup, to: table}
           - name: juice
             weight: 1
             steps:
-              - {at: 3, obj: cup|drinking_glass, to: table}
-              - {at: 3, obj: juice, to: table}
+              - {at: 2, obj: cup|drinking_glass, to: table}
+              - {at: 2, obj: juice, to: table}
               - {at: end-8, obj: juice, to: home}
     then: [{activity: wash_dishes_breakfast, delay: [0, 15], prob: 0.9}]
   wash_dishes_breakfast:
     follow_up: true
-    duration: [10, 25]
+    duration: [8, 16]
     steps:
       - {at: 0, dishes: sink}
       - {at: end, dishes: home}
   lunch:
     start: "12:15"
-    sd: 20
-    prob: 0.9
-    weekend: {start: "12:45", sd: 35}
-    duration: [20, 35]
+    sd: 15
+    prob: 0.92
+    weekend: {start: "12:45", sd: 30}
+    duration: [25, 40]
     variants:
       - name: sandwich
         weight: 3
@@ -276,37 +281,42 @@ activities:
           - {at: 0, obj: food_bread, to: kitchen_counter}
           - {at: 1, obj: food_cheese, to: "kitchen_counter|@cutting_board"}
           - {at: 1, obj: cutting_board, to: kitchen_counter, prob: 0.4}
-          - {at: 3, obj: knife, to: kitchen_counter}
-          - {at: 10, obj: plate, to: table}
-          - {at: 11, obj: food_cheese, to: home}
-          - {at: 11, obj: food_bread, to: home}
+          - {at: 2, obj: knife, to: kitchen_counter}
+          - {at: 11, obj: plate, to: table}
+          - {at: 21, obj: food_cheese, to: home}
+          - {at: 21, obj: food_bread, to: home}
+          - {at: 12, obj: knife, to: sink}
+          - {at: 13, obj: cutting_board, to: sink|home}
       - name: salad
         weight: 1
         steps:
           - {at: 0, obj: bowl, to: kitchen_counter}
           - {at: 0, obj: food_vegetable, to: kitchen_counter}
-          - {at: 2, obj: knife, to: kitchen_counter}
-          - {at: 8, obj: food_vegetable, to: home}
-          - {at: 9, obj: bowl, to: table}
-          - {at: 9, obj: fork, to: table}
+          - {at: 1, obj: knife, to: kitchen_counter}
+          - {at: 21, obj: food_vegetable, to: home}
+          - {at: 11, obj: bowl, to: table}
+          - {at: 11, obj: fork, to: table}
+          - {at: 12, obj: knife, to: sink}
       - name: leftovers
         weight: 1
         steps:
           - {at: 0, obj: plate, to: microwave|kitchen_counter}
-          - {at: 8, obj: plate, to: table}
-          - {at: 8, obj: fork, to: table}
-    then: [{activity: wash_dishes_lunch, delay: [0, 20], prob: 0.8}]
+          - {at: 1, obj: food_chicken|food_rice, to: kitchen_counter}
+          - {at: 20, obj: food_chicken|food_rice, to: home}
+          - {at: 11, obj: plate, to: table}
+          - {at: 11, obj: fork, to: table}
+    then: [{activity: wash_dishes_lunch, delay: [0, 15], prob: 0.85}]
   wash_dishes_lunch:
     follow_up: true
-    duration: [5, 15]
+    duration: [6, 14]
     steps:
       - {at: 0, dishes: sink}
       - {at: end, dishes: home}
   dinner:
     start: "18:30"
-    sd: 25
+    sd: 20
     prob: 0.95
-    weekend: {start: "19:00", sd: 35}
+    weekend: {start: "19:00", sd: 30}
     duration: [40, 70]
     parts:
       - prob: 1.0
@@ -318,40 +328,46 @@ activities:
               - {at: 0, obj: dry_pasta, to: kitchen_counter}
               - {at: 1, obj: fryingpan, to: stove}
               - {at: 1, obj: oil, to: kitchen_counter}
-              - {at: 5, obj: food_chicken|food_vegetable, to: kitchen_counter}
-              - {at: 12, obj: dry_pasta, to: home}
-              - {at: 14, obj: food_chicken|food_vegetable, to: home}
-              - {at: 14, obj: oil, to: home}
+              - {at: 2, obj: plate, to: kitchen_counter}
+              - {at: 10, obj: food_chicken|food_vegetable, to: kitchen_counter}
+              - {at: 21, obj: dry_pasta, to: home}
+              - {at: 21, obj: oil, to: home}
+              - {at: 31, obj: food_chicken|food_vegetable, to: home}
               - {at: 25, obj: cookingpot, to: table}
               - {at: 25, obj: fryingpan, to: table}
-              - {at: 26, obj: plate, to: table}
+              - {at: 25, obj: plate, to: table}
               - {at: 26, obj: fork, to: table}
-              - {at: 27, obj: spoon, to: "@cookingpot"}
+              - {at: 26, obj: spoon, to: "@cookingpot"}
+              - {at: end-2, obj: spoon, to: sink}
           - name: rice
             weight: 2
             steps:
               - {at: 0, obj: cookingpot, to: stove}
               - {at: 0, obj: food_rice, to: kitchen_counter}
-              - {at: 3, obj: food_vegetable|food_chicken, to: kitchen_counter}
-              - {at: 3, obj: cutting_board, to: kitchen_counter, prob: 0.5}
-              - {at: 4, obj: knife, to: kitchen_counter}
-              - {at: 10, obj: food_rice, to: home}
-              - {at: 12, obj: food_vegetable|food_chicken, to: home}
-              - {at: 22, obj: cookingpot, to: table}
-              - {at: 23, obj: plate|bowl, to: table}
-              - {at: 23, obj: fork|spoon, to: table}
+              - {at: 2, obj: food_vegetable|food_chicken, to: kitchen_counter}
+              - {at: 2, obj: cutting_board, to: kitchen_counter, prob: 0.5}
+              - {at: 3, obj: knife, to: kitchen_counter}
+              - {at: 21, obj: food_rice, to: home}
+              - {at: 22, obj: food_vegetable|food_chicken, to: home}
+              - {at: 13, obj: knife, to: sink}
+              - {at: 14, obj: cutting_board, to: sink|home}
+              - {at: 22, obj: plate|bowl, to: kitchen_counter}
+              - {at: 31, obj: plate|bowl, to: table}
+              - {at: 31, obj: cookingpot, to: table}
+              - {at: 32, obj: fork|spoon, to: table}
           - name: fried
             weight: 1
             steps:
               - {at: 0, obj: fryingpan, to: stove}
               - {at: 0, obj: oil, to: kitchen_counter}
-              - {at: 2, obj: food_chicken|food_egg, to: kitchen_counter}
-              - {at: 10, obj: oil, to: home}
-              - {at: 10, obj: food_chicken|food_egg, to: home}
-              - {at: 18, obj: plate, to: table}
-              - {at: 18, obj: fork, to: table}
-              - {at: 19, obj: knife, to: table}
-              - {at: 20, obj: fryingpan, to: sink|table}
+              - {at: 1, obj: food_chicken|food_egg, to: kitchen_counter}
+              - {at: 2, obj: plate, to: kitchen_counter}
+              - {at: 21, obj: oil, to: home}
+              - {at: 21, obj: food_chicken|food_egg, to: home}
+              - {at: 20, obj: plate, to: table}
+              - {at: 20, obj: fork, to: table}
+              - {at: 21, obj: knife, to: table}
+              - {at: 22, obj: fryingpan, to: sink}
       - prob: 0.25
         variants:
           - name: wine
@@ -360,10 +376,10 @@ activities:
               - {at: 24, obj: wine_glass, to: table}
               - {at: 24, obj: wine, to: table}
               - {at: end, obj: wine, to: home, prob: 0.7}
-    then: [{activity: wash_dishes_dinner, delay: [0, 60], prob: 0.9}]
+    then: [{activity: wash_dishes_dinner, delay: [0, 40], prob: 0.9}]
   wash_dishes_dinner:
     follow_up: true
-    duration: [15, 50]
+    duration: [10, 35]
     steps:
       - {at: 0, dishes: sink}
       - {at: end, dishes: home}
@@ -379,12 +395,12 @@ activities:
     start: "15:00"
     sd: 30
     prob: 0.6
-    duration: [15, 30]
+    duration: [25, 45]
     steps:
       - {at: 0, obj: mug|coffee_cup|cup, to: coffee_maker|kitchen_counter}
       - {at: 0, obj: coffee|ground_coffee, to: kitchen_counter}
-      - {at: 4, obj: coffee|ground_coffee, to: home}
-      - {at: 6, obj: mug|coffee_cup|cup, to: desk|coffee_table|table}
+      - {at: 10, obj: mug|coffee_cup|cup, to: desk|coffee_table|table}
+      - {at: 20, obj: coffee|ground_coffee, to: home}
       - {at: end, obj: mug|coffee_cup|cup, to: sink, prob: 0.8}
   taking_medication:
     start: "08:30"
@@ -445,7 +461,7 @@ activities:
     sd: 10
     prob: 0.9
     weekend: {prob: 0.0}
-    duration: [8, 15]
+    duration: [20, 30]
     steps:
       - {at: 0, obj: lunch_box, to: kitchen_counter}
       - {at: 0, obj: food_bread, to: kitchen_counter}
@@ -625,7 +641,7 @@ activities:
 person:
   always: [brushing_teeth, breakfast, lunch, dinner, watching_tv, sleep]
   choose:
-    - {from: [computer_work, commute], n: 1}
+    - {from: [computer_work, commute], n: 1, weights: [3, 1]}
     - {from: [packing_lunch, showering], n: 1}
     - {from: [showering, getting_dressed], n: [1, 2]}
   filler: [reading, listening_to_music, playing_music, socializing, snack, afternoon_coffee, taking_medication,
@@ -637,7 +653,7 @@ person:
   # firmly optional activities become habits
   day_shift_sd: 30
   activity_shift_sd: 20
-  time_sd_scale: [0.4, 1.0]
+  time_sd_scale: [0.3, 0.8]
   preference_concentration: 0.3
   max_variants: 2          # a person plays at most this many variants of an activity part (their own habits)
   habit_strength: 0.8      # 0: every day drawn from the library's odds; 1: firm personal habits
@@ -645,7 +661,7 @@ person:
   max_movable: 50
 
 one_off:
-  rate: 1.2                # per day
+  rate: 2.0                # per day
   put_back: 0.5
   earliest: "07:00"
   latest: "22:00"

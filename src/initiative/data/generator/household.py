@@ -251,8 +251,11 @@ def build_person(lib: Library, rng: random.Random, target_scale: float = 1.0) ->
     person = Person(repertoire=[], shift=shift, sd_scale=rng.uniform(*ps.time_sd_scale), occ_prob=occ_prob,
                     variant_weights=weights, step_prob=step_prob, follow_prob=follow_prob)
     rep = list(ps.always)
-    for options, lo, hi in ps.choose:
-        rep += rng.sample(list(options), rng.randint(lo, hi))
+    for options, lo, hi, weights in ps.choose:
+        left = [(o, w) for o, w in zip(options, weights) if o not in rep]
+        for _ in range(min(len(left), rng.randint(lo, hi))):
+            pick = rng.choices(range(len(left)), [w for _, w in left])[0]
+            rep.append(left.pop(pick)[0])
     person.base = list(rep)
     person.repertoire = list(rep)
     person.target_moves = rng.uniform(*ps.moves_per_day) * target_scale

@@ -107,7 +107,7 @@ class Activity:
 @dataclass(frozen=True)
 class PersonSpec:
     always: tuple[str, ...]
-    choose: tuple[tuple[tuple[str, ...], int, int], ...]
+    choose: tuple[tuple[tuple[str, ...], int, int, tuple[float, ...]], ...]
     filler: tuple[str, ...]
     moves_per_day: tuple[float, float]
     day_shift_sd: float
@@ -443,7 +443,10 @@ def _person(r: _Reader, p: dict, activities: Mapping[str, Activity]) -> PersonSp
         lo, hi = r.range_(c.get("n", 1), f"{w}.n")
         if hi > len(frm):
             raise r.fail(f"{w}.n", f"asks for up to {hi} of {len(frm)} activities")
-        choose.append((frm, lo, hi))
+        weights = r.get(c, "weights", w, list, [1.0] * len(frm))
+        if len(weights) != len(frm) or not all(isinstance(x, (int, float)) and x > 0 for x in weights):
+            raise r.fail(f"{w}.weights", f"expected {len(frm)} positive numbers, got {weights!r}")
+        choose.append((frm, lo, hi, tuple(float(x) for x in weights)))
     mpd = r.get(p, "moves_per_day", "person", list)
     if len(mpd) != 2 or not all(isinstance(x, (int, float)) for x in mpd) or not 0 < mpd[0] <= mpd[1]:
         raise r.fail("person.moves_per_day", f"expected [min, max] with 0 < min <= max, got {mpd!r}")
