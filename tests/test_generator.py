@@ -67,7 +67,9 @@ def test_cli_generate_then_info(tmp_path, capsys):
 
 def test_malformed_library_names_file_and_entry(tmp_path):
     lib = load_library()
-    text = Path(lib.path).read_text().replace("obj: bowl, to: table}", "obj: bowll, to: table}", 1)
+    original = Path(lib.path).read_text()
+    text = original.replace("{at: 0, obj: bowl, to: kitchen_counter}", "{at: 0, obj: bowll, to: kitchen_counter}", 1)
+    assert text != original
     bad = tmp_path / "lib.yaml"
     bad.write_text(text)
     with pytest.raises(DataError) as err:
