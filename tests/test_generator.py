@@ -102,3 +102,93 @@ def test_bad_scenarios_are_usage_errors():
                         ("shift:day=x", "must be int")):
         with pytest.raises(UsageError, match=match):
             parse_scenario(text)
+
+
+# ------------------------------------------------------------------------------------------------
+# scenarios: each one's effect shows in the recorded moves at the day the metadata names
+
+
+def _one(tmp_path, scenario: str, days: int = 16, seed: int = 5):
+    generate(tmp_path, households=1, days=days, seed=seed, scenarios=[scenario])
+    path = household_dirs(tmp_path)["g0000"]
+    return load_household(path), generator_metadata(path)["scenarios"][0]
+
+
+def test_shift_moves_the_start_times_at_day_k(tmp_path):
+    h, rec = _one(tmp_path, "shift:day=8,minutes=120,activities=breakfast|lunch|dinner")
+    assert rec["day"] == 8 and rec["minutes"] == 120
+
+    def starts(days, name):
+        return [s.start for d in days for s in d.schedule if s.name == name]
+
+    # the person's moves, not only the annotation: cooking (the first move onto a stove after 15:00) comes later
+    def cooking(days):
+        return [min((m.t for m in d.moves if m.t >= 15 * 60 and h.nodes[m.dst].cls == "stove"), default=None)
+                for d in days]
+
+    before, after = h.days[:8], h.days[8:]
+    # (less than the full 120 where the old dinner waited for the person to come home from work)
+    shift = statistics.median(starts(after, "dinner")) - statistics.median(starts(before, "dinner"))
+    assert 60 <= shift <= 150, shift
+    no_shift = statistics.median(starts(before[4:], "dinner")) - statistics.median(starts(before[:4], "dinner"))
+    assert abs(no_shift) < 45, no_shift
+    ev_b = [t for t in cooking(before) if t]
+    ev_a = [t for t in cooking(after) if t]
+    assert statistics.median(ev_a) - statistics.median(ev_b) >= 60
+
+
+def test_away_days_have_no_moves(tmp_path):
+    h, rec = _one(tmp_path, "away:day=5,days=3")
+    assert [len(d.moves) == 0 for d in h.days] == [5 <= i < 8 for i in range(16)]
+    assert rec["last_day"] == 7
+
+
+def test_new_object_takes_over_at_day_k(tmp_path):
+    h, rec = _one(tmp_path, "new_object:day=8")
+    old, new = rec["old"], rec["new"]
+    assert h.nodes[new].cls == h.nodes[old].cls and h.initial_arrangement[new] == h.initial_arrangement[old]
+    used = lambda days, o: sum(m.obj == o for d in days for m in d.moves)  # noqa: E731
+    assert used(h.days[:8], old) > 0 and used(h.days[:8], new) == 0
+    assert used(h.days[8:], new) > 0 and used(h.days[8:], old) == 0
+
+
+def test_destination_changes_where_the_object_is_put_away(tmp_path):
+    h, rec = _one(tmp_path, "destination:day=8")
+    obj, old_place, new_place = rec["object"], rec["old_place"], rec["new_place"]
+    to = lambda days, place: sum(m.obj == obj and m.dst == place for d in days for m in d.moves)  # noqa: E731
+    assert to(h.days[:8], old_place) > 0 and to(h.days[:8], new_place) == 0
+    assert to(h.days[8:], new_place) > 0 and to(h.days[8:], old_place) == 0
+
+
+def test_second_person_adds_a_routine_from_day_k(tmp_path):
+    h, rec = _one(tmp_path, "second_person:day=8,share=0.8")
+    per_day = [len(d.moves) for d in h.days]
+    assert statistics.fmean(per_day[8:]) > 1.3 * statistics.fmean(per_day[:8])
+    assert rec["repertoire"]
+
+
+def test_scenarios_compose(tmp_path):
+    generate(tmp_path, households=1, days=12, seed=2,
+             scenarios=["away:day=3,days=1", "shift:day=6,minutes=-60", "second_person"])
+    path = household_dirs(tmp_path)["g0000"]
+    names = [r["name"] for r in generator_metadata(path)["scenarios"]]
+    assert names == ["away", "shift", "second_person"]
+    h = load_household(path)
+    assert len(h.days[3].moves) == 0 and len(h.days[4].moves) > 0
+
+
+def test_scenario_day_past_the_end_is_a_usage_error(tmp_path):
+    with pytest.raises(UsageError, match="past the last day"):
+        generate(tmp_path, households=1, days=5, scenarios=["shift:day=9"])
+
+
+def test_data_stats_rows_and_closed_loop(tmp_path, capsys):
+    generate(tmp_path / "g", households=2, days=8, seed=4)
+    assert main(["data", "stats", str(tmp_path / "g"), "--days", "7", "--json", str(tmp_path / "s.json")]) == 0
+    out = capsys.readouterr().out
+    assert "g0000" in out and "g0001" in out and "generated, min-max (2)" in out
+    rows = json.loads((tmp_path / "s.json").read_text())
+    for r in rows:
+        assert 0 < r["first_move_share"] < 1 and r["moves_per_day_mean"] > 20
+        assert r["oracle_net_saved_pct"] > r["markov_net_saved_pct"] - 5  # the ceiling is a ceiling
+        assert r["oracle_rejected"] == 0 and r["oracle_unresolved"] == 0

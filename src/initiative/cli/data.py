@@ -48,6 +48,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=_generate)
 
+    st = dsub.add_parser("stats", help="per-household statistics (moves per day, regularity, Oracle/Markov scores)",
+                         description="One row per household under each DIR: nodes, movable objects, moves per day "
+                         "(mean, sd), objects moved, share of moves that are an object's first move of the day, "
+                         "day-to-day regularity (Jaccard overlap of consecutive days' (object, destination) sets, "
+                         "median absolute deviation of recurring moves' first time of day), and the one-tick "
+                         "Oracle's and time-of-day Markov's closed-loop scores (scripted user).")
+    st.add_argument("dirs", nargs="+", metavar="DIR", help="data roots (HOMER+ and/or generated)")
+    st.add_argument("--no-closed-loop", action="store_true", help="skip the Oracle and Markov runs (seconds, not minutes)")
+    st.add_argument("--days", type=int, metavar="N", help="closed-loop runs on the first N days only")
+    st.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (default 1)")
+    st.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    st.set_defaults(func=_stats)
+
     s = dsub.add_parser("info", help="summarise the data that a run would use",
                         description="Validate the data a run would use and print a summary per household.")
     add_data_option(s)
@@ -91,6 +104,24 @@ def _generate(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     print(f"{len(keys)} households x {args.days} days (seed {args.seed}) -> {args.out} in {wall:.1f}s "
           f"({len(keys) / wall:.1f} households/s); households {keys[0]}..{keys[-1]}")
+    return 0
+
+
+def _stats(args: argparse.Namespace) -> int:
+    import json
+
+    from tqdm import tqdm
+
+    from ..data.stats import stats_rows, stats_table
+    from ..errors import UsageError
+
+    if args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    rows = stats_rows(args.dirs, closed_loop=not args.no_closed_loop, jobs=args.jobs, days=args.days,
+                      progress=lambda xs: tqdm(xs, desc="stats", unit="household", leave=False, disable=None))
+    print(stats_table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0
 
 

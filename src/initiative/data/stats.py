@@ -88,3 +88,94 @@ def format_cell(key: str, value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.3f}"
     return str(value)
+
+
+CLOSED_LOOP_ROBOTS = ("oracle", "markov")
+
+
+def closed_loop_scores(h: Household, robots: tuple[str, ...] = CLOSED_LOOP_ROBOTS, days: int | None = None) -> dict:
+    """The one-tick Oracle's and the time-of-day Markov's closed-loop figures (scripted user, default loop).
+
+    Also the robot moves the loop rejected and those left unresolved at the end of a day, so a data problem
+    (an Oracle move that validation should have caught) shows in the table.
+    """
+    from ..experiments.runner import RunSpec, run_household
+
+    out: dict[str, Any] = {}
+    for robot in robots:
+        res = run_household(RunSpec(robot=robot, user="scripted", days=days), h)
+        c = res["counts"]
+        out[f"{robot}_net_saved_pct"] = res["net_saved_pct"]
+        out[f"{robot}_perturbed_pct"] = res["perturbed_pct"]
+        out[f"{robot}_f1"] = res["f1"]
+        out[f"{robot}_rejected"] = c["rejected"]
+        out[f"{robot}_unresolved"] = c["unresolved"]
+    return out
+
+
+def _row(args: tuple) -> dict[str, Any]:
+    from .compact import load_household
+
+    path, key, closed_loop, days = args
+    h = load_household(path, key=key)
+    row = household_stats(h)
+    if closed_loop:
+        row.update(closed_loop_scores(h, days=days))
+    return row
+
+
+def stats_rows(roots, closed_loop: bool = True, jobs: int = 1, days: int | None = None, progress=None) -> list[dict]:
+    """One statistics row per household found under each data root, in root order then key order."""
+    from .compact import household_dirs
+    from .paths import _as_root
+    from .errors import DataError
+
+    tasks = []
+    for r in roots:
+        from pathlib import Path
+
+        root = _as_root(Path(r))
+        if root is None:
+            raise DataError(r, None, "no households here (expected householdX/meta.json)")
+        tasks += [(p, k, closed_loop, days) for k, p in household_dirs(root).items()]
+    if jobs > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn").Pool(jobs) as pool:
+            it = pool.imap(_row, tasks)
+            return list(progress(it) if progress else it)
+    it = map(_row, tasks)
+    return list(progress(it) if progress else it)
+
+
+CLOSED_LOOP_COLUMNS = (
+    ("oracle_net_saved_pct", "Oracle net saved %", "{:.1f}"),
+    ("oracle_perturbed_pct", "Oracle perturbed %", "{:.1f}"),
+    ("markov_net_saved_pct", "Markov net saved %", "{:.1f}"),
+    ("markov_perturbed_pct", "Markov perturbed %", "{:.1f}"),
+    ("markov_f1", "Markov F1", "{:.3f}"),
+    ("oracle_rejected", "Oracle rejected", "{}"),
+)
+
+
+def stats_table(rows: list[dict]) -> str:
+    """Markdown table: one row per household, then min-max over the rows whose key starts with 'g'."""
+    from ..experiments.tables import markdown_table
+
+    cols = [c for c in STATS_COLUMNS] + [c for c in CLOSED_LOOP_COLUMNS if rows and c[0] in rows[0]]
+    header = [c[1] for c in cols]
+    body = [[_fmt(r.get(k), fmt) for k, _t, fmt in cols] for r in rows]
+    generated = [r for r in rows if str(r["household"]).startswith("g")]
+    if len(generated) > 1:
+        body.append([f"generated, min-max ({len(generated)})"] + [
+            f"{_fmt(min(r[k] for r in generated), fmt)}-{_fmt(max(r[k] for r in generated), fmt)}"
+            for k, _t, fmt in cols[1:]])
+    return markdown_table(header, body)
+
+
+def _fmt(v: Any, fmt: str) -> str:
+    if v is None:
+        return ""
+    if fmt == "{:.1%}":
+        return f"{100 * v:.1f}"
+    return fmt.format(v)
