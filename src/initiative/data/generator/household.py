@@ -127,7 +127,7 @@ class Person:
     occ_prob: dict[tuple[str, bool, int], float]  # (activity, weekend, occurrence) -> this person's daily chance
     variant_weights: dict[tuple[str, int], list[float]]  # (activity, part) -> weights
     obj_prefs: dict[str, tuple[list[int], list[float]]] = field(default_factory=dict)
-    dest_prefs: dict[str, tuple[list[int], list[float]]] = field(default_factory=dict)
+    dest_prefs: dict[tuple[str, ...], tuple[list, list[float]]] = field(default_factory=dict)
     target_moves: float = 0.0
     expected_moves: float = 0.0
     base: list[str] = field(default_factory=list)  # always + chosen activities
@@ -292,10 +292,10 @@ def select_fillers(lib: Library, person: Person, max_objects: int | None = None)
     person.expected_moves = expected * person.volume_ratio
 
 
-def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[str]]:
-    """Object tokens and destination tokens (whole ``to`` strings) of the person's repertoire, in a stable order."""
+def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[tuple[str, ...]]]:
+    """Object tokens and destination alternatives (a step's ``to``) of the person's repertoire, in a stable order."""
     objs: list[str] = []
-    dests: list[str] = []
+    dests: list[tuple[str, ...]] = []
     for a in activity_closure(lib, person.repertoire):
         for pi in range(len(lib.activities[a].parts)):
             for v in active_variants(person, lib.activities[a], pi):
@@ -305,11 +305,8 @@ def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[str]]:
                     for d in s.to:
                         if d.startswith("@") and d[1:] not in objs:
                             objs.append(d[1:])
-                    key = "|".join(s.to)
-                    if not s.dishes and key not in dests:
-                        dests.append(key)
-                    elif s.dishes and key not in dests:
-                        dests.append(key)
+                    if s.to not in dests:
+                        dests.append(s.to)
     return objs, dests
 
 
@@ -376,7 +373,7 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
         person.obj_prefs[token] = (cands, _dirichlet(rng, len(cands), conc) if cands else [])
     for token in dests:
         cands: list = []
-        for c in token.split("|"):
+        for c in token:
             if c == "home":
                 cands.append(HOME_SENTINEL)
             elif c.startswith("@"):
@@ -395,7 +392,7 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
                     for s in v.steps:
                         if s.obj and not person.obj_prefs[s.obj][0]:
                             ok = False
-                        if not person.dest_prefs["|".join(s.to)][0]:
+                        if not person.dest_prefs[s.to][0]:
                             ok = False
         if ok:
             feasible.append(a)
@@ -428,7 +425,12 @@ class DayRules:
 
 
 def _weighted(rng: random.Random, items: Sequence[int], weights: Sequence[float]) -> int:
-    return rng.choices(items, weights)[0]
+    return items[0] if len(items) == 1 else rng.choices(items, weights)[0]
+
+
+def _int(rng: random.Random, lo: int, hi: int) -> int:
+    """``randint`` without its overhead (this is the generator's hottest call)."""
+    return lo + int(rng.random() * (hi - lo + 1))
 
 
 def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRules,
@@ -442,7 +444,7 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
             if rng.random() >= person.occ_prob[(name, weekend, i)]:
                 continue
             start = occ.start + person.shift[name] + rules.shift.get(name, 0.0) + rng.gauss(0, occ.sd * person.sd_scale)
-            dur = rng.randint(*act.duration)
+            dur = _int(rng, *act.duration)
             inst = Instance(int(round(start)), 0, name, pid)
             inst.end = inst.start + dur
             heapq.heappush(pending, (inst.start, seq, inst))
@@ -456,7 +458,7 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
         if not act.away and inst.parent_dirty is None and any(a <= nominal < b for a, b in away_spans):
             continue
         dur = inst.end - inst.start
-        start = max(nominal, cursor + (rng.randint(0, 4) if placed else 0))
+        start = max(nominal, cursor + (_int(rng, 0, 4) if placed else 0))
         if start >= DAY_END - 5:
             continue
         inst.start, inst.end = start, start + dur
@@ -465,8 +467,8 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
         for fi, f in enumerate(act.then):
             if rng.random() < person.follow_prob[(act.name, fi)]:
                 fa = lib.activities[f.activity]
-                fu = Instance(inst.end + rng.randint(*f.delay), 0, f.activity, pid, parent_dirty=inst.dirty)
-                fu.end = fu.start + rng.randint(*fa.duration)
+                fu = Instance(inst.end + _int(rng, *f.delay), 0, f.activity, pid, parent_dirty=inst.dirty)
+                fu.end = fu.start + _int(rng, *fa.duration)
                 heapq.heappush(pending, (fu.start, seq, fu))
                 seq += 1
     return placed
@@ -474,7 +476,7 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
 
 def _step_time(inst: Instance, s: Step, rng: random.Random) -> int:
     t = inst.end - s.offset if s.from_end else inst.start + s.offset
-    t += rng.randint(0, 2)
+    t += int(rng.random() * 3)
     return min(max(t, inst.start), inst.end)
 
 
@@ -498,9 +500,12 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
     def bind(token: str) -> int:
         if token not in binding:
             cands, weights = person.obj_prefs[token]
-            free = [(c, w) for c, w in zip(cands, weights) if state[rules.replace.get(c, c)] == home.home_of[rules.replace.get(c, c)]]
-            if free and len(free) < len(cands):
-                cands, weights = [c for c, _ in free], [w for _, w in free]
+            if len(cands) > 1:
+                # prefer an object that is in its place (the clean mug, not the one in the sink)
+                free = [(c, w) for c, w in zip(cands, weights)
+                        if state[rules.replace.get(c, c)] == home.home_of[rules.replace.get(c, c)]]
+                if free and len(free) < len(cands):
+                    cands, weights = [c for c, _ in free], [w for _, w in free]
             obj = _weighted(rng, cands, weights)
             binding[token] = rules.replace.get(obj, obj)
         return binding[token]
@@ -530,8 +535,8 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
 
 
 def _destination(home: Home, person: Person, alts: tuple[str, ...], obj: int, bind, rng: random.Random) -> int | None:
-    cands, weights = person.dest_prefs["|".join(alts)]
-    pick = cands[rng.choices(range(len(cands)), weights)[0]] if len(cands) > 1 else cands[0]
+    cands, weights = person.dest_prefs[alts]
+    pick = rng.choices(cands, weights)[0] if len(cands) > 1 else cands[0]
     if isinstance(pick, str):
         target = bind(pick[1:])
         return target if target != obj else None
@@ -539,7 +544,7 @@ def _destination(home: Home, person: Person, alts: tuple[str, ...], obj: int, bi
 
 
 def one_off_moves(lib: Library, home: Home, rng: random.Random, moves: list[tuple[int, int, int, int]],
-                  routine_objects: list[int]) -> None:
+                  routine_objects: list[int], rules: "DayRules | None" = None) -> None:
     """Occasional moves outside any activity (a book left on the stairs), of objects the routine uses."""
     spec = lib.one_off
     if spec.rate <= 0:
@@ -555,10 +560,13 @@ def one_off_moves(lib: Library, home: Home, rng: random.Random, moves: list[tupl
     for _ in range(count):
         obj = rng.choice(objects)
         dst = rng.choice(surfaces)
-        t = rng.randint(spec.earliest, spec.latest)
+        t = _int(rng, spec.earliest, spec.latest)
         moves.append((t, len(moves), obj, dst))
         if rng.random() < spec.put_back:
-            moves.append((t + rng.randint(10, 180), len(moves), obj, home.home_of[obj]))
+            back = home.home_of[obj]
+            if rules is not None:
+                back = rules.redirect.get((obj, back), back)
+            moves.append((t + _int(rng, 10, 180), len(moves), obj, back))
 
 
 def tick_events(home: Home, moves: list[tuple[int, int, int, int]]) -> list[dict]:
@@ -662,8 +670,12 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         estimate = ps[0].expected_moves
         if estimate <= 0:
             break
-        person.volume_ratio = max(0.5, min(1.5, person.volume_ratio * realised / estimate))
+        new_ratio = max(0.5, min(1.5, person.volume_ratio * realised / estimate))
+        settled = abs(new_ratio - person.volume_ratio) < 0.05 * person.volume_ratio
+        person.volume_ratio = new_ratio
         select_fillers(lib, person, max_objects)
+        if settled:
+            break
 
 
 def generate_household(lib: Library, seed: int, index: int, days: int, scenarios: Sequence[Any] = (),
@@ -703,7 +715,7 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
             state = dict(home.home_of)
             for inst in instances:
                 run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves)
-            one_off_moves(lib, home, rng, moves, routine_objects)
+            one_off_moves(lib, home, rng, moves, [rules.replace.get(o, o) for o in routine_objects], rules)
             for inst in sorted(instances, key=lambda x: (x.person, x.start)):
                 schedule.append({"name": inst.activity, "start": inst.start, "end": inst.end})
                 if inst.activity not in labels_seen:
