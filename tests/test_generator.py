@@ -192,3 +192,61 @@ def test_data_stats_rows_and_closed_loop(tmp_path, capsys):
         assert 0 < r["first_move_share"] < 1 and r["moves_per_day_mean"] > 20
         assert r["oracle_net_saved_pct"] > r["markov_net_saved_pct"] - 5  # the ceiling is a ceiling
         assert r["oracle_rejected"] == 0 and r["oracle_unresolved"] == 0
+
+
+# ------------------------------------------------------------------------------------------------
+# use everywhere: the embedded default, reproduce --generated, sweeps on Ray
+
+
+def test_embedded_default_when_no_data(monkeypatch, tmp_path, capsys):
+    monkeypatch.delenv("INITIATIVE_DATA", raising=False)
+    monkeypatch.setenv("INITIATIVE_CACHE", str(tmp_path / "cache"))
+    from initiative.data import paths
+
+    monkeypatch.setattr(paths, "EMBEDDED_DAYS", 8)  # the shipped default has 75 days; 8 keep this test fast
+    assert main(["run", "--robot", "oracle", "--quiet", "--out", str(tmp_path / "r")]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.count("no HOMER+ data found; using the generated household g0000") == 1
+    assert "g0000" in captured.out
+    # explicit HOMER+ keys get a hint instead of a bare "unknown household"
+    assert main(["run", "--robot", "oracle", "--households", "A", "--quiet", "--out", str(tmp_path / "r")]) == 2
+    assert "initiative data fetch" in capsys.readouterr().err
+    # the strict library call still says what to do
+    with pytest.raises(DataError, match="initiative data fetch"):
+        paths.resolve_data_root(None)
+
+
+def test_reproduce_generated_tables_and_figure(tmp_path):
+    from initiative.experiments.generated import reproduce_generated
+
+    names = {"oracle": "Oracle", "markov": "time-of-day Markov", "nothing": "do nothing"}
+    g = reproduce_generated(list(names), names, 2, 14, tmp_path, jobs=1, progress=False, log=lambda _m: None)
+    md = (tmp_path / "generated.md").read_text()
+    assert "**Generalisation**" in md and "**Routine shift**" in md and (tmp_path / "figures" / "routine_shift.png").exists()
+    gen = g["generalisation"]
+    assert gen["oracle"]["net_saved_pct"]["mean"] > gen["markov"]["net_saved_pct"]["mean"] > 0
+    assert gen["nothing"]["net_saved_pct"]["mean"] == 0
+    assert g["shift_day"] == 7 and set(g["shift"]) == set(names)
+    # resumable: a rerun reuses the generated sets and the finished cells
+    again = reproduce_generated(list(names), names, 2, 14, tmp_path, jobs=1, progress=False, log=lambda _m: None)
+    assert again["generalisation"] == gen
+
+
+@pytest.mark.ray
+def test_sweep_over_generated_households_on_local_ray(tmp_path):
+    ray = pytest.importorskip("ray", reason="the ray extra is not installed (pip install 'initiative[ray]')")
+    import os
+
+    from initiative.experiments.sweep import SweepConfig, run_cells
+
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+    keys = generate(tmp_path / "data", households=2, days=8, seed=11)
+    cells = SweepConfig(robots=["oracle", "markov"], households=keys).cells(str(tmp_path / "data"))
+    try:
+        records = run_cells(cells, tmp_path / "ray", jobs=2, backend="ray", progress=False)
+    finally:
+        ray.shutdown()
+    assert len(records) == 4
+    local = run_cells(cells, tmp_path / "local", progress=False)
+    for cid in records:
+        assert records[cid]["result"]["counts"] == local[cid]["result"]["counts"]

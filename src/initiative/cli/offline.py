@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "move once against the person's next move of that object. Writes results.json.",
     )
     p.add_argument("--robot", required=True, help="robot name (e.g. slatepro, streak, markov, fremen) or module:factory")
-    p.add_argument("--households", default="A,B,C", help="comma-separated household keys (default A,B,C)")
+    p.add_argument("--households", help="comma-separated household keys, e.g. A,B,C or g0000,g0001 "
+                   "(default: every household of the data: A,B,C for HOMER+)")
     add_data_option(p)
     p.add_argument("--out", metavar="DIR", help="output directory for results.json (default runs/offline-ROBOT)")
     p.add_argument("--robot-opt", action="append", metavar="KEY=VALUE", help="robot option, repeatable")

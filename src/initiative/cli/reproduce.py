@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--households", help="comma-separated households (default A,B,C; --quick: A)")
     p.add_argument("--days", type=int, help="only the first N days of each household")
     p.add_argument("--timeline-day", type=int, help="day index drawn in the timeline figure (default 65 = test/000)")
+    p.add_argument("--generated", type=int, default=0, metavar="N",
+                   help="also run every method on N generated households (held-out seeds) and around a routine shift")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_data_option(p)
     add_llm_options(p)
@@ -34,10 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.generated < 0:
+        from ..errors import UsageError
+
+        raise UsageError(f"--generated must be >= 0, got {args.generated}")
     opts = ReproduceOptions(out=Path(args.out), data=args.data, quick=args.quick, jobs=args.jobs,
                             backend=args.backend, ray_address=args.ray_address, households=args.households,
                             days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
-                            llm=llm_settings(args))
+                            llm=llm_settings(args), generated=args.generated)
     rep = reproduce(opts)
     print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
     return 0

@@ -18,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--robot", default="oracle", help="robot name (see `initiative list`) or module:factory (default oracle)")
     p.add_argument("--user", default="scripted", help="user model (see `initiative list`; default scripted)")
-    p.add_argument("--households", default="A,B,C", help="comma-separated household keys (default A,B,C)")
+    p.add_argument("--households", help="comma-separated household keys, e.g. A,B,C or g0000,g0001 "
+                   "(default: every household of the data: A,B,C for HOMER+)")
     add_data_option(p)
     p.add_argument("--out", metavar="DIR", help="output directory for results.json (default runs/ROBOT-USER)")
     p.add_argument("--robot-opt", action="append", metavar="KEY=VALUE", help="robot option, repeatable (e.g. c_thresh=0.2)")

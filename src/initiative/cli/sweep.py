@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     cfg = SweepConfig.from_file(args.config)
     cfg.llm = {**llm_settings(args), **cfg.llm}
-    root = resolve_data_root(args.data).resolve()
+    root = resolve_data_root(args.data, allow_embedded=True).resolve()
     out = Path(args.out or f"sweeps/{cfg.name}")
     cells = cfg.cells(str(root))
     t0 = time.perf_counter()

@@ -1,4 +1,10 @@
-"""Where the data is: ``--data``, then ``$INITIATIVE_DATA``, then the user cache that ``data fetch`` fills."""
+"""Where the data is: ``--data``, then ``$INITIATIVE_DATA``, then the user cache that ``data fetch`` fills.
+
+Commands that run experiments (``run``, ``sweep``, ``reproduce``, ``evaluate-offline``) pass
+``allow_embedded=True``: with no HOMER+ anywhere they fall back to the *embedded default*, one generated
+household created deterministically in the user cache on first use (and say so in one line), so a fresh
+install runs without a download. Library callers get the strict behaviour unless they ask.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +18,13 @@ from .model import Household
 
 ENV_DATA = "INITIATIVE_DATA"
 ENV_CACHE = "INITIATIVE_CACHE"
+# The embedded default: household g0000 of seed 0, 75 days (HOMER+'s length). Bump the version when the
+# generator's output changes, so an old cache is not taken for the new default.
+EMBEDDED_SEED = 0
+EMBEDDED_HOUSEHOLDS = 1
+EMBEDDED_DAYS = 75
+EMBEDDED_VERSION = 1
+_announced: set[str] = set()
 
 
 def cache_dir() -> Path:
@@ -26,6 +39,33 @@ def default_data_dir() -> Path:
     return cache_dir() / "homer_plus"
 
 
+def embedded_data_dir() -> Path:
+    return cache_dir() / "generated" / f"default-v{EMBEDDED_VERSION}"
+
+
+def embedded_data_root(announce: bool = True) -> Path:
+    """The embedded default data root, generated on first use (about a second)."""
+    import sys
+
+    root = embedded_data_dir()
+    if not household_dirs(root):
+        from .generator import generate
+
+        tmp = root.parent / f".{root.name}.tmp{os.getpid()}"
+        generate(tmp, households=EMBEDDED_HOUSEHOLDS, days=EMBEDDED_DAYS, seed=EMBEDDED_SEED)
+        try:
+            os.replace(tmp, root)
+        except OSError:  # another process made it first: use theirs
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)
+    if announce and str(root) not in _announced:
+        _announced.add(str(root))
+        print(f"initiative: no HOMER+ data found; using the generated household g0000 (seed {EMBEDDED_SEED}, "
+              f"{EMBEDDED_DAYS} days) in {root} (`initiative data fetch` gets HOMER+)", file=sys.stderr)
+    return root
+
+
 def _as_root(path: Path) -> Path | None:
     """Accept the compact root itself, its parent (holding ``homer_plus/``), or one household directory."""
     for cand in (path, path / "homer_plus"):
@@ -36,8 +76,11 @@ def _as_root(path: Path) -> Path | None:
     return None
 
 
-def resolve_data_root(cli_value: str | os.PathLike | None = None) -> Path:
-    """The compact data root to use, or a :class:`DataError` that tells the user what to do."""
+def resolve_data_root(cli_value: str | os.PathLike | None = None, allow_embedded: bool = False) -> Path:
+    """The compact data root to use, or a :class:`DataError` that tells the user what to do.
+
+    With ``allow_embedded`` and nothing configured or cached, the embedded generated default instead.
+    """
     tried = []
     if cli_value:
         p = Path(cli_value).expanduser()
@@ -58,6 +101,8 @@ def resolve_data_root(cli_value: str | os.PathLike | None = None) -> Path:
     if root is not None:
         return root
     tried.append(str(cached))
+    if allow_embedded:
+        return embedded_data_root()
     raise DataError(
         "data",
         None,
@@ -77,7 +122,11 @@ def parse_households(spec: str | Sequence[str] | None, root: Path) -> list[str]:
         kk = k[len("household"):] if k.lower().startswith("household") else k
         match = [a for a in available if a.lower() == kk.lower()]
         if not match:
-            raise DataError(root, "households", f"unknown household {k!r} (available: {', '.join(available) or 'none'})")
+            hint = ""
+            if Path(root).resolve() == embedded_data_dir().resolve():
+                hint = "; this is the generated default because no HOMER+ data was found: `initiative data fetch` gets it"
+            raise DataError(root, "households",
+                            f"unknown household {k!r} (available: {', '.join(available) or 'none'}){hint}")
         norm.append(match[0])
     return norm
 

@@ -373,7 +373,7 @@ def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = Non
         raise UsageError("--horizon must be >= 1")
     if days is not None and days < 2:
         raise UsageError("offline evaluation needs at least 2 days (--days)")
-    root = resolve_data_root(spec.data).resolve()
+    root = resolve_data_root(spec.data, allow_embedded=True).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
     if days is not None:

@@ -46,6 +46,7 @@ class ReproduceOptions:
     days: int | None = None  # default all (quick: 20)
     timeline_day: int | None = None  # default: the first test day (quick: the last day)
     progress: bool = True
+    generated: int = 0  # N > 0: also every method on N generated households and around a routine shift
 
 
 def _fmt(mean: float, std: float, pct: bool) -> str:
@@ -134,8 +135,8 @@ def _order(cells: list[dict]) -> list[dict]:
 
 def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dict:
     t0 = time.perf_counter()
-    root = resolve_data_root(opts.data).resolve()
-    keys = parse_households(opts.households or ("A" if opts.quick else "A,B,C"), root)
+    root = resolve_data_root(opts.data, allow_embedded=True).resolve()
+    keys = parse_households(opts.households or _default_households(root, opts.quick), root)
     if opts.quick and opts.days is None:
         opts.days = 20
     households = load_households(keys, root)
@@ -167,8 +168,34 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     report["wall_seconds_closed_loop"] = wall_cells
     report["worker_seconds"] = _worker_seconds(by_exp, records)
     report["jobs"] = jobs
+    if opts.generated:
+        _add_generated(report, plan, opts, out, jobs, log)
     _write_report(report, out)
     return report
+
+
+# ------------------------------------------------------------------------------------------------
+# generated households (`--generated N`; see experiments/generated.py)
+
+
+def _default_households(root: Path, quick: bool) -> str | None:
+    """A,B,C (quick: A) on HOMER+; every household (quick: the first) of any other data, e.g. the embedded one."""
+    from ..data.compact import household_dirs
+
+    have = list(household_dirs(root))
+    if all(k in have for k in ("A", "B", "C")):
+        return "A" if quick else "A,B,C"
+    return have[0] if quick and have else None
+
+
+def _add_generated(report: dict, plan: "Plan", opts: ReproduceOptions, out: Path, jobs: int, log) -> None:
+    from .generated import reproduce_generated
+
+    names = {m: METHOD_NAMES.get(m, m) for m in TABLE2_METHODS}
+    g = reproduce_generated([m for m in plan.robots], names, opts.generated, opts.days, out, jobs,
+                            backend=opts.backend, ray_address=opts.ray_address, progress=opts.progress, log=log)
+    report["markdown"] = list(report["markdown"]) + [""] + g.pop("markdown")
+    report["generated"] = g
 
 
 def _share_default_cthresh(plan: Plan, rows: dict[str, list[dict]]) -> None:

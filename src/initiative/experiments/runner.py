@@ -149,7 +149,7 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     robot_factory(spec.robot)  # fail on a bad name before loading anything
     if spec.user not in USERS:
         make_user(spec.user)  # raises the unknown-user error
-    root = resolve_data_root(spec.data).resolve()
+    root = resolve_data_root(spec.data, allow_embedded=True).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
     llm = make_llm_client(spec.llm)

@@ -1,0 +1,171 @@
+"""``initiative reproduce --generated N``: every method on N generated households, and around a routine shift.
+
+Two experiments beside the paper's, on households from the routine generator with *held-out* seeds
+(9000 and up: nobody tunes a default on them):
+
+- **generalisation**: every Table II method against the scripted user on N generated households (homes of
+  60-120 nodes, 30-50 objects, other people's routines), so a method tuned on HOMER+'s one home shows
+  whether it carries over;
+- **routine shift**: M = min(N, 5) households whose activities all start two hours later from day K (the
+  ``shift`` scenario); net saved per day around the change, as a table (before / just after / later) and a
+  figure. This is the continual-learning situation of the paper's Theorem 1.
+
+Each experiment keeps its own cell pool (``OUT/generated/<name>/cells``): cell ids do not include the data
+path, and generated households of two sets share keys (g0000, ...).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+from typing import Any, Callable
+
+from ..metrics import HEADLINE, aggregate, figures
+from .sweep import SweepConfig, group_results, run_cells
+from .tables import markdown_table
+
+GENERALISATION_SEED = 9000  # held-out seeds: 9000-9999
+SHIFT_SEED = 9500
+SHIFT_MINUTES = 120
+SHIFT_HOUSEHOLDS = 5
+
+
+def _ensure(root: Path, n: int, days: int, seed: int, scenarios: list[str], log) -> list[str]:
+    """Generate the set once; a rerun with the same settings reuses it (resumable like the cells)."""
+    from ..data.generator import GENERATED_INDEX, generate, load_library
+
+    index = root / GENERATED_INDEX
+    want = {"seed": seed, "households": n, "days": days, "scenarios": scenarios,
+            "library_sha256": load_library().sha256}
+    if index.exists():
+        have = json.loads(index.read_text())
+        if all(have.get(k) == v for k, v in want.items()):
+            return list(have["keys"])
+    log(f"generating {n} households x {days} days (seed {seed}{', ' + ', '.join(scenarios) if scenarios else ''})")
+    return generate(root, households=n, days=days, seed=seed, scenarios=scenarios)
+
+
+def _method_table(rows: list[dict], names: dict[str, str]) -> str:
+    order = {m: i for i, m in enumerate(names)}
+    body = []
+    for r in sorted(rows, key=lambda r: order.get(r["robot"], 99)):
+        s = r["summary"]
+        body.append([names.get(r["robot"], r["robot"]), f"{s['net_saved_pct']['mean']:.1f} ± {s['net_saved_pct']['std']:.1f}",
+                     f"{s['perturbed_pct']['mean']:.1f} ± {s['perturbed_pct']['std']:.1f}",
+                     f"{s['f1']['mean']:.3f} ± {s['f1']['std']:.3f}", str(len(r["households"]))])
+    return markdown_table(["Method", "Net Saved (%) ↑", "Perturbed (%) ↓", "F1 ↑", "households"], body)
+
+
+def _window(row: dict, lo: int, hi: int) -> dict:
+    """Mean ± std across households of the figures pooled over evaluated days lo <= day < hi."""
+    per = {}
+    for hk, h in row["households"].items():
+        days = [d for d in h["days"] if d["evaluated"] and lo <= d["day"] < hi]
+        if not days:
+            continue
+        counts = {k: sum(d["counts"][k] for d in days) for k in days[0]["counts"]}
+        per[hk] = figures(counts)
+    return aggregate(per) if per else {k: {"mean": float("nan"), "std": float("nan")} for k in HEADLINE}
+
+
+def _per_day(row: dict) -> dict[int, float]:
+    """Net saved % per day, pooled across households (sum of counts, so small days weigh less)."""
+    acc: dict[int, dict[str, int]] = {}
+    for h in row["households"].values():
+        for d in h["days"]:
+            if d["evaluated"]:
+                c = acc.setdefault(d["day"], {k: 0 for k in d["counts"]})
+                for k, v in d["counts"].items():
+                    c[k] += v
+    return {day: figures(c)["net_saved_pct"] for day, c in sorted(acc.items()) if c["baseline"]}
+
+
+def _shift_figure(rows: list[dict], names: dict[str, str], k: int, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    order = {m: i for i, m in enumerate(names)}
+    for r in sorted(rows, key=lambda r: order.get(r["robot"], 99)):
+        if r["robot"] == "nothing":
+            continue
+        series = _per_day(r)
+        xs = [d - k for d in series if d >= k - 20]
+        ys = [series[d] for d in series if d >= k - 20]
+        ax.plot(xs, ys, label=names.get(r["robot"], r["robot"]), lw=1.4)
+    ax.axvline(0, color="k", ls="--", lw=1)
+    ax.set_xlabel(f"days since the routine shift (+{SHIFT_MINUTES} min, day {k})")
+    ax.set_ylabel("net saved (%) per day")
+    ax.set_title("Net saved around a routine shift (generated households, scripted user)")
+    ax.legend(fontsize=8, ncol=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: int | None, out: Path, jobs: int,
+                        backend: str = "loky", ray_address: str | None = None, progress: bool = True,
+                        log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run both experiments; write ``OUT/generated.md`` and the figure; return the figures for results.json."""
+    n_days = days or 75
+    base = out / "generated"
+    gen_root = base / "generalisation" / "data"
+    keys = _ensure(gen_root, n, n_days, GENERALISATION_SEED, [], log)
+    gcfg = SweepConfig(name="generalisation", robots=list(robots), users=["scripted"], households=keys, days=days)
+    cells = gcfg.cells(str(gen_root.resolve()))
+    log(f"generalisation: {len(cells)} cells ({len(robots)} methods x {len(keys)} generated households)")
+    recs = run_cells(cells, base / "generalisation", jobs=jobs, backend=backend, ray_address=ray_address,
+                     progress=progress)
+    grows = group_results(recs[c["id"]] for c in cells if c["id"] in recs)
+
+    m = min(n, SHIFT_HOUSEHOLDS)
+    k = max(10, (2 * n_days) // 3) if n_days >= 20 else n_days // 2
+    shift_root = base / "shift" / "data"
+    skeys = _ensure(shift_root, m, n_days, SHIFT_SEED, [f"shift:day={k},minutes={SHIFT_MINUTES}"], log)
+    scfg = SweepConfig(name="shift", robots=list(robots), users=["scripted"], households=skeys, days=days)
+    scells = scfg.cells(str(shift_root.resolve()))
+    log(f"routine shift: {len(scells)} cells ({len(robots)} methods x {m} households, shift at day {k})")
+    srecs = run_cells(scells, base / "shift", jobs=jobs, backend=backend, ray_address=ray_address, progress=progress)
+    srows = group_results(srecs[c["id"]] for c in scells if c["id"] in srecs)
+
+    windows = [("before (10 days)", k - 10, k), ("days 0-4 after", k, k + 5), ("days 5-14 after", k + 5, k + 15),
+               (f"day 15 to the end", k + 15, n_days)]
+    order = {mm: i for i, mm in enumerate(names)}
+    body = []
+    shift_json = {}
+    for r in sorted(srows, key=lambda r: order.get(r["robot"], 99)):
+        cells_ = []
+        shift_json[r["robot"]] = {}
+        for label, lo, hi in windows:
+            s = _window(r, lo, hi)["net_saved_pct"]
+            shift_json[r["robot"]][label] = s
+            cells_.append("–" if s["mean"] != s["mean"] else f"{s['mean']:.1f} ± {s['std']:.1f}")
+        body.append([names.get(r["robot"], r["robot"]), *cells_])
+    fig_path = out / "figures" / "routine_shift.png"
+    _shift_figure(srows, names, k, fig_path)
+
+    from ..data.stats import household_stats
+    from ..data.paths import load_households
+
+    stats = [household_stats(h) for h in load_households(keys, gen_root)]
+    mpd = [s["moves_per_day_mean"] for s in stats]
+    md = [
+        "## Generated households (held-out seeds)", "",
+        f"Households from `initiative data generate` with seed {GENERALISATION_SEED} (seeds 9000-9999 are held out: "
+        f"no default was tuned on them): {len(keys)} homes of {min(s['nodes'] for s in stats)}-"
+        f"{max(s['nodes'] for s in stats)} nodes and {min(s['movable'] for s in stats)}-"
+        f"{max(s['movable'] for s in stats)} movable objects, {n_days} days each, "
+        f"{min(mpd):.0f}-{max(mpd):.0f} moves per day. Scripted user, mean ± std across households.", "",
+        "**Generalisation** (every method, scripted user):", "", _method_table(grows, names), "",
+        f"**Routine shift** ({m} households, seed {SHIFT_SEED}: from day {k} every activity starts {SHIFT_MINUTES} "
+        "minutes later). Net saved (%) pooled over each window, mean ± std across households:", "",
+        markdown_table(["Method", *[w[0] for w in windows]], body), "",
+        f"![net saved per day around the shift](figures/{fig_path.name})", ""]
+    (out / "generated.md").write_text("\n".join(md) + "\n")
+    return {"generalisation": {r["robot"]: r["summary"] for r in grows}, "shift": shift_json, "shift_day": k,
+            "households": keys, "shift_households": skeys, "markdown": md}
