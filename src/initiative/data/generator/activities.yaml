@@ -22,7 +22,8 @@
 #                   names the same object); `to` a furniture or room class (alternatives allowed),
 #                   `home` (where the object is kept) or "@TOKEN" (into the object bound to TOKEN,
 #                   which must be a container). {at, dishes: DEST} moves every dish the parent meal
-#                   left out (in a follow-up). `then:` follow-ups [{activity, delay: [min, max], prob}].
+#                   left out (in a follow-up); {at, leftovers: DEST} every object the parent moved and
+#                   left out of its place (a tidy-up). `then:` follow-ups [{activity, delay: [min, max], prob}].
 #                   `follow_up: true` marks an activity that only runs after another.
 # person            how a household's person picks activities: `always`, then `choose` groups
 #                   ({from: [...], n: k or [min, max][, weights]}); `filler` activities are added or removed
@@ -62,15 +63,15 @@ home:
 objects:
   # tableware and cookware (dishes go to the sink after a meal, then back home)
   bowl:           {home: [cupboard, kitchen_cabinet], dish: true, container: true, copies: [1, 2]}
-  plate:          {home: [cupboard, kitchen_cabinet], dish: true, copies: [1, 2]}
+  plate:          {home: [cupboard, kitchen_cabinet], dish: true, copies: [2, 3]}
   mug:            {home: [cupboard, kitchen_cabinet], dish: true, copies: [1, 2]}
   cup:            {home: [cupboard, kitchen_cabinet], dish: true}
   coffee_cup:     {home: [cupboard, kitchen_cabinet], dish: true}
   drinking_glass: {home: [cupboard, kitchen_cabinet], dish: true}
   wine_glass:     {home: [cupboard, sideboard], dish: true}
-  spoon:          {home: [cupboard, kitchen_cabinet], dish: true}
-  fork:           {home: [cupboard, kitchen_cabinet], dish: true}
-  knife:          {home: [kitchen_cabinet, cupboard], dish: true}
+  spoon:          {home: [cupboard, kitchen_cabinet], dish: true, copies: [1, 2]}
+  fork:           {home: [cupboard, kitchen_cabinet], dish: true, copies: [1, 2]}
+  knife:          {home: [kitchen_cabinet, cupboard], dish: true, copies: [1, 2]}
   cookingpot:     {home: [kitchen_cabinet, cupboard], dish: true, container: true}
   fryingpan:      {home: [kitchen_cabinet, cupboard], dish: true}
   cutting_board:  {home: [kitchen_counter], container: true}
@@ -451,11 +452,16 @@ activities:
       - {at: 0, obj: clothes_jacket, to: outside}
       - {at: 0, obj: keys, to: outside}
       - {at: 0, obj: backpack, to: outside}
-      - {at: end, obj: clothes_jacket, to: home|chair|sofa}
-      - {at: end, obj: keys, to: home|kitchen_counter}
+      - {at: end, obj: clothes_jacket, to: chair|sofa|home}
+      - {at: end, obj: keys, to: kitchen_counter|table|home}
       - {at: end, obj: mail, to: kitchen_counter|table|side_table, prob: 0.4}
       - {at: end, obj: groceries, to: kitchen_counter, prob: 0.25}
-    then: [{activity: unpacking, delay: [0, 10], prob: 0.95}]
+    then: [{activity: unpacking, delay: [0, 10], prob: 0.95}, {activity: tidy_up, delay: [60, 200], prob: 0.5}]
+  tidy_up:
+    follow_up: true
+    duration: [5, 15]
+    steps:
+      - {at: 0, leftovers: home}
   packing_lunch:
     start: "07:50"
     sd: 10
@@ -647,7 +653,7 @@ person:
   filler: [reading, listening_to_music, playing_music, socializing, snack, afternoon_coffee, taking_medication,
            cleaning, laundry, take_out_trash, watering_plants, feeding_pet, knitting, puzzles, exercise,
            evening_drink, shaving, afternoon_work]
-  moves_per_day: [54, 65]
+  moves_per_day: [55, 64]
   # household-level variation: a shift of the whole day, per-activity offsets, how loosely times are kept,
   # how strongly the person prefers one alternative (Dirichlet concentration; small = strong habits), and how
   # firmly optional activities become habits
@@ -657,11 +663,11 @@ person:
   preference_concentration: 0.3
   max_variants: 2          # a person plays at most this many variants of an activity part (their own habits)
   habit_strength: 0.8      # 0: every day drawn from the library's odds; 1: firm personal habits
-  distractors: [4, 12]      # movable objects nobody moves in the routine (a home has more than it uses)
+  distractors: [3, 8]       # movable objects nobody moves in the routine (a home has more than it uses)
   max_movable: 50
 
 one_off:
-  rate: 2.0                # per day
+  rate: 3.0                # per day
   put_back: 0.5
   earliest: "07:00"
   latest: "22:00"

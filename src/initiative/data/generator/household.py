@@ -410,7 +410,9 @@ class Instance:
     activity: str
     person: int
     parent_dirty: list[int] | None = None
-    dirty: list[int] = field(default_factory=list)
+    dirty: list[int] = field(default_factory=list)  # dishes a meal left out (for the washing up)
+    parent_moved: list[int] | None = None
+    moved: list[int] = field(default_factory=list)  # every object it moved (for a tidy-up follow-up)
 
 
 @dataclass
@@ -467,7 +469,8 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
         for fi, f in enumerate(act.then):
             if rng.random() < person.follow_prob[(act.name, fi)]:
                 fa = lib.activities[f.activity]
-                fu = Instance(inst.end + _int(rng, *f.delay), 0, f.activity, pid, parent_dirty=inst.dirty)
+                fu = Instance(inst.end + _int(rng, *f.delay), 0, f.activity, pid, parent_dirty=inst.dirty,
+                              parent_moved=inst.moved)
                 fu.end = fu.start + _int(rng, *fa.duration)
                 heapq.heappush(pending, (fu.start, seq, fu))
                 seq += 1
@@ -481,7 +484,7 @@ def _step_time(inst: Instance, s: Step, rng: random.Random) -> int:
 
 
 def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state: dict[int, int], rules: DayRules,
-                 rng: random.Random, moves: list[tuple[int, int, int, int]]) -> None:
+                 rng: random.Random, moves: list[tuple[int, int, int, int]], used: set[int] | None = None) -> None:
     """Play one activity's script against the running arrangement, appending (t, seq, obj, dst) moves."""
     act = lib.activities[inst.activity]
     chosen: list[tuple[int, int, Step]] = []
@@ -507,13 +510,18 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
                 if free and len(free) < len(cands):
                     cands, weights = [c for c, _ in free], [w for _, w in free]
             obj = _weighted(rng, cands, weights)
+            if used is not None and obj in used:
+                # identical copies rotate: the plate used at breakfast is washed, the next one off the stack is taken
+                fresh = [c for c in cands if c != obj and c not in used and home.cls_of[c] == home.cls_of[obj]]
+                if fresh:
+                    obj = fresh[0]
             binding[token] = rules.replace.get(obj, obj)
         return binding[token]
 
     meal = bool(act.then)
     for t, _, s in chosen:
         if s.dishes:
-            for obj in list(dict.fromkeys(inst.parent_dirty or ())):
+            for obj in list(dict.fromkeys((inst.parent_moved if s.leftovers else inst.parent_dirty) or ())):
                 dst = _destination(home, person, s.to, obj, bind, rng)
                 dst = rules.redirect.get((obj, dst), dst) if dst is not None else None
                 if dst is not None and state[obj] != dst and state[obj] != home.home_of[obj]:
@@ -530,6 +538,9 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
             continue
         moves.append((t, len(moves), obj, dst))
         state[obj] = dst
+        inst.moved.append(obj)
+        if used is not None:
+            used.add(obj)
         if meal and lib.objects[home.cls_of[obj]].dish and dst != home.home_of[obj]:
             inst.dirty.append(obj)
 
@@ -661,9 +672,10 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         for d in range(PROBE_DAYS):
             moves: list[tuple[int, int, int, int]] = []
             state = dict(h.home_of)
+            used: set[int] = set()
             instances = plan_day(lib, ps[0], 0, d % 7 >= 5, DayRules(), prng)
             for inst in instances:
-                run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves)
+                run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves, used)
             one_off_moves(lib, h, prng, moves, routine)
             total += len(tick_events(h, moves))
         realised = total / PROBE_DAYS
@@ -713,8 +725,9 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
                 instances += plan_day(lib, p, pid, weekend, rules, rng)
             instances.sort(key=lambda x: (x.start, x.person))
             state = dict(home.home_of)
+            used: set[int] = set()
             for inst in instances:
-                run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves)
+                run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves, used)
             one_off_moves(lib, home, rng, moves, [rules.replace.get(o, o) for o in routine_objects], rules)
             for inst in sorted(instances, key=lambda x: (x.person, x.start)):
                 schedule.append({"name": inst.activity, "start": inst.start, "end": inst.end})

@@ -52,6 +52,7 @@ class Step:
     to: tuple[str, ...]  # destination alternatives: classes, "home", "@TOKEN"
     prob: float
     dishes: bool
+    leftovers: bool = False  # {at, leftovers: DEST}: everything the parent activity left out of its place
 
 
 @dataclass(frozen=True, slots=True)
@@ -385,8 +386,8 @@ def _step(r: _Reader, s: Any, w: str, objects: Mapping[str, ObjectSpec], places:
     if not isinstance(s, dict):
         raise r.fail(w, "expected a mapping {at, obj, to}")
     for k in s:
-        if k not in ("at", "obj", "to", "prob", "dishes"):
-            raise r.fail(f"{w}.{k}", "unknown key (known: at, obj, to, prob, dishes)")
+        if k not in ("at", "obj", "to", "prob", "dishes", "leftovers"):
+            raise r.fail(f"{w}.{k}", "unknown key (known: at, obj, to, prob, dishes, leftovers)")
     at = s.get("at", 0)
     if isinstance(at, int) and not isinstance(at, bool) and at >= 0:
         from_end, offset = False, at
@@ -396,14 +397,15 @@ def _step(r: _Reader, s: Any, w: str, objects: Mapping[str, ObjectSpec], places:
     else:
         raise r.fail(f"{w}.at", f"expected minutes >= 0, \"end\" or \"end-N\", got {at!r}")
     prob = r.prob(s, "prob", w)
-    if "dishes" in s:
-        if not follow_up:
-            raise r.fail(f"{w}.dishes", "only a follow_up activity (washing up) can move the dishes")
-        dest = r.get(s, "dishes", w, str)
-        for c in _classes(dest):
-            if c != "home" and c not in places:
-                raise r.fail(f"{w}.dishes", f"unknown destination {c!r}")
-        return Step(from_end, offset, None, tuple(_classes(dest)), prob, True)
+    for key in ("dishes", "leftovers"):
+        if key in s:
+            if not follow_up:
+                raise r.fail(f"{w}.{key}", f"only a follow_up activity can move the parent's {key}")
+            dest = r.get(s, key, w, str)
+            for c in _classes(dest):
+                if c != "home" and c not in places:
+                    raise r.fail(f"{w}.{key}", f"unknown destination {c!r}")
+            return Step(from_end, offset, None, tuple(_classes(dest)), prob, True, key == "leftovers")
     obj = r.get(s, "obj", w, str)
     for c in _classes(obj):
         if c not in objects:
