@@ -132,7 +132,7 @@ class ScenarioPlan:
                                          f"(it has {', '.join(sorted(home.places))})")
                     choices = [n for n in home.places[to] if n != old_place]
                 else:
-                    preferred = ("shelf", "sideboard", "bookshelf", "kitchen_cabinet", "cupboard", "kitchen_counter")
+                    preferred = ("shelf", "sideboard", "bookshelf", "kitchen_cabinet", "cupboard", "dresser")
                     choices = [n for c in preferred for n in home.places.get(c, []) if n != old_place]
                 if not choices:
                     raise UsageError(f"--scenario {s}: no other place to keep the object")
