@@ -68,7 +68,7 @@ def test_cli_generate_then_info(tmp_path, capsys):
 def test_malformed_library_names_file_and_entry(tmp_path):
     lib = load_library()
     original = Path(lib.path).read_text()
-    text = original.replace("{at: 0, obj: bowl, to: kitchen_counter}", "{at: 0, obj: bowll, to: kitchen_counter}", 1)
+    text = original.replace("{at: 0, obj: bowl, to: table}", "{at: 0, obj: bowll, to: table}", 1)
     assert text != original
     bad = tmp_path / "lib.yaml"
     bad.write_text(text)
@@ -252,3 +252,11 @@ def test_sweep_over_generated_households_on_local_ray(tmp_path):
     local = run_cells(cells, tmp_path / "local", progress=False)
     for cid in records:
         assert records[cid]["result"]["counts"] == local[cid]["result"]["counts"]
+
+
+def test_sweep_households_all_on_generated_data(tmp_path, capsys):
+    generate(tmp_path / "data", households=2, days=6, seed=12)
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("name: g\nrobots: [oracle]\nusers: [scripted]\nhouseholds: all\n")
+    assert main(["sweep", str(cfg), "--data", str(tmp_path / "data"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert "2/2 cells" in capsys.readouterr().out

@@ -7,7 +7,7 @@ import json
 import time
 from pathlib import Path
 
-from ..data.paths import resolve_data_root
+from ..data.paths import parse_households, resolve_data_root
 from ..experiments.sweep import SweepConfig, group_results, run_cells, write_summary
 from .common import add_data_option, add_llm_options, llm_settings
 
@@ -37,6 +37,8 @@ def main(args: argparse.Namespace) -> int:
     cfg = SweepConfig.from_file(args.config)
     cfg.llm = {**llm_settings(args), **cfg.llm}
     root = resolve_data_root(args.data, allow_embedded=True).resolve()
+    if cfg.households == ["all"]:  # every household of the data (e.g. 200 generated ones)
+        cfg.households = parse_households(None, root)
     out = Path(args.out or f"sweeps/{cfg.name}")
     cells = cfg.cells(str(root))
     t0 = time.perf_counter()

@@ -205,10 +205,9 @@ activities:
           - name: cereal
             weight: 3
             steps:
-              - {at: 0, obj: bowl, to: kitchen_counter}
-              - {at: 1, obj: food_cereal|food_oatmeal, to: kitchen_counter}
+              - {at: 0, obj: bowl, to: table}
+              - {at: 1, obj: food_cereal|food_oatmeal, to: table}
               - {at: 2, obj: milk, to: kitchen_counter}
-              - {at: 10, obj: bowl, to: table}
               - {at: 10, obj: spoon, to: "@bowl"}
               - {at: 21, obj: food_cereal|food_oatmeal, to: home}
               - {at: 12, obj: milk, to: table}
@@ -251,10 +250,9 @@ activities:
           - name: tea
             weight: 1
             steps:
-              - {at: 0, obj: mug|cup, to: kitchen_counter}
+              - {at: 0, obj: mug|cup, to: table}
               - {at: 0, obj: tea, to: kitchen_counter}
               - {at: 20, obj: tea, to: home}
-              - {at: 11, obj: mug|cup, to: table}
           - name: juice
             weight: 1
             steps:
@@ -291,11 +289,10 @@ activities:
       - name: salad
         weight: 1
         steps:
-          - {at: 0, obj: bowl, to: kitchen_counter}
+          - {at: 0, obj: bowl, to: table}
           - {at: 0, obj: food_vegetable, to: kitchen_counter}
           - {at: 1, obj: knife, to: kitchen_counter}
           - {at: 21, obj: food_vegetable, to: home}
-          - {at: 11, obj: bowl, to: table}
           - {at: 11, obj: fork, to: table}
           - {at: 12, obj: knife, to: sink}
       - name: leftovers
