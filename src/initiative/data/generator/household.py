@@ -32,6 +32,16 @@ def household_seed(seed: int, index: int) -> int:
     return int.from_bytes(digest[:8], "big")
 
 
+def sub_rng(seed: int, *keys: object) -> random.Random:
+    """A random stream for one named decision (the habits around one object token, say).
+
+    Keyed streams keep a household's furnishing and habits the same for what two variants of its repertoire
+    share, so the volume measured on probe days holds for the household that is finally written.
+    """
+    digest = hashlib.sha256(repr((seed, keys)).encode()).digest()
+    return random.Random(int.from_bytes(digest[:8], "big"))
+
+
 def household_key(index: int, total: int | None = None) -> str:
     width = max(4, len(str(max(0, (total or 1) - 1))))
     return f"g{index:0{width}d}"
@@ -134,6 +144,7 @@ class Person:
     filler_order: list[str] = field(default_factory=list)  # fillers in the order this person takes them up
     volume_ratio: float = 1.0  # realised / estimated moves per day, measured on probe days
     step_prob: dict[tuple[str, int, int, int], float] = field(default_factory=dict)  # (act, part, variant, step)
+    habit_seed: int = 0  # keys the streams of this person's object and place preferences
     follow_prob: dict[tuple[str, int], float] = field(default_factory=dict)  # (act, follow-up index)
 
 
@@ -249,7 +260,8 @@ def build_person(lib: Library, rng: random.Random, target_scale: float = 1.0) ->
         for fi, f in enumerate(act.then):
             follow_prob[(name, fi)] = habit_probability(f.prob, rng, ps.habit_strength)
     person = Person(repertoire=[], shift=shift, sd_scale=rng.uniform(*ps.time_sd_scale), occ_prob=occ_prob,
-                    variant_weights=weights, step_prob=step_prob, follow_prob=follow_prob)
+                    variant_weights=weights, step_prob=step_prob, follow_prob=follow_prob,
+                    habit_seed=rng.getrandbits(64))
     rep = list(ps.always)
     for options, lo, hi, weights in ps.choose:
         left = [(o, w) for o, w in zip(options, weights) if o not in rep]
@@ -318,13 +330,13 @@ def activity_closure(lib: Library, names: Sequence[str]) -> list[str]:
     return out
 
 
-def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], rng: random.Random,
-                    reserve: int = 0) -> None:
+def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], seed: int, reserve: int = 0) -> None:
     """Create the objects the routines need, then optional alternatives and copies, then distractors.
 
     Every object token gets one of its classes; the other alternatives (a cup beside the mug) and extra
     copies come while there is room under ``person.max_movable`` (less ``reserve`` for objects a scenario
-    adds later); distractors are objects nobody in the routine moves, as every real home has.
+    adds later); distractors are objects nobody in the routine moves, as every real home has. Each decision
+    has its own keyed stream (:func:`sub_rng`), so it does not depend on what else the repertoire holds.
     """
     cap = lib.person.max_movable - reserve
     required: list[str] = []
@@ -332,35 +344,43 @@ def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], rng: ra
     for pi, p in enumerate(persons):
         for token in person_tokens(lib, p)[0]:
             classes = token.split("|")
+            r = sub_rng(seed, "token", token)
             if any(c in required for c in classes):
                 first = next(c for c in classes if c in required)
             else:
-                first = rng.choice(classes)
+                first = r.choice(classes)
                 # the first person's routine is sized to fit; a second person's only where there is room
                 if pi > 0 and len(required) >= cap - lib.person.distractors[0]:
                     continue
                 required.append(first)
-            optional += [c for c in classes if c != first and c not in optional and rng.random() < 0.5]
+            optional += [c for c in classes if c != first and c not in optional and r.random() < 0.5]
+    made: dict[str, int] = {}
+
+    def add(cls: str) -> int | None:
+        made[cls] = made.get(cls, 0) + 1
+        return home.add_object(lib, cls, sub_rng(seed, "place", cls, made[cls]))
+
     for cls in required:
-        home.add_object(lib, cls, rng)
-    n_distractors = rng.randint(*lib.person.distractors)
+        add(cls)
+    dr = sub_rng(seed, "distractors")
+    n_distractors = dr.randint(*lib.person.distractors)
     extras = [c for c in optional if c not in required]
-    extras += [c for c in required for _ in range(rng.randint(*lib.objects[c].copies) - 1)]
-    rng.shuffle(extras)
+    extras += [c for c in required for _ in range(sub_rng(seed, "copies", c).randint(*lib.objects[c].copies) - 1)]
+    sub_rng(seed, "extras").shuffle(extras)
     for cls in extras:
         if len(home.home_of) >= cap - n_distractors:
             break
-        home.add_object(lib, cls, rng)
+        add(cls)
     unused = [c for c in lib.objects if c not in home.objects]
-    rng.shuffle(unused)
+    dr.shuffle(unused)
     for cls in unused:
         if n_distractors <= 0 or len(home.home_of) >= cap:
             break
-        if home.add_object(lib, cls, rng) is not None:
+        if add(cls) is not None:
             n_distractors -= 1
 
 
-def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random) -> None:
+def set_preferences(lib: Library, home: Home, person: Person) -> None:
     """Per-person habits: which of the alternatives (mug or cup, which table) is used how often.
 
     A destination candidate is a node id, ``HOME_SENTINEL`` (the object's own home) or an object token
@@ -370,7 +390,8 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
     objs, dests = person_tokens(lib, person)
     for token in objs:
         cands = [o for c in token.split("|") for o in home.objects.get(c, [])]
-        person.obj_prefs[token] = (cands, _dirichlet(rng, len(cands), conc) if cands else [])
+        person.obj_prefs[token] = (cands, _dirichlet(sub_rng(person.habit_seed, "obj", token), len(cands), conc)
+                                   if cands else [])
     for token in dests:
         cands: list = []
         for c in token:
@@ -381,7 +402,8 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
                     cands.append(c)
             else:
                 cands += home.places.get(c, [])
-        person.dest_prefs[token] = (cands, _dirichlet(rng, len(cands), conc) if cands else [])
+        person.dest_prefs[token] = (cands, _dirichlet(sub_rng(person.habit_seed, "dest", token), len(cands), conc)
+                                    if cands else [])
     # drop activities whose script cannot be played in this home (a needed object or place is missing)
     feasible = []
     for a in person.repertoire:
@@ -647,7 +669,8 @@ def split_of(days: int) -> int:
 PROBE_DAYS = 14
 
 
-def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: int, rng: random.Random) -> None:
+def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: int, rng: random.Random,
+                     furnish_seed: int = 0) -> None:
     """Measure the first person's realised moves per day on probe days and re-select the fillers.
 
     The probe plays two weeks on a copy of the home with a forked random stream (discarded afterwards), so the
@@ -664,9 +687,9 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         prng = random.Random(probe_seed)
         h = copy.deepcopy(home)
         ps = [copy.deepcopy(p) for p in persons]
-        furnish_objects(lib, h, ps, prng, reserve=reserve)
+        furnish_objects(lib, h, ps, furnish_seed, reserve=reserve)
         for p in ps:
-            set_preferences(lib, h, p, prng)
+            set_preferences(lib, h, p)
         routine = list(dict.fromkeys(o for p in ps for cands, _w in p.obj_prefs.values() for o in cands))
         total = 0
         for d in range(PROBE_DAYS):
@@ -699,10 +722,11 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
     home = build_home(lib, rng)
     persons = [build_person(lib, rng)]
     plan = apply_scenarios(scenarios, lib, home, persons, days, rng)
-    calibrate_volume(lib, home, persons, plan.reserve_objects, rng)
-    furnish_objects(lib, home, persons, rng, reserve=plan.reserve_objects)
+    furnish_seed = rng.getrandbits(64)
+    calibrate_volume(lib, home, persons, plan.reserve_objects, rng, furnish_seed)
+    furnish_objects(lib, home, persons, furnish_seed, reserve=plan.reserve_objects)
     for p in persons:
-        set_preferences(lib, home, p, rng)
+        set_preferences(lib, home, p)
     routine_objects = list(dict.fromkeys(o for p in persons for cands, _w in p.obj_prefs.values() for o in cands))
     plan.finish(lib, home, persons, rng)
     weekday0 = rng.randint(0, 6)
