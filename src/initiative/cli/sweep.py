@@ -45,9 +45,10 @@ def main(args: argparse.Namespace) -> int:
     cfg = SweepConfig.from_file(args.config)
     cfg.llm = {**llm_settings(args), **cfg.llm}
     out = check_output_dir(args.out or f"sweeps/{cfg.name}")
-    root = resolve_data_root(args.data).resolve()
+    root = resolve_data_root(args.data, allow_embedded=True).resolve()
     # Validate the data here, before any worker starts, and learn the versions a reused cell must match.
-    keys = parse_households(cfg.households, root)
+    # households: all = every household of the data (e.g. 200 generated ones)
+    keys = parse_households(None if cfg.households == ["all"] else cfg.households, root)
     households = load_households(keys, root)
     for h in households:
         if cfg.days is None and cfg.loop.get("warmup_days", LoopConfig().warmup_days) >= len(h.days):

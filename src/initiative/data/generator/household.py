@@ -32,6 +32,16 @@ def household_seed(seed: int, index: int) -> int:
     return int.from_bytes(digest[:8], "big")
 
 
+def sub_rng(seed: int, *keys: object) -> random.Random:
+    """A random stream for one named decision (the habits around one object token, say).
+
+    Keyed streams keep a household's furnishing and habits the same for what two variants of its repertoire
+    share, so the volume measured on probe days holds for the household that is finally written.
+    """
+    digest = hashlib.sha256(repr((seed, keys)).encode()).digest()
+    return random.Random(int.from_bytes(digest[:8], "big"))
+
+
 def household_key(index: int, total: int | None = None) -> str:
     width = max(4, len(str(max(0, (total or 1) - 1))))
     return f"g{index:0{width}d}"
@@ -127,13 +137,14 @@ class Person:
     occ_prob: dict[tuple[str, bool, int], float]  # (activity, weekend, occurrence) -> this person's daily chance
     variant_weights: dict[tuple[str, int], list[float]]  # (activity, part) -> weights
     obj_prefs: dict[str, tuple[list[int], list[float]]] = field(default_factory=dict)
-    dest_prefs: dict[str, tuple[list[int], list[float]]] = field(default_factory=dict)
+    dest_prefs: dict[tuple[str, ...], tuple[list, list[float]]] = field(default_factory=dict)
     target_moves: float = 0.0
     expected_moves: float = 0.0
     base: list[str] = field(default_factory=list)  # always + chosen activities
     filler_order: list[str] = field(default_factory=list)  # fillers in the order this person takes them up
     volume_ratio: float = 1.0  # realised / estimated moves per day, measured on probe days
     step_prob: dict[tuple[str, int, int, int], float] = field(default_factory=dict)  # (act, part, variant, step)
+    habit_seed: int = 0  # keys the streams of this person's object and place preferences
     follow_prob: dict[tuple[str, int], float] = field(default_factory=dict)  # (act, follow-up index)
 
 
@@ -249,10 +260,14 @@ def build_person(lib: Library, rng: random.Random, target_scale: float = 1.0) ->
         for fi, f in enumerate(act.then):
             follow_prob[(name, fi)] = habit_probability(f.prob, rng, ps.habit_strength)
     person = Person(repertoire=[], shift=shift, sd_scale=rng.uniform(*ps.time_sd_scale), occ_prob=occ_prob,
-                    variant_weights=weights, step_prob=step_prob, follow_prob=follow_prob)
+                    variant_weights=weights, step_prob=step_prob, follow_prob=follow_prob,
+                    habit_seed=rng.getrandbits(64))
     rep = list(ps.always)
-    for options, lo, hi in ps.choose:
-        rep += rng.sample(list(options), rng.randint(lo, hi))
+    for options, lo, hi, weights in ps.choose:
+        left = [(o, w) for o, w in zip(options, weights) if o not in rep]
+        for _ in range(min(len(left), rng.randint(lo, hi))):
+            pick = rng.choices(range(len(left)), [w for _, w in left])[0]
+            rep.append(left.pop(pick)[0])
     person.base = list(rep)
     person.repertoire = list(rep)
     person.target_moves = rng.uniform(*ps.moves_per_day) * target_scale
@@ -289,10 +304,10 @@ def select_fillers(lib: Library, person: Person, max_objects: int | None = None)
     person.expected_moves = expected * person.volume_ratio
 
 
-def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[str]]:
-    """Object tokens and destination tokens (whole ``to`` strings) of the person's repertoire, in a stable order."""
+def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[tuple[str, ...]]]:
+    """Object tokens and destination alternatives (a step's ``to``) of the person's repertoire, in a stable order."""
     objs: list[str] = []
-    dests: list[str] = []
+    dests: list[tuple[str, ...]] = []
     for a in activity_closure(lib, person.repertoire):
         for pi in range(len(lib.activities[a].parts)):
             for v in active_variants(person, lib.activities[a], pi):
@@ -302,11 +317,8 @@ def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[str]]:
                     for d in s.to:
                         if d.startswith("@") and d[1:] not in objs:
                             objs.append(d[1:])
-                    key = "|".join(s.to)
-                    if not s.dishes and key not in dests:
-                        dests.append(key)
-                    elif s.dishes and key not in dests:
-                        dests.append(key)
+                    if s.to not in dests:
+                        dests.append(s.to)
     return objs, dests
 
 
@@ -318,13 +330,13 @@ def activity_closure(lib: Library, names: Sequence[str]) -> list[str]:
     return out
 
 
-def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], rng: random.Random,
-                    reserve: int = 0) -> None:
+def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], seed: int, reserve: int = 0) -> None:
     """Create the objects the routines need, then optional alternatives and copies, then distractors.
 
     Every object token gets one of its classes; the other alternatives (a cup beside the mug) and extra
     copies come while there is room under ``person.max_movable`` (less ``reserve`` for objects a scenario
-    adds later); distractors are objects nobody in the routine moves, as every real home has.
+    adds later); distractors are objects nobody in the routine moves, as every real home has. Each decision
+    has its own keyed stream (:func:`sub_rng`), so it does not depend on what else the repertoire holds.
     """
     cap = lib.person.max_movable - reserve
     required: list[str] = []
@@ -332,35 +344,43 @@ def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], rng: ra
     for pi, p in enumerate(persons):
         for token in person_tokens(lib, p)[0]:
             classes = token.split("|")
+            r = sub_rng(seed, "token", token)
             if any(c in required for c in classes):
                 first = next(c for c in classes if c in required)
             else:
-                first = rng.choice(classes)
+                first = r.choice(classes)
                 # the first person's routine is sized to fit; a second person's only where there is room
                 if pi > 0 and len(required) >= cap - lib.person.distractors[0]:
                     continue
                 required.append(first)
-            optional += [c for c in classes if c != first and c not in optional and rng.random() < 0.5]
+            optional += [c for c in classes if c != first and c not in optional and r.random() < 0.5]
+    made: dict[str, int] = {}
+
+    def add(cls: str) -> int | None:
+        made[cls] = made.get(cls, 0) + 1
+        return home.add_object(lib, cls, sub_rng(seed, "place", cls, made[cls]))
+
     for cls in required:
-        home.add_object(lib, cls, rng)
-    n_distractors = rng.randint(*lib.person.distractors)
+        add(cls)
+    dr = sub_rng(seed, "distractors")
+    n_distractors = dr.randint(*lib.person.distractors)
     extras = [c for c in optional if c not in required]
-    extras += [c for c in required for _ in range(rng.randint(*lib.objects[c].copies) - 1)]
-    rng.shuffle(extras)
+    extras += [c for c in required for _ in range(sub_rng(seed, "copies", c).randint(*lib.objects[c].copies) - 1)]
+    sub_rng(seed, "extras").shuffle(extras)
     for cls in extras:
         if len(home.home_of) >= cap - n_distractors:
             break
-        home.add_object(lib, cls, rng)
+        add(cls)
     unused = [c for c in lib.objects if c not in home.objects]
-    rng.shuffle(unused)
+    dr.shuffle(unused)
     for cls in unused:
         if n_distractors <= 0 or len(home.home_of) >= cap:
             break
-        if home.add_object(lib, cls, rng) is not None:
+        if add(cls) is not None:
             n_distractors -= 1
 
 
-def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random) -> None:
+def set_preferences(lib: Library, home: Home, person: Person) -> None:
     """Per-person habits: which of the alternatives (mug or cup, which table) is used how often.
 
     A destination candidate is a node id, ``HOME_SENTINEL`` (the object's own home) or an object token
@@ -370,10 +390,11 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
     objs, dests = person_tokens(lib, person)
     for token in objs:
         cands = [o for c in token.split("|") for o in home.objects.get(c, [])]
-        person.obj_prefs[token] = (cands, _dirichlet(rng, len(cands), conc) if cands else [])
+        person.obj_prefs[token] = (cands, _dirichlet(sub_rng(person.habit_seed, "obj", token), len(cands), conc)
+                                   if cands else [])
     for token in dests:
         cands: list = []
-        for c in token.split("|"):
+        for c in token:
             if c == "home":
                 cands.append(HOME_SENTINEL)
             elif c.startswith("@"):
@@ -381,7 +402,8 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
                     cands.append(c)
             else:
                 cands += home.places.get(c, [])
-        person.dest_prefs[token] = (cands, _dirichlet(rng, len(cands), conc) if cands else [])
+        person.dest_prefs[token] = (cands, _dirichlet(sub_rng(person.habit_seed, "dest", token), len(cands), conc)
+                                    if cands else [])
     # drop activities whose script cannot be played in this home (a needed object or place is missing)
     feasible = []
     for a in person.repertoire:
@@ -392,7 +414,7 @@ def set_preferences(lib: Library, home: Home, person: Person, rng: random.Random
                     for s in v.steps:
                         if s.obj and not person.obj_prefs[s.obj][0]:
                             ok = False
-                        if not person.dest_prefs["|".join(s.to)][0]:
+                        if not person.dest_prefs[s.to][0]:
                             ok = False
         if ok:
             feasible.append(a)
@@ -410,7 +432,9 @@ class Instance:
     activity: str
     person: int
     parent_dirty: list[int] | None = None
-    dirty: list[int] = field(default_factory=list)
+    dirty: list[int] = field(default_factory=list)  # dishes a meal left out (for the washing up)
+    parent_moved: list[int] | None = None
+    moved: list[int] = field(default_factory=list)  # every object it moved (for a tidy-up follow-up)
 
 
 @dataclass
@@ -425,7 +449,12 @@ class DayRules:
 
 
 def _weighted(rng: random.Random, items: Sequence[int], weights: Sequence[float]) -> int:
-    return rng.choices(items, weights)[0]
+    return items[0] if len(items) == 1 else rng.choices(items, weights)[0]
+
+
+def _int(rng: random.Random, lo: int, hi: int) -> int:
+    """``randint`` without its overhead (this is the generator's hottest call)."""
+    return lo + int(rng.random() * (hi - lo + 1))
 
 
 def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRules,
@@ -439,7 +468,7 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
             if rng.random() >= person.occ_prob[(name, weekend, i)]:
                 continue
             start = occ.start + person.shift[name] + rules.shift.get(name, 0.0) + rng.gauss(0, occ.sd * person.sd_scale)
-            dur = rng.randint(*act.duration)
+            dur = _int(rng, *act.duration)
             inst = Instance(int(round(start)), 0, name, pid)
             inst.end = inst.start + dur
             heapq.heappush(pending, (inst.start, seq, inst))
@@ -453,7 +482,7 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
         if not act.away and inst.parent_dirty is None and any(a <= nominal < b for a, b in away_spans):
             continue
         dur = inst.end - inst.start
-        start = max(nominal, cursor + (rng.randint(0, 4) if placed else 0))
+        start = max(nominal, cursor + (_int(rng, 0, 4) if placed else 0))
         if start >= DAY_END - 5:
             continue
         inst.start, inst.end = start, start + dur
@@ -462,8 +491,9 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
         for fi, f in enumerate(act.then):
             if rng.random() < person.follow_prob[(act.name, fi)]:
                 fa = lib.activities[f.activity]
-                fu = Instance(inst.end + rng.randint(*f.delay), 0, f.activity, pid, parent_dirty=inst.dirty)
-                fu.end = fu.start + rng.randint(*fa.duration)
+                fu = Instance(inst.end + _int(rng, *f.delay), 0, f.activity, pid, parent_dirty=inst.dirty,
+                              parent_moved=inst.moved)
+                fu.end = fu.start + _int(rng, *fa.duration)
                 heapq.heappush(pending, (fu.start, seq, fu))
                 seq += 1
     return placed
@@ -471,12 +501,12 @@ def plan_day(lib: Library, person: Person, pid: int, weekend: bool, rules: DayRu
 
 def _step_time(inst: Instance, s: Step, rng: random.Random) -> int:
     t = inst.end - s.offset if s.from_end else inst.start + s.offset
-    t += rng.randint(0, 2)
+    t += int(rng.random() * 3)
     return min(max(t, inst.start), inst.end)
 
 
 def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state: dict[int, int], rules: DayRules,
-                 rng: random.Random, moves: list[tuple[int, int, int, int]]) -> None:
+                 rng: random.Random, moves: list[tuple[int, int, int, int]], used: set[int] | None = None) -> None:
     """Play one activity's script against the running arrangement, appending (t, seq, obj, dst) moves."""
     act = lib.activities[inst.activity]
     chosen: list[tuple[int, int, Step]] = []
@@ -495,17 +525,25 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
     def bind(token: str) -> int:
         if token not in binding:
             cands, weights = person.obj_prefs[token]
-            free = [(c, w) for c, w in zip(cands, weights) if state[rules.replace.get(c, c)] == home.home_of[rules.replace.get(c, c)]]
-            if free and len(free) < len(cands):
-                cands, weights = [c for c, _ in free], [w for _, w in free]
+            if len(cands) > 1:
+                # prefer an object that is in its place (the clean mug, not the one in the sink)
+                free = [(c, w) for c, w in zip(cands, weights)
+                        if state[rules.replace.get(c, c)] == home.home_of[rules.replace.get(c, c)]]
+                if free and len(free) < len(cands):
+                    cands, weights = [c for c, _ in free], [w for _, w in free]
             obj = _weighted(rng, cands, weights)
+            if used is not None and obj in used:
+                # identical copies rotate: the plate used at breakfast is washed, the next one off the stack is taken
+                fresh = [c for c in cands if c != obj and c not in used and home.cls_of[c] == home.cls_of[obj]]
+                if fresh:
+                    obj = fresh[0]
             binding[token] = rules.replace.get(obj, obj)
         return binding[token]
 
     meal = bool(act.then)
     for t, _, s in chosen:
         if s.dishes:
-            for obj in list(dict.fromkeys(inst.parent_dirty or ())):
+            for obj in list(dict.fromkeys((inst.parent_moved if s.leftovers else inst.parent_dirty) or ())):
                 dst = _destination(home, person, s.to, obj, bind, rng)
                 dst = rules.redirect.get((obj, dst), dst) if dst is not None else None
                 if dst is not None and state[obj] != dst and state[obj] != home.home_of[obj]:
@@ -522,13 +560,16 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
             continue
         moves.append((t, len(moves), obj, dst))
         state[obj] = dst
+        inst.moved.append(obj)
+        if used is not None:
+            used.add(obj)
         if meal and lib.objects[home.cls_of[obj]].dish and dst != home.home_of[obj]:
             inst.dirty.append(obj)
 
 
 def _destination(home: Home, person: Person, alts: tuple[str, ...], obj: int, bind, rng: random.Random) -> int | None:
-    cands, weights = person.dest_prefs["|".join(alts)]
-    pick = cands[rng.choices(range(len(cands)), weights)[0]] if len(cands) > 1 else cands[0]
+    cands, weights = person.dest_prefs[alts]
+    pick = rng.choices(cands, weights)[0] if len(cands) > 1 else cands[0]
     if isinstance(pick, str):
         target = bind(pick[1:])
         return target if target != obj else None
@@ -536,7 +577,7 @@ def _destination(home: Home, person: Person, alts: tuple[str, ...], obj: int, bi
 
 
 def one_off_moves(lib: Library, home: Home, rng: random.Random, moves: list[tuple[int, int, int, int]],
-                  routine_objects: list[int]) -> None:
+                  routine_objects: list[int], rules: "DayRules | None" = None) -> None:
     """Occasional moves outside any activity (a book left on the stairs), of objects the routine uses."""
     spec = lib.one_off
     if spec.rate <= 0:
@@ -552,10 +593,13 @@ def one_off_moves(lib: Library, home: Home, rng: random.Random, moves: list[tupl
     for _ in range(count):
         obj = rng.choice(objects)
         dst = rng.choice(surfaces)
-        t = rng.randint(spec.earliest, spec.latest)
+        t = _int(rng, spec.earliest, spec.latest)
         moves.append((t, len(moves), obj, dst))
         if rng.random() < spec.put_back:
-            moves.append((t + rng.randint(10, 180), len(moves), obj, home.home_of[obj]))
+            back = home.home_of[obj]
+            if rules is not None:
+                back = rules.redirect.get((obj, back), back)
+            moves.append((t + _int(rng, 10, 180), len(moves), obj, back))
 
 
 def tick_events(home: Home, moves: list[tuple[int, int, int, int]]) -> list[dict]:
@@ -625,7 +669,8 @@ def split_of(days: int) -> int:
 PROBE_DAYS = 14
 
 
-def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: int, rng: random.Random) -> None:
+def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: int, rng: random.Random,
+                     furnish_seed: int = 0) -> None:
     """Measure the first person's realised moves per day on probe days and re-select the fillers.
 
     The probe plays two weeks on a copy of the home with a forked random stream (discarded afterwards), so the
@@ -642,25 +687,30 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         prng = random.Random(probe_seed)
         h = copy.deepcopy(home)
         ps = [copy.deepcopy(p) for p in persons]
-        furnish_objects(lib, h, ps, prng, reserve=reserve)
+        furnish_objects(lib, h, ps, furnish_seed, reserve=reserve)
         for p in ps:
-            set_preferences(lib, h, p, prng)
+            set_preferences(lib, h, p)
         routine = list(dict.fromkeys(o for p in ps for cands, _w in p.obj_prefs.values() for o in cands))
         total = 0
         for d in range(PROBE_DAYS):
             moves: list[tuple[int, int, int, int]] = []
             state = dict(h.home_of)
+            used: set[int] = set()
             instances = plan_day(lib, ps[0], 0, d % 7 >= 5, DayRules(), prng)
             for inst in instances:
-                run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves)
+                run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves, used)
             one_off_moves(lib, h, prng, moves, routine)
             total += len(tick_events(h, moves))
         realised = total / PROBE_DAYS
         estimate = ps[0].expected_moves
         if estimate <= 0:
             break
-        person.volume_ratio = max(0.5, min(1.5, person.volume_ratio * realised / estimate))
+        new_ratio = max(0.5, min(1.5, person.volume_ratio * realised / estimate))
+        settled = abs(new_ratio - person.volume_ratio) < 0.05 * person.volume_ratio
+        person.volume_ratio = new_ratio
         select_fillers(lib, person, max_objects)
+        if settled:
+            break
 
 
 def generate_household(lib: Library, seed: int, index: int, days: int, scenarios: Sequence[Any] = (),
@@ -672,10 +722,11 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
     home = build_home(lib, rng)
     persons = [build_person(lib, rng)]
     plan = apply_scenarios(scenarios, lib, home, persons, days, rng)
-    calibrate_volume(lib, home, persons, plan.reserve_objects, rng)
-    furnish_objects(lib, home, persons, rng, reserve=plan.reserve_objects)
+    furnish_seed = rng.getrandbits(64)
+    calibrate_volume(lib, home, persons, plan.reserve_objects, rng, furnish_seed)
+    furnish_objects(lib, home, persons, furnish_seed, reserve=plan.reserve_objects)
     for p in persons:
-        set_preferences(lib, home, p, rng)
+        set_preferences(lib, home, p)
     routine_objects = list(dict.fromkeys(o for p in persons for cands, _w in p.obj_prefs.values() for o in cands))
     plan.finish(lib, home, persons, rng)
     weekday0 = rng.randint(0, 6)
@@ -698,9 +749,10 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
                 instances += plan_day(lib, p, pid, weekend, rules, rng)
             instances.sort(key=lambda x: (x.start, x.person))
             state = dict(home.home_of)
+            used: set[int] = set()
             for inst in instances:
-                run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves)
-            one_off_moves(lib, home, rng, moves, routine_objects)
+                run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves, used)
+            one_off_moves(lib, home, rng, moves, [rules.replace.get(o, o) for o in routine_objects], rules)
             for inst in sorted(instances, key=lambda x: (x.person, x.start)):
                 schedule.append({"name": inst.activity, "start": inst.start, "end": inst.end})
                 if inst.activity not in labels_seen:
