@@ -207,21 +207,19 @@ activities:
             steps:
               - {at: 0, obj: bowl, to: table}
               - {at: 1, obj: food_cereal|food_oatmeal, to: table}
-              - {at: 2, obj: milk, to: kitchen_counter}
+              - {at: 2, obj: milk, to: table}
               - {at: 10, obj: spoon, to: "@bowl"}
               - {at: 21, obj: food_cereal|food_oatmeal, to: home}
-              - {at: 12, obj: milk, to: table}
               - {at: end-3, obj: milk, to: home}
           - name: toast
             weight: 2
             steps:
               - {at: 0, obj: plate, to: kitchen_counter}
               - {at: 0, obj: food_bread, to: toaster|kitchen_counter}
-              - {at: 2, obj: food_butter|food_jam|food_peanut_butter, to: kitchen_counter}
+              - {at: 2, obj: food_butter|food_jam|food_peanut_butter, to: kitchen_counter|table}
               - {at: 3, obj: knife, to: kitchen_counter}
               - {at: 11, obj: plate, to: table}
-              - {at: 21, obj: food_bread, to: home}
-              - {at: 12, obj: food_butter|food_jam|food_peanut_butter, to: table}
+              - {at: 21, obj: food_bread, to: home, prob: 0.5}
               - {at: 13, obj: knife, to: table|sink}
               - {at: end-3, obj: food_butter|food_jam|food_peanut_butter, to: home}
           - name: eggs
@@ -232,7 +230,7 @@ activities:
               - {at: 1, obj: oil, to: kitchen_counter}
               - {at: 2, obj: plate, to: kitchen_counter}
               - {at: 21, obj: food_egg, to: home}
-              - {at: 21, obj: oil, to: home}
+              - {at: 21, obj: oil, to: home, prob: 0.5}
               - {at: 12, obj: plate, to: table}
               - {at: 12, obj: fork, to: table}
               - {at: 13, obj: fryingpan, to: sink}
@@ -283,7 +281,7 @@ activities:
           - {at: 2, obj: knife, to: kitchen_counter}
           - {at: 11, obj: plate, to: table}
           - {at: 21, obj: food_cheese, to: home}
-          - {at: 21, obj: food_bread, to: home}
+          - {at: 21, obj: food_bread, to: home, prob: 0.5}
           - {at: 12, obj: knife, to: sink}
           - {at: 13, obj: cutting_board, to: sink|home}
       - name: salad
@@ -329,7 +327,7 @@ activities:
               - {at: 2, obj: plate, to: kitchen_counter}
               - {at: 10, obj: food_chicken|food_vegetable, to: kitchen_counter}
               - {at: 21, obj: dry_pasta, to: home}
-              - {at: 21, obj: oil, to: home}
+              - {at: 21, obj: oil, to: home, prob: 0.5}
               - {at: 31, obj: food_chicken|food_vegetable, to: home}
               - {at: 25, obj: cookingpot, to: table}
               - {at: 25, obj: fryingpan, to: table}
@@ -360,7 +358,7 @@ activities:
               - {at: 0, obj: oil, to: kitchen_counter}
               - {at: 1, obj: food_chicken|food_egg, to: kitchen_counter}
               - {at: 2, obj: plate, to: kitchen_counter}
-              - {at: 21, obj: oil, to: home}
+              - {at: 21, obj: oil, to: home, prob: 0.5}
               - {at: 21, obj: food_chicken|food_egg, to: home}
               - {at: 20, obj: plate, to: table}
               - {at: 20, obj: fork, to: table}
@@ -471,7 +469,7 @@ activities:
       - {at: 1, obj: food_cheese|food_vegetable, to: kitchen_counter}
       - {at: 2, obj: knife, to: kitchen_counter}
       - {at: 6, obj: food_apple, to: "@backpack", prob: 0.5}
-      - {at: end, obj: food_bread, to: home}
+      - {at: end, obj: food_bread, to: home, prob: 0.5}
       - {at: end, obj: food_cheese|food_vegetable, to: home}
       - {at: end, obj: knife, to: sink}
       - {at: end, obj: lunch_box, to: "@backpack|kitchen_counter"}
@@ -651,6 +649,7 @@ person:
            cleaning, laundry, take_out_trash, watering_plants, feeding_pet, knitting, puzzles, exercise,
            evening_drink, shaving, afternoon_work]
   moves_per_day: [55, 64]
+  first_move_share: [0.395, 0.415]   # aimed at by each person's reuse habit (HOMER+: 0.39-0.42)
   # household-level variation: a shift of the whole day, per-activity offsets, how loosely times are kept,
   # how strongly the person prefers one alternative (Dirichlet concentration; small = strong habits), and how
   # firmly optional activities become habits
@@ -660,7 +659,7 @@ person:
   preference_concentration: 0.3
   max_variants: 2          # a person plays at most this many variants of an activity part (their own habits)
   habit_strength: 0.8      # 0: every day drawn from the library's odds; 1: firm personal habits
-  distractors: [3, 8]       # movable objects nobody moves in the routine (a home has more than it uses)
+  distractors: [4, 8]       # movable objects nobody moves in the routine (a home has more than it uses)
   max_movable: 50
 
 one_off:

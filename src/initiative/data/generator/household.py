@@ -146,6 +146,48 @@ class Person:
     step_prob: dict[tuple[str, int, int, int], float] = field(default_factory=dict)  # (act, part, variant, step)
     habit_seed: int = 0  # keys the streams of this person's object and place preferences
     follow_prob: dict[tuple[str, int], float] = field(default_factory=dict)  # (act, follow-up index)
+    target_share: float = 0.0  # first-move share aimed at (0: not calibrated)
+    rotate: float = 1.0  # chance of taking a fresh copy (the next plate) rather than the one already used today
+    put_away: float = 1.0  # chance that washing up puts a dish back where it is kept (else it stays by the sink)
+    stray_fresh: float = 0.0  # chance that a one-off move is of something the day's routine did not touch
+    extra_one_offs: float = 0.0  # one-off moves a day beyond the library's rate, where fillers cannot reach the target
+    reuse: float = 0.0  # the scalar behind rotate, stray_fresh and put_away (see set_reuse_habit)
+    share_trials: list = field(default_factory=list)  # (reuse, first-move share) measured on probe days
+
+
+REUSE_RANGE = (-1.0, 2.0)
+SHARE_SLOPE = 0.03  # first-move share per unit of the reuse habit: a first guess that measurements then refine
+
+
+def share_slope(trials: Sequence[tuple[float, float]], fallback: float = SHARE_SLOPE) -> float:
+    """The share's change per unit of reuse habit between the last two trials on one random stream."""
+    if len(trials) >= 2:
+        (k0, s0), (k1, s1) = trials[-2], trials[-1]
+        if abs(k1 - k0) > 1e-3 and (s1 - s0) / (k1 - k0) > 0.005:
+            return (s1 - s0) / (k1 - k0)
+    return fallback
+
+
+def next_reuse_habit(kappa: float, share: float, target: float, slope: float) -> float:
+    """A secant step towards the target share (at most one unit of the habit at a time)."""
+    step = max(-1.0, min(1.0, (target - share) / slope))
+    return max(REUSE_RANGE[0], min(REUSE_RANGE[1], kappa + step))
+
+
+def set_reuse_habit(person: Person, kappa: float) -> None:
+    """One scalar for how much of a person's day is the same few objects again: -1 .. 2.
+
+    Below 0 the person takes the copy they already used again (the washed mug) instead of the next one off the
+    shelf; from 0 to 1 their stray moves (the book left on the stairs) are more and more of things the routine
+    did not touch that day; above 1 they also leave washed dishes on the rack by the sink instead of putting
+    them away. Each changes how often an object moves again in a day, and so the share of moves that are an
+    object's first of the day.
+    """
+    kappa = max(REUSE_RANGE[0], min(REUSE_RANGE[1], kappa))
+    person.reuse = kappa
+    person.rotate = min(1.0, 1.0 + kappa)
+    person.stray_fresh = max(0.0, min(1.0, kappa))
+    person.put_away = min(1.0, 2.0 - kappa)
 
 
 def _dirichlet(rng: random.Random, n: int, conc: float) -> list[float]:
@@ -271,10 +313,16 @@ def build_person(lib: Library, rng: random.Random, target_scale: float = 1.0) ->
     person.base = list(rep)
     person.repertoire = list(rep)
     person.target_moves = rng.uniform(*ps.moves_per_day) * target_scale
+    if ps.first_move_share:
+        person.target_share = sub_rng(person.habit_seed, "share").uniform(*ps.first_move_share)
     person.filler_order = [f for f in ps.filler if f not in rep]
     rng.shuffle(person.filler_order)
     select_fillers(lib, person)
     return person
+
+
+MAX_EXTRA_ONE_OFFS = 4.0
+ONE_OFF_SLACK = 2.0  # moves/day a routine may fall short of its target before stray moves make up the rest
 
 
 def select_fillers(lib: Library, person: Person, max_objects: int | None = None) -> None:
@@ -302,6 +350,10 @@ def select_fillers(lib: Library, person: Person, max_objects: int | None = None)
         expected += e
     person.repertoire = rep
     person.expected_moves = expected * person.volume_ratio
+    # a home too small for more activities: the rest of the volume as stray moves, up to MAX_EXTRA_ONE_OFFS a day
+    per_one_off = 1.0 + lib.one_off.put_back
+    short = person.target_moves - person.expected_moves - ONE_OFF_SLACK
+    person.extra_one_offs = max(0.0, min(MAX_EXTRA_ONE_OFFS, short / per_one_off)) if lib.one_off.rate > 0 else 0.0
 
 
 def person_tokens(lib: Library, person: Person) -> tuple[list[str], list[tuple[str, ...]]]:
@@ -371,7 +423,8 @@ def furnish_objects(lib: Library, home: Home, persons: Sequence[Person], seed: i
         if len(home.home_of) >= cap - n_distractors:
             break
         add(cls)
-    unused = [c for c in lib.objects if c not in home.objects]
+    named = {c for p in persons for token in person_tokens(lib, p)[0] for c in token.split("|")}
+    unused = [c for c in lib.objects if c not in home.objects and c not in named]  # else a routine would use it
     dr.shuffle(unused)
     for cls in unused:
         if n_distractors <= 0 or len(home.home_of) >= cap:
@@ -532,7 +585,7 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
                 if free and len(free) < len(cands):
                     cands, weights = [c for c, _ in free], [w for _, w in free]
             obj = _weighted(rng, cands, weights)
-            if used is not None and obj in used:
+            if used is not None and obj in used and (person.rotate >= 1.0 or rng.random() < person.rotate):
                 # identical copies rotate: the plate used at breakfast is washed, the next one off the stack is taken
                 fresh = [c for c in cands if c != obj and c not in used and home.cls_of[c] == home.cls_of[obj]]
                 if fresh:
@@ -545,6 +598,9 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
         if s.dishes:
             for obj in list(dict.fromkeys((inst.parent_moved if s.leftovers else inst.parent_dirty) or ())):
                 dst = _destination(home, person, s.to, obj, bind, rng)
+                if (dst == home.home_of[obj] and not s.leftovers and person.put_away < 1.0
+                        and rng.random() >= person.put_away):
+                    continue  # washed, left on the rack by the sink
                 dst = rules.redirect.get((obj, dst), dst) if dst is not None else None
                 if dst is not None and state[obj] != dst and state[obj] != home.home_of[obj]:
                     moves.append((t, len(moves), obj, dst))
@@ -577,21 +633,28 @@ def _destination(home: Home, person: Person, alts: tuple[str, ...], obj: int, bi
 
 
 def one_off_moves(lib: Library, home: Home, rng: random.Random, moves: list[tuple[int, int, int, int]],
-                  routine_objects: list[int], rules: "DayRules | None" = None) -> None:
+                  routine_objects: list[int], rules: "DayRules | None" = None, fresh: float = 0.0,
+                  extra_rate: float = 0.0) -> None:
     """Occasional moves outside any activity (a book left on the stairs), of objects the routine uses."""
     spec = lib.one_off
-    if spec.rate <= 0:
+    rate = spec.rate + extra_rate
+    if rate <= 0:
         return
-    count, acc = 0, rng.expovariate(spec.rate)
+    count, acc = 0, rng.expovariate(rate)
     while acc < 1.0:
         count += 1
-        acc += rng.expovariate(spec.rate)
+        acc += rng.expovariate(rate)
     objects = routine_objects
     if not objects:
         return
     surfaces = [n["id"] for n in home.nodes if n["kind"] == "furniture"]
+    touched = {m[2] for m in moves} if fresh > 0 else ()
     for _ in range(count):
         obj = rng.choice(objects)
+        if fresh > 0 and obj in touched and rng.random() < fresh:
+            untouched = [o for o in objects if o not in touched]
+            if untouched:
+                obj = rng.choice(untouched)
         dst = rng.choice(surfaces)
         t = _int(rng, spec.earliest, spec.latest)
         moves.append((t, len(moves), obj, dst))
@@ -667,42 +730,31 @@ def split_of(days: int) -> int:
 
 
 PROBE_DAYS = 14
+VOLUME_ROUNDS = 2
+SHARE_ROUNDS = 2
 
 
 def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: int, rng: random.Random,
                      furnish_seed: int = 0) -> None:
-    """Measure the first person's realised moves per day on probe days and re-select the fillers.
+    """Measure the first person's realised moves per day, then first-move share, on probe days; adjust both.
 
     The probe plays two weeks on a copy of the home with a forked random stream (discarded afterwards), so the
     estimate's systematic errors (moves merged within a tick, activities dropped while away, put-backs of
-    objects already home) are corrected per household instead of by a global fudge factor.
+    objects already home) are corrected per household instead of by a global fudge factor. Volume is corrected
+    first, by re-selecting the fillers; then, with the repertoire fixed, the first-move share (where the
+    library gives a target) by the person's reuse habit (:func:`set_reuse_habit`), in secant steps. Every
+    round replays the same random stream, so what changes between rounds is the person, not the luck of the
+    draw; :func:`settle_share` finishes the share on the written days.
     """
-    import copy
-
     max_objects = lib.person.max_movable - reserve - lib.person.distractors[0]
     person = persons[0]
+    set_reuse_habit(person, 0.0)
     select_fillers(lib, person, max_objects)
     probe_seed = rng.getrandbits(64)
-    for _round in range(2):
-        prng = random.Random(probe_seed)
-        h = copy.deepcopy(home)
-        ps = [copy.deepcopy(p) for p in persons]
-        furnish_objects(lib, h, ps, furnish_seed, reserve=reserve)
-        for p in ps:
-            set_preferences(lib, h, p)
-        routine = list(dict.fromkeys(o for p in ps for cands, _w in p.obj_prefs.values() for o in cands))
-        total = 0
-        for d in range(PROBE_DAYS):
-            moves: list[tuple[int, int, int, int]] = []
-            state = dict(h.home_of)
-            used: set[int] = set()
-            instances = plan_day(lib, ps[0], 0, d % 7 >= 5, DayRules(), prng)
-            for inst in instances:
-                run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves, used)
-            one_off_moves(lib, h, prng, moves, routine)
-            total += len(tick_events(h, moves))
-        realised = total / PROBE_DAYS
-        estimate = ps[0].expected_moves
+    for _round in range(VOLUME_ROUNDS):
+        realised, _share = _probe(lib, home, persons, reserve, furnish_seed, probe_seed)
+        realised -= person.extra_one_offs * (1.0 + lib.one_off.put_back)
+        estimate = person.expected_moves
         if estimate <= 0:
             break
         new_ratio = max(0.5, min(1.5, person.volume_ratio * realised / estimate))
@@ -711,33 +763,63 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         select_fillers(lib, person, max_objects)
         if settled:
             break
+    if person.target_share <= 0:
+        return
+    for _round in range(SHARE_ROUNDS):
+        _realised, share = _probe(lib, home, persons, reserve, furnish_seed, probe_seed)
+        if abs(share - person.target_share) <= SHARE_TOLERANCE:
+            break
+        person.share_trials.append((person.reuse, share))
+        kappa = next_reuse_habit(person.reuse, share, person.target_share, share_slope(person.share_trials))
+        if abs(kappa - person.reuse) < 1e-3:
+            break
+        set_reuse_habit(person, kappa)
+    if person.reuse > 1.0:
+        # dishes left by the sink are moves not made: measure the volume again and top it up with fillers
+        realised, _share = _probe(lib, home, persons, reserve, furnish_seed, probe_seed)
+        realised -= person.extra_one_offs * (1.0 + lib.one_off.put_back)
+        if person.expected_moves > 0:
+            person.volume_ratio = max(0.5, min(1.5, person.volume_ratio * realised / person.expected_moves))
+            select_fillers(lib, person, max_objects)
 
 
-def generate_household(lib: Library, seed: int, index: int, days: int, scenarios: Sequence[Any] = (),
-                       total: int | None = None, key: str | None = None) -> Generated:
-    from .scenarios import apply_scenarios
+def _probe(lib: Library, home: Home, persons: list[Person], reserve: int, furnish_seed: int,
+           probe_seed: int) -> tuple[float, float]:
+    """Moves per day and first-move share of the first person's probe days (on copies; nothing is kept)."""
+    import copy
 
-    rng = random.Random(household_seed(seed, index))
-    key = key or household_key(index, total)
-    home = build_home(lib, rng)
-    persons = [build_person(lib, rng)]
-    plan = apply_scenarios(scenarios, lib, home, persons, days, rng)
-    furnish_seed = rng.getrandbits(64)
-    calibrate_volume(lib, home, persons, plan.reserve_objects, rng, furnish_seed)
-    furnish_objects(lib, home, persons, furnish_seed, reserve=plan.reserve_objects)
-    for p in persons:
-        set_preferences(lib, home, p)
-    routine_objects = list(dict.fromkeys(o for p in persons for cands, _w in p.obj_prefs.values() for o in cands))
-    plan.finish(lib, home, persons, rng)
-    weekday0 = rng.randint(0, 6)
+    prng = random.Random(probe_seed)
+    h = copy.deepcopy(home)
+    ps = [copy.deepcopy(p) for p in persons]
+    furnish_objects(lib, h, ps, furnish_seed, reserve=reserve)
+    for p in ps:
+        set_preferences(lib, h, p)
+    routine = list(dict.fromkeys(o for p in ps for cands, _w in p.obj_prefs.values() for o in cands))
+    total = first = 0
+    for d in range(PROBE_DAYS):
+        moves: list[tuple[int, int, int, int]] = []
+        state = dict(h.home_of)
+        used: set[int] = set()
+        instances = plan_day(lib, ps[0], 0, d % 7 >= 5, DayRules(), prng)
+        for inst in instances:
+            run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves, used)
+        one_off_moves(lib, h, prng, moves, routine, fresh=ps[0].stray_fresh, extra_rate=ps[0].extra_one_offs)
+        events = tick_events(h, moves)
+        total += len(events)
+        first += len({e["obj"] for e in events})
+    return total / PROBE_DAYS, (first / total if total else 0.0)
 
+
+def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: int, weekday0: int, key: str,
+              routine_objects: list[int], rng: random.Random) -> tuple[dict, list[str], list[int]]:
+    """The household's days in order: the day records by split, the activity labels seen, moves per day."""
     n_test = split_of(days)
     n_train = days - n_test
     out_days: dict[str, dict[str, dict]] = {"train": {}, "test": {}}
     labels_seen: list[str] = ["idle"]
     total_events = []
     for d in range(days):
-        rules = plan.rules(d)
+        rules = rules_of(d)
         weekend = (weekday0 + d) % 7 >= 5
         moves: list[tuple[int, int, int, int]] = []
         schedule: list[dict] = []
@@ -752,7 +834,8 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
             used: set[int] = set()
             for inst in instances:
                 run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves, used)
-            one_off_moves(lib, home, rng, moves, [rules.replace.get(o, o) for o in routine_objects], rules)
+            one_off_moves(lib, home, rng, moves, [rules.replace.get(o, o) for o in routine_objects], rules,
+                          fresh=persons[0].stray_fresh, extra_rate=persons[0].extra_one_offs)
             for inst in sorted(instances, key=lambda x: (x.person, x.start)):
                 schedule.append({"name": inst.activity, "start": inst.start, "end": inst.end})
                 if inst.activity not in labels_seen:
@@ -776,6 +859,86 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
                                  "source": {"generator": "initiative.data.generator", "day": d},
                                  "num_events": len(events), "events": events, "activity": labels,
                                  "schedule": schedule}
+    return out_days, labels_seen, total_events
+
+
+FINAL_CHECKS = 2  # re-plays of the written days to bring the first-move share onto its target
+SHARE_TOLERANCE = 0.004
+
+
+def _first_move_share(out_days: dict) -> float:
+    total = first = 0
+    for files in out_days.values():
+        for day in files.values():
+            total += len(day["events"])
+            first += len({e["obj"] for e in day["events"]})
+    return first / total if total else 0.0
+
+
+def settle_share(lib: Library, home: Home, persons: list[Person], plan, days: int, weekday0: int, key: str,
+                 routine_objects: list[int], rng: random.Random) -> tuple[dict, list[str], list[int]]:
+    """Play the days; where the first-move share misses the person's target, adjust the reuse habit and replay.
+
+    Two weeks of probe days estimate the share only to about a point; the written days themselves are measured
+    here, replayed from the same random state (so only the habit changes), on ordinary days (no scenario rules,
+    the first person alone: a scenario's effect must show in the data, not be calibrated away). A household
+    with a scenario is then played once more under its rules.
+    """
+    person = persons[0]
+    start = rng.getstate()
+    ordinary = (lambda d: DayRules()) if plan.scenarios else plan.rules
+    tried: list[tuple[float, float]] = []  # (reuse, share) of the plays of the written days
+    best = None  # (miss, reuse) of the plays so far
+    for check in range(FINAL_CHECKS + 1):
+        rng.setstate(start)
+        played = play_days(lib, home, persons, ordinary, days, weekday0, key, routine_objects, rng)
+        if person.target_share <= 0:
+            break
+        share = _first_move_share(played[0])
+        miss = abs(share - person.target_share)
+        if best is not None and miss > best[0] and check == FINAL_CHECKS:
+            set_reuse_habit(person, best[1])  # the last step overshot: back to the best play
+            rng.setstate(start)
+            played = play_days(lib, home, persons, ordinary, days, weekday0, key, routine_objects, rng)
+            break
+        if best is None or miss < best[0]:
+            best = (miss, person.reuse)
+        if miss <= SHARE_TOLERANCE or check == FINAL_CHECKS:
+            break
+        tried.append((person.reuse, share))
+        slope = share_slope(tried, share_slope(person.share_trials))
+        kappa = next_reuse_habit(person.reuse, share, person.target_share, slope)
+        if abs(kappa - person.reuse) < 1e-3:
+            break  # at the end of the habit's range: as near as this household gets
+        set_reuse_habit(person, kappa)
+    if plan.scenarios:
+        rng.setstate(start)
+        played = play_days(lib, home, persons, plan.rules, days, weekday0, key, routine_objects, rng)
+    return played
+
+
+def generate_household(lib: Library, seed: int, index: int, days: int, scenarios: Sequence[Any] = (),
+                       total: int | None = None, key: str | None = None) -> Generated:
+    from .scenarios import apply_scenarios
+
+    rng = random.Random(household_seed(seed, index))
+    key = key or household_key(index, total)
+    home = build_home(lib, rng)
+    persons = [build_person(lib, rng)]
+    plan = apply_scenarios(scenarios, lib, home, persons, days, rng)
+    furnish_seed = rng.getrandbits(64)
+    calibrate_volume(lib, home, persons, plan.reserve_objects, rng, furnish_seed)
+    furnish_objects(lib, home, persons, furnish_seed, reserve=plan.reserve_objects)
+    for p in persons:
+        set_preferences(lib, home, p)
+    routine_objects = list(dict.fromkeys(o for p in persons for cands, _w in p.obj_prefs.values() for o in cands))
+    plan.finish(lib, home, persons, rng)
+    weekday0 = rng.randint(0, 6)
+
+    n_test = split_of(days)
+    n_train = days - n_test
+    out_days, labels_seen, total_events = settle_share(lib, home, persons, plan, days, weekday0, key,
+                                                       routine_objects, rng)
     nodes = sorted(home.nodes, key=lambda n: (n["kind"] == "home", n["id"]))
     for n in nodes:
         if not n["movable"] and n["kind"] == "furniture":

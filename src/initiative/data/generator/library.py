@@ -111,6 +111,7 @@ class PersonSpec:
     choose: tuple[tuple[tuple[str, ...], int, int, tuple[float, ...]], ...]
     filler: tuple[str, ...]
     moves_per_day: tuple[float, float]
+    first_move_share: tuple[float, float] | None  # None: no calibration of the share
     day_shift_sd: float
     activity_shift_sd: float
     time_sd_scale: tuple[float, float]
@@ -452,6 +453,10 @@ def _person(r: _Reader, p: dict, activities: Mapping[str, Activity]) -> PersonSp
     mpd = r.get(p, "moves_per_day", "person", list)
     if len(mpd) != 2 or not all(isinstance(x, (int, float)) for x in mpd) or not 0 < mpd[0] <= mpd[1]:
         raise r.fail("person.moves_per_day", f"expected [min, max] with 0 < min <= max, got {mpd!r}")
+    fms = r.get(p, "first_move_share", "person", list, None)
+    if fms is not None and (len(fms) != 2 or not all(isinstance(x, (int, float)) for x in fms)
+                            or not 0 < fms[0] <= fms[1] < 1):
+        raise r.fail("person.first_move_share", f"expected [min, max] with 0 < min <= max < 1, got {fms!r}")
     sc = r.get(p, "time_sd_scale", "person", list, [1.0, 1.0])
     if len(sc) != 2 or not all(isinstance(x, (int, float)) and x > 0 for x in sc) or sc[0] > sc[1]:
         raise r.fail("person.time_sd_scale", f"expected [min, max] > 0, got {sc!r}")
@@ -466,6 +471,7 @@ def _person(r: _Reader, p: dict, activities: Mapping[str, Activity]) -> PersonSp
         choose=tuple(choose),
         filler=names(r.get(p, "filler", "person", list, []), "person.filler"),
         moves_per_day=(float(mpd[0]), float(mpd[1])),
+        first_move_share=(float(fms[0]), float(fms[1])) if fms is not None else None,
         day_shift_sd=float(r.get(p, "day_shift_sd", "person", (int, float), 0)),
         activity_shift_sd=float(r.get(p, "activity_shift_sd", "person", (int, float), 0)),
         time_sd_scale=(float(sc[0]), float(sc[1])),
