@@ -648,8 +648,8 @@ person:
   filler: [reading, listening_to_music, playing_music, socializing, snack, afternoon_coffee, taking_medication,
            cleaning, laundry, take_out_trash, watering_plants, feeding_pet, knitting, puzzles, exercise,
            evening_drink, shaving, afternoon_work]
-  moves_per_day: [55, 64]
-  first_move_share: [0.395, 0.415]   # aimed at by each person's reuse habit (HOMER+: 0.39-0.42)
+  moves_per_day: [57, 65]
+  first_move_share: [0.400, 0.410]   # aimed at by each person's reuse habit (HOMER+: 0.39-0.42)
   # household-level variation: a shift of the whole day, per-activity offsets, how loosely times are kept,
   # how strongly the person prefers one alternative (Dirichlet concentration; small = strong habits), and how
   # firmly optional activities become habits

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import heapq
+from bisect import bisect
+from itertools import accumulate
 import math
 import random
 from dataclasses import dataclass, field
@@ -138,11 +140,13 @@ class Person:
     variant_weights: dict[tuple[str, int], list[float]]  # (activity, part) -> weights
     obj_prefs: dict[str, tuple[list[int], list[float]]] = field(default_factory=dict)
     dest_prefs: dict[tuple[str, ...], tuple[list, list[float]]] = field(default_factory=dict)
+    cum: dict = field(default_factory=dict)  # cumulative weights of the above and of variant_weights, by key
     target_moves: float = 0.0
     expected_moves: float = 0.0
     base: list[str] = field(default_factory=list)  # always + chosen activities
     filler_order: list[str] = field(default_factory=list)  # fillers in the order this person takes them up
     volume_ratio: float = 1.0  # realised / estimated moves per day, measured on probe days
+    volume_offset: float = 0.0  # moves per day the reuse habit adds (or, leaving dishes by the sink, removes)
     step_prob: dict[tuple[str, int, int, int], float] = field(default_factory=dict)  # (act, part, variant, step)
     habit_seed: int = 0  # keys the streams of this person's object and place preferences
     follow_prob: dict[tuple[str, int], float] = field(default_factory=dict)  # (act, follow-up index)
@@ -155,8 +159,25 @@ class Person:
     share_trials: list = field(default_factory=list)  # (reuse, first-move share) measured on probe days
 
 
-REUSE_RANGE = (-1.0, 2.0)
-SHARE_SLOPE = 0.03  # first-move share per unit of the reuse habit: a first guess that measurements then refine
+REUSE_RANGE = (-2.0, 2.0)
+REUSE_PRIOR = 1.0  # where the search starts and the volume is measured: the median habit of seeds 0-3 (calibration)
+SHARE_SLOPE = 0.045  # first-move share per unit of the reuse habit: a first guess that measurements then refine
+
+
+def set_reuse_habit(person: Person, kappa: float) -> None:
+    """One scalar for how much of a person's day is the same few objects again: -2 .. 2.
+
+    From -1 to 1 it is how many washed dishes the person puts away rather than leaves on the rack by the sink
+    (all of them at -1, half at 0, none at 1); below -1 they also take the copy they already used again (the
+    washed mug) instead of the next one off the shelf; above 1 their stray moves (the book left on the stairs)
+    are more and more of things the routine did not touch that day. Each changes how often an object moves
+    again in a day, and so the share of moves that are an object's first of the day.
+    """
+    kappa = max(REUSE_RANGE[0], min(REUSE_RANGE[1], kappa))
+    person.reuse = kappa
+    person.put_away = max(0.0, min(1.0, 0.5 - 0.5 * kappa))
+    person.rotate = max(0.0, min(1.0, 2.0 + kappa))
+    person.stray_fresh = max(0.0, min(1.0, kappa - 1.0))
 
 
 def share_slope(trials: Sequence[tuple[float, float]], fallback: float = SHARE_SLOPE) -> float:
@@ -334,7 +355,7 @@ def select_fillers(lib: Library, person: Person, max_objects: int | None = None)
     """
     rep = list(person.base)
     person.repertoire = rep
-    target = person.target_moves / person.volume_ratio
+    target = (person.target_moves - person.volume_offset) / person.volume_ratio
     expected = sum(expected_moves_per_day(lib, a, person) for a in rep)
     for f in person.filler_order:
         e = expected_moves_per_day(lib, f, person)
@@ -349,7 +370,7 @@ def select_fillers(lib: Library, person: Person, max_objects: int | None = None)
         rep.append(f)
         expected += e
     person.repertoire = rep
-    person.expected_moves = expected * person.volume_ratio
+    person.expected_moves = expected * person.volume_ratio + person.volume_offset
     # a home too small for more activities: the rest of the volume as stray moves, up to MAX_EXTRA_ONE_OFFS a day
     per_one_off = 1.0 + lib.one_off.put_back
     short = person.target_moves - person.expected_moves - ONE_OFF_SLACK
@@ -441,6 +462,7 @@ def set_preferences(lib: Library, home: Home, person: Person) -> None:
     """
     conc = lib.person.preference_concentration
     objs, dests = person_tokens(lib, person)
+    person.cum = {}
     for token in objs:
         cands = [o for c in token.split("|") for o in home.objects.get(c, [])]
         person.obj_prefs[token] = (cands, _dirichlet(sub_rng(person.habit_seed, "obj", token), len(cands), conc)
@@ -559,14 +581,24 @@ def _step_time(inst: Instance, s: Step, rng: random.Random) -> int:
 
 
 def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state: dict[int, int], rules: DayRules,
-                 rng: random.Random, moves: list[tuple[int, int, int, int]], used: set[int] | None = None) -> None:
-    """Play one activity's script against the running arrangement, appending (t, seq, obj, dst) moves."""
+                 rng: random.Random, moves: list[tuple[int, int, int, int]], used: set[int] | None = None,
+                 habit_rng: random.Random | None = None) -> None:
+    """Play one activity's script against the running arrangement, appending (t, seq, obj, dst) moves.
+
+    The reuse habit's draws come from ``habit_rng``, so the main stream is consumed the same whatever the
+    habit: replaying a household with another habit changes that habit's effect, not the rest of the days.
+    """
+    hrng = habit_rng or rng
     act = lib.activities[inst.activity]
     chosen: list[tuple[int, int, Step]] = []
     for pi, part in enumerate(act.parts):
         if part.prob < 1.0 and rng.random() >= part.prob:
             continue
-        vi = rng.choices(range(len(part.variants)), person.variant_weights[(act.name, pi)])[0]
+        vkey = (act.name, pi)
+        cum = person.cum.get(vkey)
+        if cum is None:
+            cum = person.cum[vkey] = list(accumulate(person.variant_weights[vkey]))
+        vi = bisect(cum, rng.random() * cum[-1], 0, len(cum) - 1)  # what random.choices does, without its overhead
         for si, s in enumerate(part.variants[vi].steps):
             p = person.step_prob[(act.name, pi, vi, si)]
             if p < 1.0 and rng.random() >= p:
@@ -579,13 +611,17 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
         if token not in binding:
             cands, weights = person.obj_prefs[token]
             if len(cands) > 1:
+                u = rng.random()  # drawn whatever the arrangement, so the stream does not depend on it
                 # prefer an object that is in its place (the clean mug, not the one in the sink)
                 free = [(c, w) for c, w in zip(cands, weights)
                         if state[rules.replace.get(c, c)] == home.home_of[rules.replace.get(c, c)]]
                 if free and len(free) < len(cands):
                     cands, weights = [c for c, _ in free], [w for _, w in free]
-            obj = _weighted(rng, cands, weights)
-            if used is not None and obj in used and (person.rotate >= 1.0 or rng.random() < person.rotate):
+                cum = list(accumulate(weights))
+                obj = cands[bisect(cum, u * cum[-1], 0, len(cands) - 1)]
+            else:
+                obj = cands[0]
+            if used is not None and obj in used and (person.rotate >= 1.0 or hrng.random() < person.rotate):
                 # identical copies rotate: the plate used at breakfast is washed, the next one off the stack is taken
                 fresh = [c for c in cands if c != obj and c not in used and home.cls_of[c] == home.cls_of[obj]]
                 if fresh:
@@ -599,7 +635,7 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
             for obj in list(dict.fromkeys((inst.parent_moved if s.leftovers else inst.parent_dirty) or ())):
                 dst = _destination(home, person, s.to, obj, bind, rng)
                 if (dst == home.home_of[obj] and not s.leftovers and person.put_away < 1.0
-                        and rng.random() >= person.put_away):
+                        and hrng.random() >= person.put_away):
                     continue  # washed, left on the rack by the sink
                 dst = rules.redirect.get((obj, dst), dst) if dst is not None else None
                 if dst is not None and state[obj] != dst and state[obj] != home.home_of[obj]:
@@ -625,7 +661,13 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
 
 def _destination(home: Home, person: Person, alts: tuple[str, ...], obj: int, bind, rng: random.Random) -> int | None:
     cands, weights = person.dest_prefs[alts]
-    pick = rng.choices(cands, weights)[0] if len(cands) > 1 else cands[0]
+    if len(cands) > 1:
+        cum = person.cum.get(alts)
+        if cum is None:
+            cum = person.cum[alts] = list(accumulate(weights))
+        pick = cands[bisect(cum, rng.random() * cum[-1], 0, len(cands) - 1)]
+    else:
+        pick = cands[0]
     if isinstance(pick, str):
         target = bind(pick[1:])
         return target if target != obj else None
@@ -731,7 +773,7 @@ def split_of(days: int) -> int:
 
 PROBE_DAYS = 14
 VOLUME_ROUNDS = 2
-SHARE_ROUNDS = 2
+SHARE_ROUNDS = 4
 
 
 def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: int, rng: random.Random,
@@ -748,7 +790,7 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
     """
     max_objects = lib.person.max_movable - reserve - lib.person.distractors[0]
     person = persons[0]
-    set_reuse_habit(person, 0.0)
+    set_reuse_habit(person, REUSE_PRIOR if person.target_share > 0 else 0.0)
     select_fillers(lib, person, max_objects)
     probe_seed = rng.getrandbits(64)
     for _round in range(VOLUME_ROUNDS):
@@ -774,13 +816,6 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         if abs(kappa - person.reuse) < 1e-3:
             break
         set_reuse_habit(person, kappa)
-    if person.reuse > 1.0:
-        # dishes left by the sink are moves not made: measure the volume again and top it up with fillers
-        realised, _share = _probe(lib, home, persons, reserve, furnish_seed, probe_seed)
-        realised -= person.extra_one_offs * (1.0 + lib.one_off.put_back)
-        if person.expected_moves > 0:
-            person.volume_ratio = max(0.5, min(1.5, person.volume_ratio * realised / person.expected_moves))
-            select_fillers(lib, person, max_objects)
 
 
 def _probe(lib: Library, home: Home, persons: list[Person], reserve: int, furnish_seed: int,
@@ -800,10 +835,11 @@ def _probe(lib: Library, home: Home, persons: list[Person], reserve: int, furnis
         moves: list[tuple[int, int, int, int]] = []
         state = dict(h.home_of)
         used: set[int] = set()
+        hrng = random.Random(prng.getrandbits(64))
         instances = plan_day(lib, ps[0], 0, d % 7 >= 5, DayRules(), prng)
         for inst in instances:
-            run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves, used)
-        one_off_moves(lib, h, prng, moves, routine, fresh=ps[0].stray_fresh, extra_rate=ps[0].extra_one_offs)
+            run_instance(lib, h, ps[0], inst, state, DayRules(), prng, moves, used, hrng)
+        one_off_moves(lib, h, hrng, moves, routine, fresh=ps[0].stray_fresh, extra_rate=ps[0].extra_one_offs)
         events = tick_events(h, moves)
         total += len(events)
         first += len({e["obj"] for e in events})
@@ -824,6 +860,7 @@ def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: i
         moves: list[tuple[int, int, int, int]] = []
         schedule: list[dict] = []
         labels = ["idle"] * NUM_TICKS
+        hrng = random.Random(rng.getrandbits(64))  # the reuse habit's own stream (see run_instance)
         if not rules.away:
             instances = []
             for pid in rules.persons:
@@ -833,8 +870,8 @@ def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: i
             state = dict(home.home_of)
             used: set[int] = set()
             for inst in instances:
-                run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves, used)
-            one_off_moves(lib, home, rng, moves, [rules.replace.get(o, o) for o in routine_objects], rules,
+                run_instance(lib, home, persons[inst.person], inst, state, rules, rng, moves, used, hrng)
+            one_off_moves(lib, home, hrng, moves, [rules.replace.get(o, o) for o in routine_objects], rules,
                           fresh=persons[0].stray_fresh, extra_rate=persons[0].extra_one_offs)
             for inst in sorted(instances, key=lambda x: (x.person, x.start)):
                 schedule.append({"name": inst.activity, "start": inst.start, "end": inst.end})
@@ -863,7 +900,8 @@ def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: i
 
 
 FINAL_CHECKS = 2  # re-plays of the written days to bring the first-move share onto its target
-SHARE_TOLERANCE = 0.004
+SHARE_TOLERANCE = 0.004  # on probe days
+FINAL_TOLERANCE = 0.008  # on the written days: a replay costs as much as the days themselves
 
 
 def _first_move_share(out_days: dict) -> float:
@@ -903,7 +941,7 @@ def settle_share(lib: Library, home: Home, persons: list[Person], plan, days: in
             break
         if best is None or miss < best[0]:
             best = (miss, person.reuse)
-        if miss <= SHARE_TOLERANCE or check == FINAL_CHECKS:
+        if miss <= FINAL_TOLERANCE or check == FINAL_CHECKS:
             break
         tried.append((person.reuse, share))
         slope = share_slope(tried, share_slope(person.share_trials))
