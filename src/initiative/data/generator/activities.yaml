@@ -649,7 +649,7 @@ person:
            cleaning, laundry, take_out_trash, watering_plants, feeding_pet, knitting, puzzles, exercise,
            evening_drink, shaving, afternoon_work]
   moves_per_day: [57, 65]
-  first_move_share: [0.400, 0.410]   # aimed at by each person's reuse habit (HOMER+: 0.39-0.42)
+  first_move_share: [0.402, 0.408]   # aimed at by each person's reuse habit (HOMER+: 0.39-0.42)
   # household-level variation: a shift of the whole day, per-activity offsets, how loosely times are kept,
   # how strongly the person prefers one alternative (Dirichlet concentration; small = strong habits), and how
   # firmly optional activities become habits

@@ -599,11 +599,17 @@ def run_instance(lib: Library, home: Home, person: Person, inst: Instance, state
         if cum is None:
             cum = person.cum[vkey] = list(accumulate(person.variant_weights[vkey]))
         vi = bisect(cum, rng.random() * cum[-1], 0, len(cum) - 1)  # what random.choices does, without its overhead
-        for si, s in enumerate(part.variants[vi].steps):
-            p = person.step_prob[(act.name, pi, vi, si)]
+        skey = (act.name, pi, vi)
+        probs = person.cum.get(skey)
+        if probs is None:
+            probs = person.cum[skey] = [person.step_prob[(act.name, pi, vi, si)]
+                                        for si in range(len(part.variants[vi].steps))]
+        start, end = inst.start, inst.end
+        for s, p in zip(part.variants[vi].steps, probs):
             if p < 1.0 and rng.random() >= p:
                 continue
-            chosen.append((_step_time(inst, s, rng), len(chosen), s))
+            t = (end - s.offset if s.from_end else start + s.offset) + int(rng.random() * 3)  # as _step_time
+            chosen.append((start if t < start else end if t > end else t, len(chosen), s))
     chosen.sort()
     binding: dict[str, int] = {}
 
@@ -712,15 +718,15 @@ def tick_events(home: Home, moves: list[tuple[int, int, int, int]]) -> list[dict
     moves.sort()
     state = dict(home.home_of)
     events: list[dict] = []
+    ticks = [DAY_START + max(1, -((DAY_START - m[0]) // DT)) * DT for m in moves]  # ceil, in integers
     i = 0
     n = len(moves)
     while i < n:
-        t = moves[i][0]
-        tick = DAY_START + max(1, math.ceil((t - DAY_START) / DT)) * DT
+        tick = ticks[i]
         if tick > DAY_END:
             break
         last: dict[int, int] = {}
-        while i < n and DAY_START + max(1, math.ceil((moves[i][0] - DAY_START) / DT)) * DT == tick:
+        while i < n and ticks[i] == tick:
             last[moves[i][2]] = moves[i][3]
             i += 1
         tick_events_ = []
@@ -818,18 +824,32 @@ def calibrate_volume(lib: Library, home: Home, persons: list[Person], reserve: i
         set_reuse_habit(person, kappa)
 
 
+_PROBE_HOMES: dict = {}  # the furnished copy of the last probed repertoire (the share rounds keep it)
+
+
 def _probe(lib: Library, home: Home, persons: list[Person], reserve: int, furnish_seed: int,
            probe_seed: int) -> tuple[float, float]:
     """Moves per day and first-move share of the first person's probe days (on copies; nothing is kept)."""
     import copy
 
+    key = (id(home), probe_seed, tuple(tuple(p.repertoire) for p in persons))
+    measured = (key, persons[0].reuse, persons[0].extra_one_offs)
+    if _PROBE_HOMES.get("measured", (None,))[0] == measured:
+        return _PROBE_HOMES["measured"][1]  # the same person on the same days: the same figures
     prng = random.Random(probe_seed)
-    h = copy.deepcopy(home)
-    ps = [copy.deepcopy(p) for p in persons]
-    furnish_objects(lib, h, ps, furnish_seed, reserve=reserve)
-    for p in ps:
-        set_preferences(lib, h, p)
-    routine = list(dict.fromkeys(o for p in ps for cands, _w in p.obj_prefs.values() for o in cands))
+    if key in _PROBE_HOMES:
+        h, ps, routine = _PROBE_HOMES[key]
+        set_reuse_habit(ps[0], persons[0].reuse)
+        ps[0].extra_one_offs = persons[0].extra_one_offs
+    else:
+        h = copy.deepcopy(home)
+        ps = [copy.deepcopy(p) for p in persons]
+        furnish_objects(lib, h, ps, furnish_seed, reserve=reserve)
+        for p in ps:
+            set_preferences(lib, h, p)
+        routine = list(dict.fromkeys(o for p in ps for cands, _w in p.obj_prefs.values() for o in cands))
+        _PROBE_HOMES.clear()
+        _PROBE_HOMES[key] = (h, ps, routine)
     total = first = 0
     for d in range(PROBE_DAYS):
         moves: list[tuple[int, int, int, int]] = []
@@ -843,7 +863,9 @@ def _probe(lib: Library, home: Home, persons: list[Person], reserve: int, furnis
         events = tick_events(h, moves)
         total += len(events)
         first += len({e["obj"] for e in events})
-    return total / PROBE_DAYS, (first / total if total else 0.0)
+    result = total / PROBE_DAYS, (first / total if total else 0.0)
+    _PROBE_HOMES["measured"] = (measured, result)
+    return result
 
 
 def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: int, weekday0: int, key: str,
@@ -900,8 +922,8 @@ def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: i
 
 
 FINAL_CHECKS = 2  # re-plays of the written days to bring the first-move share onto its target
-SHARE_TOLERANCE = 0.004  # on probe days
-FINAL_TOLERANCE = 0.008  # on the written days: a replay costs as much as the days themselves
+SHARE_TOLERANCE = 0.006  # on probe days
+FINAL_TOLERANCE = 0.010  # on the written days: a replay costs as much as the days themselves
 
 
 def _first_move_share(out_days: dict) -> float:
