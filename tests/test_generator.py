@@ -96,6 +96,32 @@ def test_library_errors_for_other_mistakes(tmp_path):
         load_library(p)
 
 
+def test_library_first_move_share_must_be_a_range_of_shares(tmp_path):
+    lib = json.loads(json.dumps(__import__("yaml").safe_load(Path(load_library().path).read_text())))
+    lib["person"]["first_move_share"] = [0.4, 1.2]
+    p = tmp_path / "share.json"
+    p.write_text(json.dumps(lib))
+    with pytest.raises(DataError, match=r"person\.first_move_share"):
+        load_library(p)
+
+
+def test_first_move_share_lands_near_each_persons_target(tmp_path):
+    """The reuse habit is settled on the written days (up to two replays): the share ends within the tolerance
+    of the person's target unless the habit is at the end of its range or the replays ran out."""
+    from initiative.data.generator.household import FINAL_TOLERANCE, REUSE_RANGE
+    from initiative.data.stats import household_stats
+
+    keys = generate(tmp_path, households=6, days=40, seed=11)
+    misses = []
+    for key in keys:
+        person = generator_metadata(tmp_path / f"household{key}")["persons"][0]
+        share = household_stats(load_household(tmp_path / f"household{key}"))["first_move_share"]
+        if person["reuse_habit"] not in REUSE_RANGE:
+            misses.append(abs(share - person["target_first_move_share"]))
+    assert misses and sum(m > FINAL_TOLERANCE + 1e-9 for m in misses) <= 1
+    assert max(misses) <= 2 * FINAL_TOLERANCE, misses
+
+
 def test_bad_scenarios_are_usage_errors():
     assert parse_scenario("shift:day=3,minutes=-60").options == (("day", 3), ("minutes", -60))
     for text, match in (("nope", "unknown scenario"), ("shift:dya=3", "KEY one of"), ("away:days=0", ">= 1"),

@@ -1025,6 +1025,8 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
                       "weekday_of_day0": weekday0,
                       "persons": [{"repertoire": p.repertoire, "target_moves_per_day": round(p.target_moves, 1),
                                    "expected_moves_per_day": round(p.expected_moves, 1),
+                                   "target_first_move_share": round(p.target_share, 4),
+                                   "reuse_habit": round(p.reuse, 3),
                                    "day_shift_min": round(p.shift.get("breakfast", 0.0), 1)} for p in persons],
                       "scenarios": plan.records},
     }
