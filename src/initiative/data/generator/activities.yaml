@@ -28,7 +28,8 @@
 # person            how a household's person picks activities: `always`, then `choose` groups
 #                   ({from: [...], n: k or [min, max][, weights]}); `filler` activities are added or removed
 #                   (in a random order) until the expected moves per day reach a target drawn from
-#                   `moves_per_day` (HOMER+'s range).
+#                   `moves_per_day` (HOMER+'s range); `first_move_share` (optional) is the share of moves that
+#                   are an object's first of the day that each person's reuse habit is calibrated to.
 # one_off           occasional moves outside any activity: per-day rate, chance of being put back.
 
 format: initiative_activities
