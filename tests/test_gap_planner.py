@@ -139,3 +139,23 @@ def test_future_candidates_come_from_the_goals_nodes(env):
     assert all(c.source == FUTURE and c.conf == pytest.approx(0.8) for c in cands)
     by = {(h.info.label(c.obj), h.info.label(c.dst)): c for c in cands}
     assert by[("bowl", "sink")].time == pytest.approx(520.0) and by[("bowl", "sink")].prereqs == (node_id(h, "table"),)
+
+
+def test_routine_moves_wait_for_the_person_to_use_our_placement_and_skip_the_acceptance_estimate(env):
+    from initiative.robots.gap.planner import ROUTINE
+
+    h, tg = env
+    bowl, table, sink = ids(h, "bowl", "table", "sink")
+    cfg = GapConfig(routine_hold=30.0, routine_accept=False)
+    planner = Planner(cfg, tg, h.info, 8)
+    leads, acc = fresh(cfg)
+    on_table = arrangement(h, bowl="table")
+    c = Candidate(bowl, sink, 520.0, 0.9, ROUTINE, -1)
+    placed = {bowl: (table, 480.0)}  # we put it on the table for 08:00
+    assert planner.select([c], 500, on_table, leads, acc, placed) == []  # not before 08:30
+    assert len(planner.select([c], 520, on_table, leads, acc, placed)) == 1
+    assert len(planner.select([c], 500, on_table, leads, acc)) == 1  # the person put it there: free to go on
+    acc.rejected_now((bowl, sink))  # a rejection today holds goal moves back, not routine ones
+    assert len(planner.select([c], 500, on_table, leads, acc)) == 1
+    strict = Planner(GapConfig(routine_accept=True), tg, h.info, 8)
+    assert strict.select([c], 500, on_table, leads, acc) == []

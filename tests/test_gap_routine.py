@@ -37,3 +37,33 @@ def test_routine_weights_and_no_days():
     (_, dst, share, _), = prior.candidates(470, {MUG: CUPBOARD}, horizon=30, min_days=1)
     assert dst == SINK and share == pytest.approx(1.0 / 1.1)
     assert RoutinePrior([], [], [MUG], {MUG: CUPBOARD}, TICKS).candidates(470, {MUG: CUPBOARD}, 30, 1) == []
+
+
+def test_chain_prior_predicts_the_usual_next_move_within_the_horizon():
+    from types import SimpleNamespace
+
+    from initiative.robots.gap.routine import ChainPrior
+
+    info = SimpleNamespace(objects=(MUG,), initial_arrangement={MUG: CUPBOARD}, ticks=TICKS, day_start=360, dt=10)
+    days = [day(i, [(480, CUPBOARD, TABLE), (600, TABLE, SINK)]) for i in range(5)]
+    prior = ChainPrior(days, info, bandwidth=1.0, prior_weight=1.0)
+    (obj, dst, conf, t_exp), = prior.candidates(450, {MUG: CUPBOARD}, 60, 0)
+    assert (obj, dst) == (MUG, TABLE) and conf > 0.75 and 450 <= t_exp <= 490
+    (_, dst, _, _), = prior.candidates(570, {MUG: TABLE}, 60, 0)
+    assert dst == SINK  # conditioned on where the mug is now
+    (_, _, soon, _), = prior.candidates(450, {MUG: CUPBOARD}, 20, 0)
+    assert soon < 0.2  # rarely within 20 minutes (only through the smoothing over neighbouring ticks)
+    # the next move, not the most likely place: from the table it goes to the sink, not on to the cupboard
+    days = [day(i, [(480 + 10 * (i % 3), TABLE, SINK), (490 + 10 * (i % 3), SINK, CUPBOARD)]) for i in range(6)]
+    prior = ChainPrior(days, SimpleNamespace(**{**info.__dict__, "initial_arrangement": {MUG: TABLE}}), 1.0, 1.0)
+    (_, dst, conf, _), = prior.candidates(450, {MUG: TABLE}, 60, 0)
+    assert dst == SINK and conf > 0.75
+
+
+def test_routine_model_option_is_checked():
+    from initiative.errors import UsageError
+    from initiative.robots.gap.config import GapConfig
+
+    assert GapConfig(routine_model="chain").routine_model == "chain"
+    with pytest.raises(UsageError, match="routine_model"):
+        GapConfig(routine_model="lstm")

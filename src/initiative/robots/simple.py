@@ -50,28 +50,76 @@ class _PerObjectRobot(PredictiveRobot):
         raise NotImplementedError
 
     def rollout(self, t: int, today: np.ndarray, current: np.ndarray, horizon: int) -> Rollout:
-        k0 = self.builder.tick_index(t)
-        n = len(self.objects)
-        parent = np.tile(current, (horizon, 1))
-        conf = np.ones((horizon, n))
-        for i in range(n):
-            locs = self.locs[i]
-            pos = np.searchsorted(locs, current[i])
-            if pos >= len(locs) or locs[pos] != current[i] or len(locs) == 1:
-                continue  # never seen here (or never moves): predict that it stays
-            p = np.zeros(len(locs))
-            p[pos] = 1.0
-            for s in range(horizon):
-                k = k0 + s
-                if k >= self.n_ticks:  # past the end of the day: nothing more happens
-                    if s:
-                        parent[s:, i], conf[s:, i] = parent[s - 1, i], conf[s - 1, i]
-                    break
-                p = self._transition(i, k, p)
-                j = int(np.argmax(p))
-                parent[s, i] = locs[j]
-                conf[s, i] = p[j]
+        parent, conf = propagate(self.locs, self._transition, self.builder.tick_index(t), current, horizon,
+                                 self.n_ticks)
         return Rollout(t, self.household.dt, self.objects, current, parent, conf)
+
+
+def propagate(locs: Sequence[np.ndarray], transition, k0: int, current: np.ndarray, horizon: int, n_ticks: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Most likely parent and its probability per step, propagating each object's whole distribution."""
+    n = len(locs)
+    parent = np.tile(current, (horizon, 1))
+    conf = np.ones((horizon, n))
+    for i in range(n):
+        li = locs[i]
+        pos = np.searchsorted(li, current[i])
+        if pos >= len(li) or li[pos] != current[i] or len(li) == 1:
+            continue  # never seen here (or never moves): predict that it stays
+        p = np.zeros(len(li))
+        p[pos] = 1.0
+        for s in range(horizon):
+            k = k0 + s
+            if k >= n_ticks:  # past the end of the day: nothing more happens
+                if s:
+                    parent[s:, i], conf[s:, i] = parent[s - 1, i], conf[s - 1, i]
+                break
+            p = transition(i, k, p)
+            j = int(np.argmax(p))
+            parent[s, i] = li[j]
+            conf[s, i] = p[j]
+    return parent, conf
+
+
+class TimeOfDayChain:
+    """markov's model on its own, so that other robots can use it (GAP's ``routine_model=chain``)."""
+
+    def __init__(self, bandwidth: float = 1.0, prior_weight: float = 1.0):
+        self.bandwidth, self.prior_weight = bandwidth, prior_weight
+        self.locs: list[np.ndarray] = []
+        self.P: list[np.ndarray] = []  # per object [K, L, L] row-stochastic
+
+    def fit(self, traces: Sequence[DayTrace], initial: np.ndarray, n_ticks: int) -> "TimeOfDayChain":
+        self.locs = observed_locations(traces, initial)
+        K = n_ticks
+        bw = self.bandwidth
+        if bw > 0:
+            r = int(np.ceil(3 * bw))
+            kernel = np.exp(-0.5 * (np.arange(-r, r + 1) / bw) ** 2)
+        else:
+            r, kernel = 0, np.ones(1)
+        self.P = []
+        stacked = np.stack([tr.parents for tr in traces]) if traces else np.zeros((0, K, len(initial)), int)
+        for i, locs in enumerate(self.locs):
+            L = len(locs)
+            idx = np.searchsorted(locs, stacked[:, :, i])  # every parent is in locs by construction
+            counts = np.zeros((K, L, L))
+            ks = np.broadcast_to(np.arange(1, K), idx[:, 1:].shape)
+            np.add.at(counts, (ks.ravel(), idx[:, :-1].ravel(), idx[:, 1:].ravel()), 1.0)
+            allday = counts.sum(axis=0)
+            rows = allday.sum(axis=1, keepdims=True)
+            prior = np.where(rows > 0, allday / np.maximum(rows, 1e-12), np.eye(L))
+            smooth = np.zeros_like(counts)
+            for d, w in zip(range(-r, r + 1), kernel):
+                lo, hi = max(0, -d), min(K, K - d)
+                smooth[lo:hi] += w * counts[lo + d:hi + d]
+            num = smooth + self.prior_weight * prior[None]
+            den = num.sum(axis=2, keepdims=True)
+            self.P.append(np.where(den > 0, num / np.maximum(den, 1e-12), np.eye(L)[None]))
+        return self
+
+    def transition(self, i: int, k: int, p: np.ndarray) -> np.ndarray:
+        return p @ self.P[i][k]
 
 
 # --------------------------------------------------------------------------------------------
@@ -98,32 +146,9 @@ class MarkovRobot(_PerObjectRobot):
         self.P: list[np.ndarray] = []  # per object [K, L, L] row-stochastic
 
     def fit(self, traces: Sequence[DayTrace], warm: bool) -> None:
-        self.locs = observed_locations(traces, self.builder.initial)
-        K = self.n_ticks
-        bw = self.cfg.bandwidth
-        if bw > 0:
-            r = int(np.ceil(3 * bw))
-            kernel = np.exp(-0.5 * (np.arange(-r, r + 1) / bw) ** 2)
-        else:
-            r, kernel = 0, np.ones(1)
-        self.P = []
-        stacked = np.stack([tr.parents for tr in traces]) if traces else np.zeros((0, K, len(self.objects)), int)
-        for i, locs in enumerate(self.locs):
-            L = len(locs)
-            idx = np.searchsorted(locs, stacked[:, :, i])  # every parent is in locs by construction
-            counts = np.zeros((K, L, L))
-            ks = np.broadcast_to(np.arange(1, K), idx[:, 1:].shape)
-            np.add.at(counts, (ks.ravel(), idx[:, :-1].ravel(), idx[:, 1:].ravel()), 1.0)
-            allday = counts.sum(axis=0)
-            rows = allday.sum(axis=1, keepdims=True)
-            prior = np.where(rows > 0, allday / np.maximum(rows, 1e-12), np.eye(L))
-            smooth = np.zeros_like(counts)
-            for d, w in zip(range(-r, r + 1), kernel):
-                lo, hi = max(0, -d), min(K, K - d)
-                smooth[lo:hi] += w * counts[lo + d:hi + d]
-            num = smooth + self.cfg.prior_weight * prior[None]
-            den = num.sum(axis=2, keepdims=True)
-            self.P.append(np.where(den > 0, num / np.maximum(den, 1e-12), np.eye(L)[None]))
+        self.chain = TimeOfDayChain(self.cfg.bandwidth, self.cfg.prior_weight).fit(traces, self.builder.initial,
+                                                                                   self.n_ticks)
+        self.locs, self.P = self.chain.locs, self.chain.P
 
     def _transition(self, i: int, k: int, p: np.ndarray) -> np.ndarray:
         return p @ self.P[i][k]

@@ -24,14 +24,18 @@ from ...errors import UsageError
 CURATORS = ("offline", "label", "llm")
 EMBEDDERS = ("auto", "minilm", "openai")
 TRAIN_ON = ("all", "accepted")
+ROUTINE_MODELS = ("counts", "chain")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "shipped": {  # chosen on generated households (seed 0, households 0-3, 30 days; docs/gap.md)
+    "shipped": {  # chosen on generated households (seeds 0 and 1, households 0-3, 30 days; docs/gap.md)
         "routine": True,
-        "routine_conf": 0.75,
+        "routine_conf": 0.7,
+        "routine_model": "chain",
+        "routine_accept": False,
+        "routine_hold": 30.0,
         "routine_min_days": 5.0,
         "routine_early": True,
         "next_goal_conf": 0.7,
@@ -125,6 +129,11 @@ class GapConfig:
     routine_horizon: float = 60.0  # minutes: the next move must come this soon on those days
     routine_min_days: float = 3.0  # least (γ-weighted) past days with the object here at this time
     routine_early: bool = False  # make a routine move as soon as it qualifies (its prior covers routine_horizon)
+    routine_model: str = "counts"  # counts (routine.py's exact-tick day counts) | chain (a time-of-day Markov chain)
+    chain_bandwidth: float = 1.0  # routine_model=chain: the markov baseline's smoothing over ticks
+    chain_prior_weight: float = 1.0  # and its pseudo-transitions
+    routine_accept: bool = True  # discount routine moves by the acceptance estimate like the goals' moves
+    routine_hold: float = 0.0  # minutes after a robot placement's expected use before a routine move takes it on
 
     # -- c_thresh per household (not in the paper; docs/gap.md) -------------------------------
     c_thresh_target: float | None = None  # aim: this share of the placements the robot saw rejected
@@ -155,6 +164,9 @@ class GapConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise UsageError(f"GAP option {name} must be in [0, 1], got {v!r}")
+        _choice("routine_model", self.routine_model, ROUTINE_MODELS)
+        if self.chain_bandwidth < 0 or self.chain_prior_weight < 0 or self.routine_hold < 0:
+            raise UsageError("GAP options chain_bandwidth, chain_prior_weight and routine_hold must be >= 0")
         if self.d_model % self.n_heads:
             raise UsageError(f"GAP option d_model ({self.d_model}) must be divisible by n_heads ({self.n_heads})")
         if not self.gamma_grid or any(not 0.0 < g <= 1.0 for g in self.gamma_grid):

@@ -346,9 +346,15 @@ class Planner:
                 continue
             prec = self.precedence(c, here)
             mine = placed.get(c.obj)
+            if (c.source == ROUTINE and mine is not None and mine[0] == here
+                    and t <= mine[1] + self.cfg.routine_hold):
+                note((c.obj, c.dst), WAITING_PREREQUISITE)  # the person has not used our placement yet
+                continue
             if mine is not None and mine[0] == here and t <= mine[1]:
                 prec *= self.cfg.precedence_factor  # the user has not used our placement yet
             acc = accept.factor((c.obj, c.dst))
+            if c.source == ROUTINE and not self.cfg.routine_accept:
+                acc = 1.0  # its days already leave the rejected placements out (accepted_only)
             u = c.conf * prec * acc
             if u < self.c_thresh:
                 note((c.obj, c.dst), LOW_ACCEPTANCE if c.conf * acc < self.c_thresh else WAITING_PREREQUISITE)

@@ -32,7 +32,7 @@ from .observations import (REJECTIONS, SUCCESSES, UNDONE, Habits, ObservedDay, P
                            placements)
 from .particle_filter import ParticleFilter
 from .planner import CURRENT, FUTURE, ROUTINE, STAGE_NAMES, Acceptance, LeadTimes, Planner, Trace
-from .routine import RoutinePrior
+from .routine import ChainPrior, RoutinePrior
 from .taskgraph import NodeIndex, TaskGraphs, select_gamma
 
 
@@ -100,7 +100,7 @@ class GapRobot(BaseRobot):
         self.fates: Counter = Counter()
         self.seconds: Counter = Counter()
         self.proposed: dict[str, int] = {CURRENT: 0, FUTURE: 0, ROUTINE: 0}
-        self.routine: RoutinePrior | None = None
+        self.routine: RoutinePrior | ChainPrior | None = None
         self._routine_days: dict[int, ObservedDay] = {}  # the person's times: rejected moves out, retimed
         self.pf_stats: Counter = Counter()
         self._day = -1
@@ -280,8 +280,11 @@ class GapRobot(BaseRobot):
         if cfg.routine:
             rd = [self._routine_days[d] for d in sorted(self._routine_days)]
             objects = {e.obj for dd in rd for e in dd.moves}
-            self.routine = RoutinePrior(rd, [gamma ** (day - dd.index) for dd in rd], objects,
-                                        info.initial_arrangement, info.ticks)
+            if cfg.routine_model == "chain":
+                self.routine = ChainPrior(rd, info, cfg.chain_bandwidth, cfg.chain_prior_weight)
+            else:
+                self.routine = RoutinePrior(rd, [gamma ** (day - dd.index) for dd in rd], objects,
+                                            info.initial_arrangement, info.ticks)
         c2 = time.perf_counter()
         report = None
         if graphs.goals:

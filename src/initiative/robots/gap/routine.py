@@ -23,6 +23,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..predict import TraceBuilder
+from ..simple import TimeOfDayChain
 from .observations import ObservedDay
 
 NO_MOVE = -1
@@ -84,4 +86,47 @@ class RoutinePrior:
         return out
 
 
-__all__ = ["RoutinePrior"]
+class ChainPrior:
+    """``routine_model=chain``: the same question answered by a time-of-day Markov chain (the markov
+    baseline's model, smoothed over neighbouring ticks) fitted on the routine days.
+
+    The confidence is the chain's probability that the object's *next* move goes to the destination
+    within the horizon: the chance that it stays until step s, then leaves for it, summed over s. (The
+    markov baseline's rule, the first step at which the most likely location changes, skips a place
+    the object only passes through, e.g. the sink between the table and the cupboard.)"""
+
+    def __init__(self, days: Sequence[ObservedDay], info, bandwidth: float, prior_weight: float):
+        self.builder = TraceBuilder(info)
+        self.dt = int(info.dt)
+        self.chain = TimeOfDayChain(bandwidth, prior_weight).fit(
+            [self.builder.from_events(d.index, d.moves) for d in days], self.builder.initial, self.builder.n_ticks)
+
+    def candidates(self, t: int, arrangement: Mapping[int, int | None], horizon: float, min_days: float
+                   ) -> list[tuple[int, int, float, float]]:
+        steps = max(1, int(np.ceil(horizon / self.dt)))
+        k0, K = self.builder.tick_index(t), self.builder.n_ticks
+        out = []
+        for i, obj in enumerate(self.builder.objects):
+            here = arrangement.get(obj)
+            locs = self.chain.locs[i]
+            j = int(np.searchsorted(locs, here)) if here is not None else len(locs)
+            if j >= len(locs) or locs[j] != here or len(locs) == 1:
+                continue  # never seen here (or never moves)
+            stay, nxt, when = 1.0, np.zeros(len(locs)), np.zeros(len(locs))
+            for s in range(steps):
+                if k0 + s >= K:
+                    break
+                row = self.chain.P[i][k0 + s][j]
+                leave = stay * row
+                leave[j] = 0.0
+                nxt += leave
+                when += leave * s
+                stay *= float(row[j])
+            d = int(np.argmax(nxt))
+            if nxt[d] <= 0.0:
+                continue
+            out.append((int(obj), int(locs[d]), float(nxt[d]), float(t + self.dt * when[d] / nxt[d])))
+        return out
+
+
+__all__ = ["ChainPrior", "RoutinePrior"]
