@@ -232,3 +232,24 @@ def test_faithful_options_run(periodic):
     robot.observe(periodic.day_start, ())
     view = View(periodic.day_start + 10, 7, world.arrangement, periodic.info, ())
     assert robot.predict(view.t, view, 3).parent.shape == (3, 3)
+
+
+
+def test_slatepro_validation_window_f1_is_the_offline_metric(periodic, trained):
+    """Early stopping on ``es_metric=window`` scores exactly what ``evaluate-offline`` reports at 30 min."""
+    from initiative.experiments.offline import _replay_day, window_counts
+    from initiative.robots.predict import TraceBuilder
+
+    robot, day = trained["slatepro"], periodic.days[-1]
+    out = _replay_day(robot, periodic, day, World(periodic), act=True, retrain_due=False, horizon=6, privileged=False)
+    truth = TraceBuilder(periodic.info).from_events(day.index, [Event(m.t, m.obj, m.src, m.dst, USER)
+                                                                for m in day.moves]).parents
+    ticks, H = list(periodic.ticks), 6
+    cs = range(1, len(ticks) - 1 - H + 1)
+    wc = window_counts(np.stack([truth[c] for c in cs]),
+                       np.stack([out["rollouts"][ticks[c + 1]].parent[:H] for c in cs]),
+                       np.stack([truth[c + 1:c + 1 + H] for c in cs]))
+    offline = 2 * wc["tp"][2] / (2 * wc["tp"][2] + wc["fp"][2] + wc["fn"][2])
+    assert offline > 0.3  # a trained model: the comparison is not between two zeros
+    idx, acts = robot._tensors(robot.traces[-1:])
+    assert robot._validation_window_f1(idx, acts) == pytest.approx(offline, abs=1e-9)

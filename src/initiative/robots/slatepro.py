@@ -83,8 +83,8 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro: candidates must be observed or all, not {self.candidates!r}")
         if self.features not in ("class", "node"):
             raise UsageError(f"slatepro: features must be class or node, not {self.features!r}")
-        if self.es_metric not in ("f1", "moved_accuracy"):
-            raise UsageError(f"slatepro: es_metric must be f1 or moved_accuracy, not {self.es_metric!r}")
+        if self.es_metric not in ("f1", "moved_accuracy", "window"):
+            raise UsageError(f"slatepro: es_metric must be f1, moved_accuracy or window, not {self.es_metric!r}")
         if self.horizon < 1 or self.batch_days < 1 or self.max_epochs < 1 or self.latent < 4:
             raise UsageError("slatepro: horizon, batch_days, max_epochs must be >= 1 and latent >= 4")
 
@@ -298,7 +298,45 @@ class SlateProRobot(PredictiveRobot):
         tie = -total_loss / max(idx.shape[0], 1)  # breaks ties (e.g. while nothing is predicted yet)
         if self.cfg.es_metric == "moved_accuracy":
             return (hit / tot if tot else 0.0, tie)
+        if self.cfg.es_metric == "window":
+            return (self._validation_window_f1(idx, acts), tie)
         return (2 * tp / (2 * tp + fp + fn) if tp else 0.0, tie)
+
+    @torch.no_grad()
+    def _validation_window_f1(self, idx: torch.Tensor, acts: torch.Tensor, window: int = 3) -> float:
+        """SLaTe-PRO's sliding-window F1 (30-min window) of full roll-outs on the validation days.
+
+        All anchors of a day are rolled out at once (the predictor is causal, so position c of
+        the re-fed sequence is exactly the roll-out from tick c that :meth:`rollout` makes);
+        anchors, horizon and counting are those of the offline evaluation."""
+        from ..experiments.offline import window_counts  # late: experiments imports the robots
+
+        net, sp = self.net, self.space
+        H = max(self.cfg.horizon, window)
+        B, K, O = idx.shape
+        if K - 1 - H < 1:
+            return 0.0
+        prev = torch.cat([idx[:, :1], idx[:, :-1]], dim=1)
+        tv = self.tv[:K].expand(B, K, -1)
+        z = net.encode(sp, prev.reshape(B * K, O), idx.reshape(B * K, O), tv.reshape(B * K, -1)).view(B, K, -1)
+        if self.uses_activity and bool((acts >= 0).any()):
+            act_prev = torch.cat([torch.full((B, 1), UNKNOWN, dtype=torch.long), acts[:, :-1]], dim=1)
+            z = unit(z + net.encode_activity(act_prev))
+        e = sp.one_hot(idx.reshape(B * K, O))
+        steps = []
+        for s in range(H):
+            z = net.predict_next(z, self.tv[s:K + s].expand(B, K, -1))
+            probs = net.decoder(sp, z.reshape(B * K, -1), e)
+            steps.append(argmax_per_object(sp, probs)[0].view(B, K, O))
+            e = probs
+        pred = torch.stack(steps, dim=2)  # [B, K, H, O]: parents after ticks c+1..c+H, from anchor c
+        tp = fp = fn = 0
+        anchors = torch.arange(1, K - H)
+        for b in range(B):
+            truth = torch.stack([idx[b, anchors + 1 + s] for s in range(H)], dim=1)
+            c = window_counts(idx[b, anchors].numpy(), pred[b, anchors].numpy(), truth.numpy())
+            tp, fp, fn = tp + int(c["tp"][window - 1]), fp + int(c["fp"][window - 1]), fn + int(c["fn"][window - 1])
+        return 2 * tp / (2 * tp + fp + fn) if tp else 0.0
 
     def fit(self, traces: Sequence[DayTrace], warm: bool) -> None:
         cfg = self.cfg
