@@ -73,7 +73,9 @@ class SlateProConfig(CheckpointConfig):
     warm_epochs: int = 5  # closed-loop retraining continues from the previous weights
     warm_patience: int = 2
     val_days: int = 5
-    es_metric: str = "f1"  # early stopping on one-step relocation F1 ("f1") or SLaTe-PRO's "moved_accuracy"
+    # early stopping: one-tick relocation F1 ("f1"), SLaTe-PRO's "moved_accuracy", or the 30-min sliding-window F1
+    # of full roll-outs ("window"); "auto" = f1 without activity input, window with it
+    es_metric: str = "auto"
     threads: int = 1
 
     def check(self) -> None:
@@ -83,8 +85,8 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro: candidates must be observed or all, not {self.candidates!r}")
         if self.features not in ("class", "node"):
             raise UsageError(f"slatepro: features must be class or node, not {self.features!r}")
-        if self.es_metric not in ("f1", "moved_accuracy", "window"):
-            raise UsageError(f"slatepro: es_metric must be f1, moved_accuracy or window, not {self.es_metric!r}")
+        if self.es_metric not in ("auto", "f1", "moved_accuracy", "window"):
+            raise UsageError(f"slatepro: es_metric must be auto, f1, moved_accuracy or window, not {self.es_metric!r}")
         if self.horizon < 1 or self.batch_days < 1 or self.max_epochs < 1 or self.latent < 4:
             raise UsageError("slatepro: horizon, batch_days, max_epochs must be >= 1 and latent >= 4")
 
@@ -271,6 +273,14 @@ class SlateProRobot(PredictiveRobot):
             loss = loss + _masked_ce(net.act_dec(z1[:, :-1].reshape(B * (K - 1), -1)), acts[:, :-1].reshape(-1))
         return loss, probs[:, 1].reshape(B, K - 1, -1), idx[:, 1:]
 
+    @property
+    def es_metric(self) -> str:
+        """The early-stopping metric in use. The activity-input variant stops on the 30-min window F1:
+        its one-tick F1 says nothing about what the activity adds further ahead, which is where it helps."""
+        if self.cfg.es_metric == "auto":
+            return "window" if self.uses_activity else "f1"
+        return self.cfg.es_metric
+
     def _validation_score(self, idx: torch.Tensor, acts: torch.Tensor) -> tuple[float, float]:
         """Early-stopping score from the teacher-forced one-step predictions of the validation days.
 
@@ -298,7 +308,7 @@ class SlateProRobot(PredictiveRobot):
         tie = -total_loss / max(idx.shape[0], 1)  # breaks ties (e.g. while nothing is predicted yet)
         if self.cfg.es_metric == "moved_accuracy":
             return (hit / tot if tot else 0.0, tie)
-        if self.cfg.es_metric == "window":
+        if self.es_metric == "window":
             return (self._validation_window_f1(idx, acts), tie)
         return (2 * tp / (2 * tp + fp + fn) if tp else 0.0, tie)
 
@@ -370,7 +380,7 @@ class SlateProRobot(PredictiveRobot):
                                  cfg.warm_patience if warm else cfg.patience,
                                  optimizer=opt, lr_patience=0 if warm else cfg.lr_patience)
         self._lr = float(opt.param_groups[0]["lr"])
-        log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr})
+        log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr, "es_metric": self.es_metric})
         self.train_log.append(log)
         self.net.eval()
         self._lat_day = None
