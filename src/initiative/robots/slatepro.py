@@ -286,7 +286,8 @@ class SlateProRobot(PredictiveRobot):
 
         ``moved_accuracy`` is SLaTe-PRO's (destination accuracy on objects that really moved); it
         ignores false alarms, so with our short training it picks move-happy early epochs. The
-        default ``f1`` is the one-tick relocation F1 (the sliding-window metric at w = 1)."""
+        default ``f1`` is the one-tick relocation F1 (the sliding-window metric at w = 1); ``window``
+        (the activity variant's default) scores full roll-outs at the 30-min window instead."""
         self.net.eval()
         hit = tot = tp = fp = fn = 0
         total_loss = 0.0
