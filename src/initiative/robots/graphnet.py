@@ -123,6 +123,13 @@ class GraphSpace:
             self._pairs = None
         return grew
 
+    def restore(self, cands: Sequence[Sequence[int]]) -> None:
+        """Add a checkpoint's candidate destinations (what the saved model was trained to score)."""
+        if len(cands) != self.O:
+            raise ValueError("candidate sets for another number of objects")
+        self.cands = [set(self.cands[i]) | {int(j) for j in c} for i, c in enumerate(cands)]
+        self._pairs = None
+
     @property
     def pairs(self) -> Pairs:
         if self._pairs is None:

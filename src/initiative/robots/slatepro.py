@@ -190,11 +190,7 @@ class SlateProRobot(PredictiveRobot):
 
     def load_checkpoint_state(self, state: Any) -> None:
         self.net.load_state_dict(state["net"])
-        cands = state["candidates"]
-        if len(cands) != self.space.O:
-            raise ValueError("candidate sets for another number of objects")
-        self.space.cands = [set(self.space.cands[i]) | {int(j) for j in c} for i, c in enumerate(cands)]
-        self.space._pairs = None
+        self.space.restore(state["candidates"])
         self.activity_ids = {str(k): int(v) for k, v in state["activity_ids"].items()}
         self.uses_activity = bool(state["uses_activity"])
         self.train_log = list(state.get("training", []))

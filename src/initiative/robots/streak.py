@@ -97,11 +97,7 @@ class StreakRobot(PredictiveRobot):
 
     def load_checkpoint_state(self, state: Any) -> None:
         self.net.load_state_dict(state["net"])
-        cands = state["candidates"]
-        if len(cands) != self.space.O:
-            raise ValueError("candidate sets for another number of objects")
-        self.space.cands = [set(self.space.cands[i]) | {int(j) for j in c} for i, c in enumerate(cands)]
-        self.space._pairs = None
+        self.space.restore(state["candidates"])
         self.fisher = dict(state["fisher"]) or None
         self.anchor = dict(state["anchor"]) or None
         self.buf_prev, self.buf_cur, self.buf_tick = state["buffer"]
