@@ -159,3 +159,25 @@ def test_routine_moves_wait_for_the_person_to_use_our_placement_and_skip_the_acc
     assert len(planner.select([c], 500, on_table, leads, acc)) == 1
     strict = Planner(GapConfig(routine_accept=True), tg, h.info, 8)
     assert strict.select([c], 500, on_table, leads, acc) == []
+
+
+def test_hold_all_makes_goal_moves_wait_for_the_person_to_use_our_placement(env):
+    h, tg = env
+    bowl, table, sink = ids(h, "bowl", "table", "sink")
+    on_table = arrangement(h, bowl="table")
+    placed = {bowl: (table, 480.0)}  # we put it on the table for 08:00
+    for source in (CURRENT, FUTURE):
+        c = Candidate(bowl, sink, 505.0, 0.9, source, 0)
+        held = Planner(GapConfig(routine_hold=30.0, hold_all=True), tg, h.info, 8)
+        leads, acc = fresh()
+        assert held.select([c], 500, on_table, leads, acc, placed) == []  # not before 08:30
+        assert len(held.select([c], 520, on_table, leads, acc, placed)) == 1
+        assert len(held.select([c], 500, on_table, leads, acc)) == 1  # the person put it there
+        loose = Planner(GapConfig(routine_hold=30.0, hold_all=False), tg, h.info, 8)
+        assert len(loose.select([c], 500, on_table, leads, acc, placed)) == 1  # only a precedence discount
+
+
+def test_shipped_preset_holds_every_source_and_vetoes_futures_against_the_routine():
+    shipped, paper = GapConfig.from_options({}), GapConfig.from_options({"preset": "paper"})
+    assert shipped.hold_all and shipped.future_veto
+    assert not paper.hold_all and not paper.future_veto

@@ -167,3 +167,18 @@ def test_minilm_vector_of_a_name_does_not_depend_on_the_batch():
     alone = MiniLMEmbedder().encode(["tv"])
     clear_cache()
     assert np.array_equal(together[1], alone[0])
+
+
+def test_a_placement_stops_holding_its_object_once_the_person_moves_it():
+    from initiative.data.toy import node_id
+    from initiative.sim.events import ROBOT, USER, Event
+
+    h = routine_household(3)
+    robot = GapRobot(ctx_for(h))
+    robot.start_day(0, h.initial_arrangement)
+    bowl, table, sink = (node_id(h, n) for n in ("bowl", "table", "sink"))
+    robot._placed[bowl] = (table, 480.0)  # as act() records a placement
+    robot.observe(470, [Event(470, bowl, node_id(h, "cupboard"), table, ROBOT)])
+    assert bowl in robot._placed  # our own move does not release it
+    robot.observe(500, [Event(500, bowl, table, sink, USER)])
+    assert bowl not in robot._placed  # the person has used it: free for the next step

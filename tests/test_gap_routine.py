@@ -60,6 +60,24 @@ def test_chain_prior_predicts_the_usual_next_move_within_the_horizon():
     assert dst == SINK and conf > 0.75
 
 
+def test_chain_prior_next_elsewhere_vetoes_a_destination_the_object_rarely_takes_next():
+    from types import SimpleNamespace
+
+    from initiative.robots.gap.routine import ChainPrior
+
+    info = SimpleNamespace(objects=(MUG,), initial_arrangement={MUG: CUPBOARD}, ticks=TICKS, day_start=360, dt=10)
+    # from the cupboard the mug goes to the table (4 days of 5), once to the sink; later in the day it
+    # goes from the table to the sink
+    days = [day(i, [(480, CUPBOARD, TABLE), (600, TABLE, SINK)]) for i in range(4)] + [day(4, [(480, CUPBOARD, SINK)])]
+    prior = ChainPrior(days, info, bandwidth=1.0, prior_weight=1.0)
+    assert not prior.next_elsewhere(MUG, CUPBOARD, TABLE, 450)  # the usual next move
+    assert prior.next_elsewhere(MUG, CUPBOARD, SINK, 450)  # possible, but it goes to the table far more often
+    assert prior.next_elsewhere(MUG, TABLE, CUPBOARD, 500)  # never: from the table it goes to the sink
+    assert not prior.next_elsewhere(MUG, 99, TABLE, 450)  # never seen there: no opinion, no veto
+    assert not prior.next_elsewhere(7, CUPBOARD, TABLE, 450)  # an object it does not know
+    assert not prior.next_elsewhere(MUG, CUPBOARD, TABLE, 2000)  # after the day's last tick
+
+
 def test_routine_model_option_is_checked():
     from initiative.errors import UsageError
     from initiative.robots.gap.config import GapConfig

@@ -36,6 +36,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "routine_model": "chain",
         "routine_accept": False,
         "routine_hold": 30.0,
+        "hold_all": True,
+        "future_veto": True,
         "routine_min_days": 5.0,
         "routine_early": True,
         "next_goal_conf": 0.7,
@@ -134,6 +136,8 @@ class GapConfig:
     chain_prior_weight: float = 1.0  # and its pseudo-transitions
     routine_accept: bool = True  # discount routine moves by the acceptance estimate like the goals' moves
     routine_hold: float = 0.0  # minutes after a robot placement's expected use before a routine move takes it on
+    future_veto: bool = False  # skip an upcoming goal's placement the routine chain finds the object unlikely to take next
+    hold_all: bool = False  # routine_hold applies to every source's moves, not only the routine prior's
 
     # -- c_thresh per household (not in the paper; docs/gap.md) -------------------------------
     c_thresh_target: float | None = None  # aim: this share of the placements the robot saw rejected
@@ -165,7 +169,7 @@ class GapConfig:
             if not 0.0 <= v <= 1.0:
                 raise UsageError(f"GAP option {name} must be in [0, 1], got {v!r}")
         _choice("routine_model", self.routine_model, ROUTINE_MODELS)
-        if self.chain_bandwidth < 0 or self.chain_prior_weight < 0 or self.routine_hold < 0:
+        if min(self.chain_bandwidth, self.chain_prior_weight, self.routine_hold) < 0:
             raise UsageError("GAP options chain_bandwidth, chain_prior_weight and routine_hold must be >= 0")
         if self.d_model % self.n_heads:
             raise UsageError(f"GAP option d_model ({self.d_model}) must be divisible by n_heads ({self.n_heads})")

@@ -346,7 +346,7 @@ class Planner:
                 continue
             prec = self.precedence(c, here)
             mine = placed.get(c.obj)
-            if (c.source == ROUTINE and mine is not None and mine[0] == here
+            if ((c.source == ROUTINE or self.cfg.hold_all) and mine is not None and mine[0] == here
                     and t <= mine[1] + self.cfg.routine_hold):
                 note((c.obj, c.dst), WAITING_PREREQUISITE)  # the person has not used our placement yet
                 continue

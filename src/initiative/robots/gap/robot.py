@@ -107,7 +107,8 @@ class GapRobot(BaseRobot):
         self._tags: dict[tuple[int, int], str] = {}
         self._done: dict[tuple[int, int], int] = {}
         self._prepared: dict[int, tuple[int, int]] = {}  # goal -> (start, end) the robot prepared today
-        self._placed: dict[int, tuple[int, float]] = {}  # object -> (destination, expected time) of our placement
+        self._placed: dict[int, tuple[int, float]] = {}  # object -> (destination, expected time) of our latest
+        # placement, until the person moves the object
         self._expected: dict[tuple[int, int], float] = {}  # (tick, object) of a robot move -> expected user time
         self._tracker = PlacementTracker(self.habits, cfg.reject_window)
         self._embedder_dim: int | None = None
@@ -143,7 +144,11 @@ class GapRobot(BaseRobot):
             futures = self.model.upcoming(self._history(), t, self.cfg.future_horizon, self.cfg.next_goal_conf,
                                           self.cfg.future_discount, self.cfg.future_max_goals,
                                           self.graphs.duration, exclude=open_now)
-            cands += self.planner.future_candidates(futures, self._done)
+            fut = self.planner.future_candidates(futures, self._done)
+            if self.cfg.future_veto and isinstance(self.routine, ChainPrior):
+                fut = [c for c in fut if view.arrangement.get(c.obj) is None
+                       or not self.routine.next_elsewhere(c.obj, view.arrangement[c.obj], c.dst, t)]
+            cands += fut
         if self.routine is not None:
             cands += self.planner.routine_candidates(
                 self.routine.candidates(t, view.arrangement, self.cfg.routine_horizon, self.cfg.routine_min_days))
@@ -182,6 +187,7 @@ class GapRobot(BaseRobot):
                 if self.pf is not None:
                     self.pf.observe_robot(t, e.obj, e.dst)
             else:
+                self._placed.pop(e.obj, None)
                 settled = self._tracker.user_move(e)
                 if settled is not None and settled.fate in REJECTIONS:
                     self.accept.rejected_now((settled.obj, settled.dst))

@@ -128,5 +128,23 @@ class ChainPrior:
             out.append((int(obj), int(locs[d]), float(nxt[d]), float(t + self.dt * when[d] / nxt[d])))
         return out
 
+    def next_elsewhere(self, obj: int, here: int, dst: int, t: int) -> bool:
+        """Whether the chain finds the object's next move today (whenever it comes) likelier to go
+        somewhere other than ``dst`` than to ``dst``; False where it has never seen the object here."""
+        i = self.builder.index.get(obj)
+        if i is None:
+            return False
+        locs = self.chain.locs[i]
+        j = int(np.searchsorted(locs, here))
+        if j >= len(locs) or locs[j] != here:
+            return False
+        rows = self.chain.P[i][max(0, self.builder.tick_index(t)):, j, :]  # [S, L]
+        stay = np.concatenate(([1.0], np.cumprod(rows[:-1, j])))  # still here at step s
+        nxt = (stay[:, None] * rows).sum(axis=0)
+        nxt[j] = 0.0
+        d = int(np.searchsorted(locs, dst))
+        to_dst = float(nxt[d]) if d < len(locs) and locs[d] == dst else 0.0
+        return float(nxt.sum()) - to_dst > to_dst
+
 
 __all__ = ["ChainPrior", "RoutinePrior"]
