@@ -181,3 +181,7 @@ def test_shipped_preset_holds_every_source_and_vetoes_futures_against_the_routin
     shipped, paper = GapConfig.from_options({}), GapConfig.from_options({"preset": "paper"})
     assert shipped.hold_all and shipped.future_veto
     assert not paper.hold_all and not paper.future_veto
+    from initiative.errors import UsageError
+
+    with pytest.raises(UsageError, match="veto_ratio"):
+        GapConfig.from_options({"veto_ratio": 0})

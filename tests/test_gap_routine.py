@@ -73,6 +73,8 @@ def test_chain_prior_next_elsewhere_vetoes_a_destination_the_object_rarely_takes
     assert not prior.next_elsewhere(MUG, CUPBOARD, TABLE, 450)  # the usual next move
     assert prior.next_elsewhere(MUG, CUPBOARD, SINK, 450)  # possible, but it goes to the table far more often
     assert prior.next_elsewhere(MUG, TABLE, CUPBOARD, 500)  # never: from the table it goes to the sink
+    assert not prior.next_elsewhere(MUG, CUPBOARD, SINK, 450, ratio=10.0)  # 4:1 against, not 10:1
+    assert prior.next_elsewhere(MUG, CUPBOARD, TABLE, 450, ratio=0.1)  # a strict ratio vetoes even the usual one
     assert not prior.next_elsewhere(MUG, 99, TABLE, 450)  # never seen there: no opinion, no veto
     assert not prior.next_elsewhere(7, CUPBOARD, TABLE, 450)  # an object it does not know
     assert not prior.next_elsewhere(MUG, CUPBOARD, TABLE, 2000)  # after the day's last tick

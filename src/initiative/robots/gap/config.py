@@ -38,9 +38,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "routine_hold": 30.0,
         "hold_all": True,
         "future_veto": True,
+        "veto_ratio": 0.5,
         "routine_min_days": 5.0,
         "routine_early": True,
-        "next_goal_conf": 0.7,
+        "next_goal_conf": 0.75,
         "warm_start": True,
     },
 }
@@ -137,6 +138,7 @@ class GapConfig:
     routine_accept: bool = True  # discount routine moves by the acceptance estimate like the goals' moves
     routine_hold: float = 0.0  # minutes after a robot placement's expected use before a routine move takes it on
     future_veto: bool = False  # skip an upcoming goal's placement the routine chain finds the object unlikely to take next
+    veto_ratio: float = 1.0  # ... when P(next move elsewhere) > veto_ratio x P(next move there)
     hold_all: bool = False  # routine_hold applies to every source's moves, not only the routine prior's
 
     # -- c_thresh per household (not in the paper; docs/gap.md) -------------------------------
@@ -157,7 +159,7 @@ class GapConfig:
         _choice("preset", self.preset, tuple(PRESETS))
         positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
                     "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
-                    "max_epochs", "torch_threads", "batch_days", "routine_horizon", "warm_patience")
+                    "max_epochs", "torch_threads", "batch_days", "routine_horizon", "warm_patience", "veto_ratio")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")

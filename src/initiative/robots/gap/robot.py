@@ -147,7 +147,7 @@ class GapRobot(BaseRobot):
             fut = self.planner.future_candidates(futures, self._done)
             if self.cfg.future_veto and isinstance(self.routine, ChainPrior):
                 fut = [c for c in fut if view.arrangement.get(c.obj) is None
-                       or not self.routine.next_elsewhere(c.obj, view.arrangement[c.obj], c.dst, t)]
+                       or not self.routine.next_elsewhere(c.obj, view.arrangement[c.obj], c.dst, t, self.cfg.veto_ratio)]
             cands += fut
         if self.routine is not None:
             cands += self.planner.routine_candidates(

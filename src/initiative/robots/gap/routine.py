@@ -128,9 +128,10 @@ class ChainPrior:
             out.append((int(obj), int(locs[d]), float(nxt[d]), float(t + self.dt * when[d] / nxt[d])))
         return out
 
-    def next_elsewhere(self, obj: int, here: int, dst: int, t: int) -> bool:
-        """Whether the chain finds the object's next move today (whenever it comes) likelier to go
-        somewhere other than ``dst`` than to ``dst``; False where it has never seen the object here."""
+    def next_elsewhere(self, obj: int, here: int, dst: int, t: int, ratio: float = 1.0) -> bool:
+        """Whether the chain finds the object's next move today (whenever it comes) more than ``ratio``
+        times likelier to go somewhere other than ``dst`` than to ``dst``; False where it has never seen
+        the object here."""
         i = self.builder.index.get(obj)
         if i is None:
             return False
@@ -144,7 +145,7 @@ class ChainPrior:
         nxt[j] = 0.0
         d = int(np.searchsorted(locs, dst))
         to_dst = float(nxt[d]) if d < len(locs) and locs[d] == dst else 0.0
-        return float(nxt.sum()) - to_dst > to_dst
+        return float(nxt.sum()) - to_dst > ratio * to_dst
 
 
 __all__ = ["ChainPrior", "RoutinePrior"]
