@@ -23,7 +23,9 @@ Candidates below ``c_thresh`` are dropped; each keeps its source as its tag
   counts decayed by ``accept_gamma`` every day) and a within-day backoff
   ``reject_backoff ** rejections_today`` (0: a rejected placement is not repeated that day);
 
-and it is made only when its expected time is at most the pair's *lead time* ahead. The
+and it is made only when its expected time is at most the pair's *lead time* ahead. A routine move (every
+source's, with ``hold_all``) of an object still where the robot put it, the person not having moved it
+since, waits until ``routine_hold`` minutes after that placement's expected time (not in the paper). The
 lead time starts at 30 min and moves once a day by the pinball rule toward a revert rate of
 1/3: ``+step * 1/3`` per success, ``-step * 2/3`` per revert or supersede, clamped to
 [0, 120]. At most ``max_moves_per_tick`` moves, one per object, best utility first.
