@@ -185,3 +185,6 @@ def test_shipped_preset_holds_every_source_and_vetoes_futures_against_the_routin
 
     with pytest.raises(UsageError, match="veto_ratio"):
         GapConfig.from_options({"veto_ratio": 0})
+    with pytest.raises(UsageError, match="hold_unseen"):
+        GapConfig.from_options({"hold_unseen": -5})
+    assert shipped.hold_unseen > shipped.routine_hold and paper.hold_unseen == 0

@@ -182,3 +182,19 @@ def test_a_placement_stops_holding_its_object_once_the_person_moves_it():
     assert bowl in robot._placed  # our own move does not release it
     robot.observe(500, [Event(500, bowl, table, sink, USER)])
     assert bowl not in robot._placed  # the person has used it: free for the next step
+
+
+def test_a_placement_counts_as_used_once_the_person_does_another_step_of_its_goal(routine_run):
+    from initiative.data.toy import node_id
+
+    robot = routine_run[0]
+    h = routine_household(1)
+    bowl, milk, remote = (node_id(h, n) for n in ("bowl", "milk", "remote"))
+    table, sofa = node_id(h, "table"), node_id(h, "sofa")
+    robot._user_today[:] = [(490, milk, table)]  # the person put the milk on the table at 08:10
+    assert robot._goal_seen(bowl, table, 470)  # our bowl on the table: breakfast is under way
+    assert not robot._goal_seen(bowl, table, 500)  # nothing seen since a placement at 08:20
+    assert not robot._goal_seen(remote, sofa, 470)  # the milk is no step of watching TV
+    robot._user_today[:] = [(490, bowl, table)]
+    assert not robot._goal_seen(bowl, table, 470)  # the object itself does not count
+    robot._user_today.clear()

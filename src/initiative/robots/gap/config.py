@@ -37,6 +37,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "routine_accept": False,
         "routine_hold": 30.0,
         "hold_all": True,
+        "hold_unseen": 75.0,
         "future_veto": True,
         "veto_ratio": 0.5,
         "routine_min_days": 5.0,
@@ -140,6 +141,8 @@ class GapConfig:
     future_veto: bool = False  # skip an upcoming goal's placement the routine chain finds the object unlikely to take next
     veto_ratio: float = 1.0  # ... when P(next move elsewhere) > veto_ratio x P(next move there)
     hold_all: bool = False  # routine_hold applies to every source's moves, not only the routine prior's
+    hold_unseen: float = 0.0  # > 0: the hold lasts this long (minutes after the expected time) unless the person was
+    # seen doing another step of a goal our placement belongs to
 
     # -- c_thresh per household (not in the paper; docs/gap.md) -------------------------------
     c_thresh_target: float | None = None  # aim: this share of the placements the robot saw rejected
@@ -171,8 +174,8 @@ class GapConfig:
             if not 0.0 <= v <= 1.0:
                 raise UsageError(f"GAP option {name} must be in [0, 1], got {v!r}")
         _choice("routine_model", self.routine_model, ROUTINE_MODELS)
-        if min(self.chain_bandwidth, self.chain_prior_weight, self.routine_hold) < 0:
-            raise UsageError("GAP options chain_bandwidth, chain_prior_weight and routine_hold must be >= 0")
+        if min(self.chain_bandwidth, self.chain_prior_weight, self.routine_hold, self.hold_unseen) < 0:
+            raise UsageError("GAP options chain_bandwidth, chain_prior_weight, routine_hold and hold_unseen must be >= 0")
         if self.d_model % self.n_heads:
             raise UsageError(f"GAP option d_model ({self.d_model}) must be divisible by n_heads ({self.n_heads})")
         if not self.gamma_grid or any(not 0.0 < g <= 1.0 for g in self.gamma_grid):

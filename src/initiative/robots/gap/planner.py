@@ -25,7 +25,8 @@ Candidates below ``c_thresh`` are dropped; each keeps its source as its tag
 
 and it is made only when its expected time is at most the pair's *lead time* ahead. A routine move (every
 source's, with ``hold_all``) of an object still where the robot put it, the person not having moved it
-since, waits until ``routine_hold`` minutes after that placement's expected time (not in the paper). The
+since, waits until ``routine_hold`` minutes after that placement's expected time, or ``hold_unseen`` minutes
+while the person has not been seen doing another step of a goal the placement belongs to (not in the paper). The
 lead time starts at 30 min and moves once a day by the pinball rule toward a revert rate of
 1/3: ``+step * 1/3`` per success, ``-step * 2/3`` per revert or supersede, clamped to
 [0, 120]. At most ``max_moves_per_tick`` moves, one per object, best utility first.
@@ -348,8 +349,8 @@ class Planner:
                 continue
             prec = self.precedence(c, here)
             mine = placed.get(c.obj)
-            if ((c.source == ROUTINE or self.cfg.hold_all) and mine is not None and mine[0] == here
-                    and t <= mine[1] + self.cfg.routine_hold):
+            release = mine[2] if mine is not None and len(mine) > 2 else (mine[1] + self.cfg.routine_hold if mine else 0)
+            if (c.source == ROUTINE or self.cfg.hold_all) and mine is not None and mine[0] == here and t <= release:
                 note((c.obj, c.dst), WAITING_PREREQUISITE)  # the person has not used our placement yet
                 continue
             if mine is not None and mine[0] == here and t <= mine[1]:

@@ -107,8 +107,9 @@ class GapRobot(BaseRobot):
         self._tags: dict[tuple[int, int], str] = {}
         self._done: dict[tuple[int, int], int] = {}
         self._prepared: dict[int, tuple[int, int]] = {}  # goal -> (start, end) the robot prepared today
-        self._placed: dict[int, tuple[int, float]] = {}  # object -> (destination, expected time) of our latest
-        # placement, until the person moves the object
+        self._placed: dict[int, tuple[int, float, int]] = {}  # object -> (destination, expected time, tick) of our
+        # latest placement, until the person moves the object
+        self._user_today: list[tuple[int, int, int]] = []  # (t, object, destination) of the person's moves today
         self._expected: dict[tuple[int, int], float] = {}  # (tick, object) of a robot move -> expected user time
         self._tracker = PlacementTracker(self.habits, cfg.reject_window)
         self._embedder_dim: int | None = None
@@ -124,6 +125,7 @@ class GapRobot(BaseRobot):
         self._done.clear()
         self._prepared.clear()
         self._placed.clear()
+        self._user_today.clear()
         self._expected.clear()
         self._tracker = PlacementTracker(self.habits, self.cfg.reject_window)
         self._trace.clear()
@@ -152,7 +154,10 @@ class GapRobot(BaseRobot):
         if self.routine is not None:
             cands += self.planner.routine_candidates(
                 self.routine.candidates(t, view.arrangement, self.cfg.routine_horizon, self.cfg.routine_min_days))
-        chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept, self._placed)
+        hold, unseen = self.cfg.routine_hold, self.cfg.hold_unseen
+        placed = {o: (d, te, te + (unseen if unseen > 0 and not self._goal_seen(o, d, tp) else hold))
+                  for o, (d, te, tp) in self._placed.items()}  # (destination, expected time, held until)
+        chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept, placed)
         moves = []
         for c in chosen:
             if c.source == FUTURE and c.goal_start is not None:
@@ -161,12 +166,29 @@ class GapRobot(BaseRobot):
                     dur = float(self.graphs.duration[c.goal])
                     self._prepared[c.goal] = (int(round(c.goal_start)), int(round(c.goal_start + dur)))
             moves.append(view.move(c.obj, c.dst, tag=c.source))
-            self._placed[c.obj] = (c.dst, c.time)
+            self._placed[c.obj] = (c.dst, c.time, t)
             self._expected[(t, c.obj)] = c.time
             self._tags[(t, c.obj)] = c.source
             self.moves_by_tag[c.source] += 1
         self.seconds["acting"] += time.perf_counter() - c0
         return moves
+
+    def _goal_seen(self, obj: int, dst: int, since: int) -> bool:
+        """Whether the person, since our placement of ``obj`` at ``dst``, moved another object in a way
+        that is a step of a goal the placement is a step of: a sign that they have used it (a skipped
+        move leaves no event of its own)."""
+        g = self.graphs
+        v = g.node(obj, dst) if g is not None else None
+        if v is None:
+            return False
+        goals = np.flatnonzero(g.count[:, v] > 0)
+        for t, o, d in reversed(self._user_today):
+            if t < since:
+                break
+            u = g.node(o, d)
+            if o != obj and u is not None and (g.count[goals, u] > 0).any():
+                return True
+        return False
 
     def _history(self) -> list[tuple[int, int, int]]:
         """Today's goals for the transformer: the filter's (user-observed) goal sequence, plus the
@@ -196,6 +218,7 @@ class GapRobot(BaseRobot):
                         self.pf.observe_undo(t, e.obj, settled.dst)
                     continue  # an undo answers the robot; it is not a step of a goal
                 user_acted = True
+                self._user_today.append((e.t, e.obj, e.dst))
                 if self.pf is not None:
                     self.pf.observe_user(t, e.obj, e.dst)
             self._done[(e.obj, e.dst)] = t
