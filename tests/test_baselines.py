@@ -4,6 +4,7 @@ options, and their behaviour in the closed loop."""
 from __future__ import annotations
 
 import numpy as np
+import torch
 import pytest
 
 from initiative.data.model import HOME_ID
@@ -253,3 +254,53 @@ def test_slatepro_validation_window_f1_is_the_offline_metric(periodic, trained):
     assert offline > 0.3  # a trained model: the comparison is not between two zeros
     idx, acts = robot._tensors(robot.traces[-1:])
     assert robot._validation_window_f1(idx, acts) == pytest.approx(offline, abs=1e-9)
+
+
+def test_slatepro_ema_option_is_validated(periodic):
+    for bad in (1.0, -0.1, 1.5):
+        with pytest.raises(UsageError, match="ema"):
+            make("slatepro", periodic, ema=bad)
+    with pytest.raises(UsageError, match="compare_raw"):
+        make("slatepro", periodic, compare_raw=True)  # nothing to compare against without ema
+    with pytest.raises(UsageError, match="compare_raw"):
+        make("slatepro", periodic, ema=0.9, compare_raw=True, lr_patience=3)
+
+
+def _fit_log(periodic, **opts):
+    robot = make("slatepro", periodic, max_epochs=3, patience=3, **opts)
+    feed_training_days(robot, periodic, periodic.days[:6])
+    assert robot.train_pending()
+    return robot, robot.train_log[-1]
+
+
+def test_slatepro_ema_selects_the_averaged_weights_on_an_unchanged_trajectory(periodic):
+    """The average is a shadow: the raw weights' validation scores (``compare_raw``) are exactly those of a
+    run without it; the scores it selects on are the average's own; a decay of ~0 is the raw weights."""
+    raw_robot, raw = _fit_log(periodic)
+    ema_robot, ema = _fit_log(periodic, ema=0.7, compare_raw=True)
+    assert ema["monitor_history"] == [h[1] for h in raw["history"]]
+    assert [h[0] for h in ema["history"]] == [h[0] for h in raw["history"]]  # same training losses
+    assert [h[1:] for h in ema["history"]] != [h[1:] for h in raw["history"]]
+    kept = dict(ema_robot.net.named_parameters())
+    assert any(not torch.equal(p, kept[n]) for n, p in raw_robot.net.named_parameters())
+    _, tiny = _fit_log(periodic, ema=1e-12)
+    assert [h[1] for h in tiny["history"]] == [h[1] for h in raw["history"]]
+
+
+def test_early_stopping_monitor_keeps_the_primary_selection():
+    from initiative.robots.graphnet import early_stopping_fit
+
+    primary, second = iter([1, 3, 2, 2, 2, 2, 2, 2]), iter([5, 4, 6, 4, 7, 4, 4, 4])
+    state = {"w": torch.zeros(1)}
+    step = iter(range(1, 100))
+
+    def epoch():
+        state["w"] = torch.tensor([float(next(step))])
+        return 0.0
+
+    kept = {}
+    log = early_stopping_fit(epoch, lambda: next(primary), lambda: state, kept.update, max_epochs=8, patience=2,
+                             monitor=lambda: next(second))
+    assert (log["best_epoch"], log["best_val"], float(kept["w"])) == (2, 3, 2.0)  # primary's patience ends at 4
+    assert (log["monitor_best_epoch"], log["monitor_best"], log["epochs_run"]) == (5, 7, 7)
+    assert log["epochs"] == 4 and len(log["monitor_history"]) == 7

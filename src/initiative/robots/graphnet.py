@@ -285,7 +285,8 @@ def argmax_per_object(space: GraphSpace, probs: torch.Tensor) -> tuple[torch.Ten
 
 
 def early_stopping_fit(step_epoch, evaluate, state_dict, load_state_dict, max_epochs: int, patience: int,
-                       min_epochs: int = 1, optimizer=None, lr_patience: int = 0, lr_factor: float = 0.5) -> dict:
+                       min_epochs: int = 1, optimizer=None, lr_patience: int = 0, lr_factor: float = 0.5,
+                       monitor=None) -> dict:
     """Train epoch by epoch, keep the best validation score, stop after ``patience`` epochs without improvement.
 
     ``evaluate`` returns a number or a tuple compared lexicographically (a tie-breaker, such as
@@ -293,26 +294,55 @@ def early_stopping_fit(step_epoch, evaluate, state_dict, load_state_dict, max_ep
     decimals so that noise-level changes do not count as improvements. With ``optimizer`` and
     ``lr_patience`` > 0 the learning rate is multiplied by ``lr_factor`` whenever ``lr_patience``
     epochs pass without improvement (reduce-on-plateau: a large rate to get going, smaller ones to
-    settle, so convergence takes fewer epochs than one small constant rate)."""
+    settle, so convergence takes fewer epochs than one small constant rate).
+
+    ``monitor`` (optional) is a second score of the same training run, tracked with the same
+    patience but never kept: training goes on until both have run out of patience, and the primary
+    score is no longer looked at once its own patience is over, so the weights kept are exactly
+    those of a run without ``monitor``. It reports what another selection rule would have reached
+    on the same trajectory (``monitor_best``, ``monitor_best_epoch``)."""
+    if monitor is not None and lr_patience > 0:
+        raise ValueError("early_stopping_fit: monitor and lr_patience together would change the trajectory")
+
+    def as_score(raw) -> tuple:
+        return tuple(round(float(x), 6) for x in raw) if isinstance(raw, tuple) else (round(float(raw), 6),)
+
     best, best_state, best_epoch, history = None, None, 0, []
     last_change = 0
     decays = 0
+    done = False
+    mon_best, mon_epoch, mon_history, mon_done = None, 0, [], monitor is None
+    epochs = 0
     for epoch in range(1, max_epochs + 1):
         loss = step_epoch()
-        raw = evaluate()
-        score = tuple(round(float(x), 6) for x in raw) if isinstance(raw, tuple) else (round(float(raw), 6),)
-        history.append((round(float(loss), 5), *score))
-        if best is None or score > best:
-            best, best_state, best_epoch = score, {k: v.clone() for k, v in state_dict().items()}, epoch
-            last_change = epoch
-        elif epoch - best_epoch >= patience and epoch >= min_epochs:
+        epochs = epoch
+        if not done:
+            score = as_score(evaluate())
+            history.append((round(float(loss), 5), *score))
+            if best is None or score > best:
+                best, best_state, best_epoch = score, {k: v.clone() for k, v in state_dict().items()}, epoch
+                last_change = epoch
+            elif epoch - best_epoch >= patience and epoch >= min_epochs:
+                done = True
+            elif optimizer is not None and lr_patience > 0 and epoch - last_change >= lr_patience:
+                for g in optimizer.param_groups:
+                    g["lr"] *= lr_factor
+                last_change = epoch
+                decays += 1
+        if not mon_done:
+            m = as_score(monitor())
+            mon_history.append(m[0])
+            if mon_best is None or m > mon_best:
+                mon_best, mon_epoch = m, epoch
+            elif epoch - mon_epoch >= patience and epoch >= min_epochs:
+                mon_done = True
+        if done and mon_done:
             break
-        elif optimizer is not None and lr_patience > 0 and epoch - last_change >= lr_patience:
-            for g in optimizer.param_groups:
-                g["lr"] *= lr_factor
-            last_change = epoch
-            decays += 1
     if best_state is not None:
         load_state_dict(best_state)
-    return {"epochs": len(history), "best_epoch": best_epoch, "best_val": best[0] if best else None,
-            "lr_decays": decays, "history": history}
+    out = {"epochs": len(history), "best_epoch": best_epoch, "best_val": best[0] if best else None,
+           "lr_decays": decays, "history": history}
+    if monitor is not None:
+        out.update({"epochs_run": epochs, "monitor_best": mon_best[0] if mon_best else None,
+                    "monitor_best_epoch": mon_epoch, "monitor_history": mon_history})
+    return out

@@ -44,6 +44,7 @@ import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from ..errors import UsageError
 from .base import RobotContext
@@ -76,6 +77,10 @@ class SlateProConfig(CheckpointConfig):
     # early stopping: one-tick relocation F1 ("f1"), SLaTe-PRO's "moved_accuracy", or the 30-min sliding-window F1
     # of full roll-outs ("window"); "auto" = f1 without activity input, window with it
     es_metric: str = "auto"
+    # >0: select (early-stop on and keep) an exponential moving average of the weights, updated after
+    # every optimizer step with this decay, instead of the raw weights of one epoch (less of a noise peak)
+    ema: float = 0.0
+    compare_raw: bool = False  # with ema: also log the raw weights' validation score on the same run (diagnostic)
     threads: int = 1
 
     def check(self) -> None:
@@ -89,6 +94,10 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro: es_metric must be auto, f1, moved_accuracy or window, not {self.es_metric!r}")
         if self.horizon < 1 or self.batch_days < 1 or self.max_epochs < 1 or self.latent < 4:
             raise UsageError("slatepro: horizon, batch_days, max_epochs must be >= 1 and latent >= 4")
+        if not 0.0 <= self.ema < 1.0:
+            raise UsageError(f"slatepro option ema={self.ema!r}: must be a decay in [0, 1) (0 = off)")
+        if self.compare_raw and (self.ema == 0.0 or self.lr_patience > 0):
+            raise UsageError("slatepro option compare_raw=true: needs ema > 0 and lr_patience=0")
 
 
 class SlateProNet(nn.Module):
@@ -359,6 +368,8 @@ class SlateProRobot(PredictiveRobot):
         # a warm retraining continues at the learning rate the previous round settled at
         opt = torch.optim.Adam(self.net.parameters(), lr=self._lr if warm and self._lr else cfg.lr)
 
+        ema = (AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema)) if cfg.ema > 0 else None)
+
         def epoch() -> float:
             self.net.train()
             order = torch.randperm(tr_idx.shape[0], generator=gen)
@@ -369,15 +380,37 @@ class SlateProRobot(PredictiveRobot):
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
+                if ema is not None:
+                    ema.update_parameters(self.net)
                 total += float(loss.detach()) * len(sel)
             return total / max(len(order), 1)
 
-        log = early_stopping_fit(epoch, lambda: self._validation_score(va_idx, va_act), self.net.state_dict,
+        def raw_score() -> tuple[float, float]:
+            return self._validation_score(va_idx, va_act)
+
+        if ema is None:
+            selected_score, selected_state = raw_score, self.net.state_dict
+        else:
+            def selected_state() -> dict[str, torch.Tensor]:
+                return ema.module.state_dict()
+
+            def selected_score() -> tuple[float, float]:
+                """The averaged weights' score: swapped into the net for validation, then swapped back."""
+                raw = {k: v.clone() for k, v in self.net.state_dict().items()}
+                self.net.load_state_dict(ema.module.state_dict())
+                try:
+                    return raw_score()
+                finally:
+                    self.net.load_state_dict(raw)
+
+        log = early_stopping_fit(epoch, selected_score, selected_state,
                                  self.net.load_state_dict, cfg.warm_epochs if warm else cfg.max_epochs,
                                  cfg.warm_patience if warm else cfg.patience,
-                                 optimizer=opt, lr_patience=0 if warm else cfg.lr_patience)
+                                 optimizer=opt, lr_patience=0 if warm else cfg.lr_patience,
+                                 monitor=raw_score if cfg.compare_raw else None)
         self._lr = float(opt.param_groups[0]["lr"])
-        log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr, "es_metric": self.es_metric})
+        log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr, "es_metric": self.es_metric,
+                    "ema": cfg.ema})
         self.train_log.append(log)
         self.net.eval()
         self._lat_day = None
