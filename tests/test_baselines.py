@@ -304,3 +304,19 @@ def test_early_stopping_monitor_keeps_the_primary_selection():
     assert (log["best_epoch"], log["best_val"], float(kept["w"])) == (2, 3, 2.0)  # primary's patience ends at 4
     assert (log["monitor_best_epoch"], log["monitor_best"], log["epochs_run"]) == (5, 7, 7)
     assert log["epochs"] == 4 and len(log["monitor_history"]) == 7
+
+
+def test_slatepro_batch_days_auto_is_two_days_with_activity_input_four_without(periodic):
+    with pytest.raises(UsageError, match="batch_days"):
+        make("slatepro", periodic, batch_days=-1)
+    used = {}
+    for privileged in (False, True):
+        robot = make("slatepro", periodic, batch_days=0, max_epochs=1)
+        feed_training_days(robot, periodic, periodic.days[:6], privileged=privileged)
+        assert robot.train_pending()
+        assert robot.uses_activity == privileged
+        used[privileged] = robot.train_log[-1]["batch_days"]
+    assert used == {False: 4, True: 2}
+    robot = make("slatepro", periodic, batch_days=3, max_epochs=1)
+    feed_training_days(robot, periodic, periodic.days[:6], privileged=True)
+    assert robot.train_pending() and robot.train_log[-1]["batch_days"] == 3

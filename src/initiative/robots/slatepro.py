@@ -30,7 +30,7 @@ Simplifications, all for training speed on a CPU (SLaTe-PRO's own code needs ~16
 day-step here and hundreds of epochs), each switchable back: the set encoder (``encoder``),
 feed-forward width 64 instead of PyTorch's default 2048 (``ff``), tokens for movable objects
 only (static nodes give the same token at every tick), candidate destinations = locations seen
-(``candidates``), mini-batches of 4 days with early stopping on a validation split
+(``candidates``), mini-batches of 4 days (2 with activity input) with early stopping on a validation split
 (``batch_days``, ``patience``); a start-of-day transition (no change, 06:00) is prepended so the
 model can predict from the first tick; the inert latent-similarity loss is left out.
 """
@@ -67,7 +67,9 @@ class SlateProConfig(CheckpointConfig):
     activity: bool = True  # use activity labels when (and only when) the privileged offline path gives them
     activity_dropout: float = 0.2
     lr: float = 1e-2
-    batch_days: int = 4
+    # days per optimizer step; 0 = auto: 4 without activity input (closed loop, and the speed budget), 2 with
+    # it (chosen on the validation days of A-C, docs/baselines.md "Smoother selection")
+    batch_days: int = 0
     max_epochs: int = 120  # a cap for the time budget; early stopping normally ends training first
     patience: int = 15
     lr_patience: int = 0  # >0: halve the learning rate after this many epochs without improvement (not evaluated on A-C)
@@ -92,8 +94,10 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro: features must be class or node, not {self.features!r}")
         if self.es_metric not in ("auto", "f1", "moved_accuracy", "window"):
             raise UsageError(f"slatepro: es_metric must be auto, f1, moved_accuracy or window, not {self.es_metric!r}")
-        if self.horizon < 1 or self.batch_days < 1 or self.max_epochs < 1 or self.latent < 4:
-            raise UsageError("slatepro: horizon, batch_days, max_epochs must be >= 1 and latent >= 4")
+        if self.horizon < 1 or self.max_epochs < 1 or self.latent < 4:
+            raise UsageError("slatepro: horizon, max_epochs must be >= 1 and latent >= 4")
+        if self.batch_days < 0:
+            raise UsageError(f"slatepro option batch_days={self.batch_days!r}: must be >= 1 day, or 0 = auto")
         if not 0.0 <= self.ema < 1.0:
             raise UsageError(f"slatepro option ema={self.ema!r}: must be a decay in [0, 1) (0 = off)")
         if self.compare_raw and (self.ema == 0.0 or self.lr_patience > 0):
@@ -286,6 +290,11 @@ class SlateProRobot(PredictiveRobot):
             return "window" if self.uses_activity else "f1"
         return self.cfg.es_metric
 
+    @property
+    def batch_days(self) -> int:
+        """Days per optimizer step in use (``batch_days=0``: 2 with activity input, 4 without)."""
+        return self.cfg.batch_days or (2 if self.uses_activity else 4)
+
     def _validation_score(self, idx: torch.Tensor, acts: torch.Tensor) -> tuple[float, float]:
         """Early-stopping score from the teacher-forced one-step predictions of the validation days.
 
@@ -296,7 +305,7 @@ class SlateProRobot(PredictiveRobot):
         self.net.eval()
         hit = tot = tp = fp = fn = 0
         total_loss = 0.0
-        bd = self.cfg.batch_days
+        bd = self.batch_days
         with torch.no_grad():
             for b in range(0, idx.shape[0], bd):
                 loss, probs, nxt = self._forward_losses(idx[b:b + bd], acts[b:b + bd])
@@ -374,8 +383,8 @@ class SlateProRobot(PredictiveRobot):
             self.net.train()
             order = torch.randperm(tr_idx.shape[0], generator=gen)
             total = 0.0
-            for b in range(0, len(order), cfg.batch_days):
-                sel = order[b:b + cfg.batch_days]
+            for b in range(0, len(order), self.batch_days):
+                sel = order[b:b + self.batch_days]
                 loss, _, _ = self._forward_losses(tr_idx[sel], tr_act[sel])
                 opt.zero_grad()
                 loss.backward()
@@ -410,7 +419,7 @@ class SlateProRobot(PredictiveRobot):
                                  monitor=raw_score if cfg.compare_raw else None)
         self._lr = float(opt.param_groups[0]["lr"])
         log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr, "es_metric": self.es_metric,
-                    "ema": cfg.ema})
+                    "batch_days": self.batch_days, "ema": cfg.ema})
         self.train_log.append(log)
         self.net.eval()
         self._lat_day = None
