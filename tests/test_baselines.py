@@ -320,3 +320,19 @@ def test_slatepro_batch_days_auto_is_two_days_with_activity_input_four_without(p
     robot = make("slatepro", periodic, batch_days=3, max_epochs=1)
     feed_training_days(robot, periodic, periodic.days[:6], privileged=True)
     assert robot.train_pending() and robot.train_log[-1]["batch_days"] == 3
+
+
+def test_slatepro_refit_retrains_on_every_day_for_the_selected_epochs(periodic):
+    with pytest.raises(UsageError, match="refit"):
+        make("slatepro", periodic, refit=True, ema=0.9)
+    with pytest.raises(UsageError, match="refit"):
+        make("slatepro", periodic, refit=True, lr_patience=2)
+    plain_robot, plain = _fit_log(periodic)
+    refit_robot, refit = _fit_log(periodic, refit=True)
+    assert refit["history"] == plain["history"]  # the same early-stopping run selects the epoch count ...
+    assert refit["refit"]["epochs"] == refit["best_epoch"] >= 1 and refit["refit"]["days"] == 6  # ... then all days
+    kept = dict(refit_robot.net.named_parameters())
+    assert any(not torch.equal(p, kept[n]) for n, p in plain_robot.net.named_parameters())
+    again_robot, _ = _fit_log(periodic, refit=True)
+    again = dict(again_robot.net.named_parameters())
+    assert all(torch.equal(p, again[n]) for n, p in refit_robot.net.named_parameters())  # reproducible

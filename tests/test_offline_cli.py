@@ -46,6 +46,28 @@ def test_quick_run_and_programmatic_entry(data_root):
     assert h["offline"]["anchors"] == 2 * 102 and res["days"] == 15
 
 
+def test_holdout_scores_the_last_training_days_and_never_a_test_day(data_root, tmp_path, capsys):
+    res = run_cli(tmp_path, "--robot", "markov", "--households", "C", "--data", str(data_root), "--holdout", "5")
+    assert "not on its test days" in capsys.readouterr().out
+    h = res["households"]["C"]
+    assert (h["train_days"], h["test_days"]) == (60, 5) and res["config"]["holdout"] == 5
+    assert h["offline"]["anchors"] == 5 * 102
+    from initiative.data import load_households
+
+    days = load_households(["C"], data_root)[0].days
+    train = [d.name for d in days if d.split == "train"]
+    assert [d["name"] for d in h["offline"]["days"]] == train[-5:]
+
+
+def test_holdout_errors_are_one_line(data_root, tmp_path, capsys):
+    base = ["evaluate-offline", "--robot", "markov", "--households", "C", "--data", str(data_root), "--quiet"]
+    assert main([*base, "--holdout", "65", "--out", str(tmp_path / "a")]) == 2
+    assert "--holdout 65 needs more than 65 training days (found 65)" in capsys.readouterr().err
+    assert main([*base, "--holdout", "5", "--days", "10", "--out", str(tmp_path / "b")]) == 2
+    assert "choose one" in capsys.readouterr().err
+    assert main([*base, "--holdout", "-1", "--out", str(tmp_path / "c")]) == 2
+
+
 def test_privileged_activity_needs_an_activity_model(data_root, tmp_path, capsys):
     assert main(["evaluate-offline", "--robot", "markov", "--households", "A", "--data", str(data_root),
                  "--privileged-activity", "--quiet", "--out", str(tmp_path)]) == 2

@@ -36,24 +36,34 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "never available in the closed loop)")
     p.add_argument("--days", type=int, metavar="N", help="quick run: only the first N days of each household, "
                    "the last N*10/75 of them as test days")
+    p.add_argument("--holdout", type=int, default=0, metavar="N",
+                   help="model selection: train on the training days but the last N and score on those N; "
+                   "the test days are never replayed (default 0: the data set's train/test split)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    for flag, value, low in (("--days", args.days, 1), ("--seed", args.seed, 0), ("--horizon", args.horizon, 1)):
+    for flag, value, low in (("--days", args.days, 1), ("--seed", args.seed, 0), ("--horizon", args.horizon, 1),
+                             ("--holdout", args.holdout, 0)):
         if value is not None and value < low:
             raise UsageError(f"{flag} {value}: must be >= {low}")
     if args.out:
         check_output_dir(args.out)  # before any work: a bad --out must not cost a whole evaluation
     spec = OfflineSpec(robot=args.robot, households=args.households, robot_options=parse_kv(args.robot_opt, "--robot-opt"),
                        data=args.data, seed=args.seed, horizon=args.horizon, n_retrain=max(0, args.n_retrain),
-                       privileged_activity=args.privileged_activity)
+                       privileged_activity=args.privileged_activity, holdout=args.holdout)
+    if args.holdout and args.days:
+        raise UsageError("--holdout and --days: choose one (--holdout scores the last training days, --days is a quick run)")
     results = run_offline(spec, progress=not args.quiet, days=args.days)
     cfg = results["config"]
     out = args.out or f"runs/offline-{cfg['variant']}".replace(":", "_").replace("+", "_").replace("(", "").replace(")", "")
+    if args.holdout and not args.out:
+        out += f"-holdout{args.holdout}"
     path = write_results(results, out)
     print(f"offline  robot={cfg['variant']}  households={','.join(cfg['households'])}  wall={results['wall_seconds']:.1f}s")
+    if args.holdout:
+        print(f"scored on the last {args.holdout} training days of each household (--holdout), not on its test days")
     print(offline_table(results))
     print("F1@30min is the figure SLaTe-PRO's abstract quotes (mean over households).")
     print(f"results: {path}")

@@ -168,12 +168,14 @@ class OfflineSpec:
     horizon: int = WINDOW_STEPS
     n_retrain: int = 0  # 0: train once, at the end of the training days; N: also every N days
     privileged_activity: bool = False  # hand the data set's activity labels to the robot (ablation)
+    # >0: model selection without the test split: train on the training days but the last N, score on those N
+    holdout: int = 0
     loop: LoopConfig = field(default_factory=LoopConfig)
 
     def config(self, root: Path, keys: Sequence[str]) -> dict:
         return {"robot": canonical(self.robot), "robot_options": dict(self.robot_options), "households": list(keys),
                 "seed": self.seed, "horizon": self.horizon, "n_retrain": self.n_retrain,
-                "privileged_activity": self.privileged_activity, "data": str(root),
+                "privileged_activity": self.privileged_activity, "holdout": self.holdout, "data": str(root),
                 "variant": variant_name(self), "protocol": "offline"}
 
 
@@ -359,6 +361,16 @@ def summarize_offline(per: Mapping[str, Mapping]) -> dict:
     return {"offline": out}
 
 
+def training_only(household: Household, holdout: int) -> Household:
+    """The household's training days only, for ``holdout`` runs: the last ``holdout`` of them become
+    the scored days, so that options can be chosen without ever replaying a test day."""
+    train = [i for i, d in enumerate(household.days) if d.split == "train"]
+    if holdout < 1 or len(train) <= holdout:
+        raise UsageError(f"household {household.key}: --holdout {holdout} needs more than {holdout} training days "
+                         f"(found {len(train)})")
+    return household.subset(train)
+
+
 def quick_split(n_days: int) -> int:
     """Test days for a quick run on the first ``n_days`` days: the data set's 10-of-75 proportion."""
     return max(1, round(n_days * 10 / 75))
@@ -379,13 +391,16 @@ def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = Non
     households = load_households(keys, root)
     if days is not None:
         households = [h.subset(range(min(days, len(h.days)))) for h in households]
+    if spec.holdout:
+        households = [training_only(h, spec.holdout) for h in households]
     t0 = time.perf_counter()
     per: dict[str, dict] = {}
     with tqdm(total=sum(len(h.days) for h in households), desc=f"offline {variant_name(spec)}", unit="day",
               disable=None if progress else True, dynamic_ncols=True) as bar:
         for h in households:
             bar.set_postfix_str(f"household {h.key}")
-            per[h.key] = evaluate_household(spec, h, test_days=quick_split(len(h.days)) if days else None,
+            test_days = spec.holdout or (quick_split(len(h.days)) if days else None)
+            per[h.key] = evaluate_household(spec, h, test_days=test_days,
                                             on_day=lambda: bar.update(1))
     return {
         "schema_version": RESULTS_SCHEMA_VERSION,

@@ -83,6 +83,9 @@ class SlateProConfig(CheckpointConfig):
     # every optimizer step with this decay, instead of the raw weights of one epoch (less of a noise peak)
     ema: float = 0.0
     compare_raw: bool = False  # with ema: also log the raw weights' validation score on the same run (diagnostic)
+    # after early stopping, retrain from the initial weights on all days (the validation days too) for the
+    # number of epochs early stopping selected: the newest days are then learnt from, not only used to select
+    refit: bool = False
     threads: int = 1
 
     def check(self) -> None:
@@ -102,6 +105,9 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro option ema={self.ema!r}: must be a decay in [0, 1) (0 = off)")
         if self.compare_raw and (self.ema == 0.0 or self.lr_patience > 0):
             raise UsageError("slatepro option compare_raw=true: needs ema > 0 and lr_patience=0")
+        if self.refit and (self.ema > 0 or self.lr_patience > 0):
+            raise UsageError("slatepro option refit=true: not with ema or lr_patience (the refit replays a constant "
+                             "learning rate on raw weights)")
 
 
 class SlateProNet(nn.Module):
@@ -379,13 +385,13 @@ class SlateProRobot(PredictiveRobot):
 
         ema = (AveragedModel(self.net, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema)) if cfg.ema > 0 else None)
 
-        def epoch() -> float:
+        def epoch(days_idx: torch.Tensor = tr_idx, days_act: torch.Tensor = tr_act) -> float:
             self.net.train()
-            order = torch.randperm(tr_idx.shape[0], generator=gen)
+            order = torch.randperm(days_idx.shape[0], generator=gen)
             total = 0.0
             for b in range(0, len(order), self.batch_days):
                 sel = order[b:b + self.batch_days]
-                loss, _, _ = self._forward_losses(tr_idx[sel], tr_act[sel])
+                loss, _, _ = self._forward_losses(days_idx[sel], days_act[sel])
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
@@ -417,6 +423,12 @@ class SlateProRobot(PredictiveRobot):
                                  cfg.warm_patience if warm else cfg.patience,
                                  optimizer=opt, lr_patience=0 if warm else cfg.lr_patience,
                                  monitor=raw_score if cfg.compare_raw else None)
+        if cfg.refit and not warm and n_val and log["best_epoch"]:
+            torch.manual_seed(self.ctx.seed)  # the very initial weights of the constructor
+            self.net = SlateProNet(self.space.n_feat, self.space.O, self.cfg)
+            opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
+            losses = [epoch(idx, acts) for _ in range(log["best_epoch"])]
+            log["refit"] = {"epochs": log["best_epoch"], "days": D, "final_loss": round(losses[-1], 5)}
         self._lr = float(opt.param_groups[0]["lr"])
         log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr, "es_metric": self.es_metric,
                     "batch_days": self.batch_days, "ema": cfg.ema})
