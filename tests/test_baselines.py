@@ -262,8 +262,8 @@ def test_slatepro_ema_option_is_validated(periodic):
             make("slatepro", periodic, ema=bad)
     with pytest.raises(UsageError, match="compare_raw"):
         make("slatepro", periodic, compare_raw=True)  # nothing to compare against without ema
-    with pytest.raises(UsageError, match="compare_raw"):
-        make("slatepro", periodic, ema=0.9, compare_raw=True, lr_patience=3)
+    with pytest.raises(UsageError, match="compare_raw=true needs a constant learning rate"):
+        _fit_log(periodic, ema=0.9, compare_raw=True, lr_patience=3)
 
 
 def _fit_log(periodic, **opts):
@@ -325,8 +325,8 @@ def test_slatepro_batch_days_auto_is_two_days_with_activity_input_four_without(p
 def test_slatepro_refit_retrains_on_every_day_for_the_selected_epochs(periodic):
     with pytest.raises(UsageError, match="refit"):
         make("slatepro", periodic, refit=True, ema=0.9)
-    with pytest.raises(UsageError, match="refit"):
-        make("slatepro", periodic, refit=True, lr_patience=2)
+    with pytest.raises(UsageError, match="refit=true needs a constant learning rate"):
+        _fit_log(periodic, refit=True, lr_patience=2)
     plain_robot, plain = _fit_log(periodic)
     refit_robot, refit = _fit_log(periodic, refit=True)
     assert refit["history"] == plain["history"]  # the same early-stopping run selects the epoch count ...
@@ -336,3 +336,22 @@ def test_slatepro_refit_retrains_on_every_day_for_the_selected_epochs(periodic):
     again_robot, _ = _fit_log(periodic, refit=True)
     again = dict(again_robot.net.named_parameters())
     assert all(torch.equal(p, again[n]) for n, p in refit_robot.net.named_parameters())  # reproducible
+
+
+def test_slatepro_schedule_auto_is_a_plateau_with_activity_input_constant_without(periodic):
+    for name, bad in (("max_epochs", -1), ("patience", -2), ("lr_patience", -2)):
+        with pytest.raises(UsageError, match=name):
+            make("slatepro", periodic, **{name: bad})
+    logs = {}
+    for privileged in (False, True):
+        robot = make("slatepro", periodic, batch_days=0, max_epochs=0, patience=0)  # the defaults, not FAST's
+        robot.uses_activity = privileged
+        logs[privileged] = robot.schedule()
+    assert logs == {False: (120, 15, 0), True: (200, 30, 8)}
+    robot = make("slatepro", periodic, max_epochs=2, patience=1, lr_patience=0)
+    robot.uses_activity = True
+    assert robot.schedule() == (2, 1, 0)  # explicit values win
+    feed_training_days(robot, periodic, periodic.days[:6], privileged=True)
+    assert robot.train_pending()
+    log = robot.train_log[-1]
+    assert (log["max_epochs"], log["patience"], log["lr_patience"], log["epochs"]) == (2, 1, 0, 2)

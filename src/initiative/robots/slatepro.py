@@ -70,9 +70,12 @@ class SlateProConfig(CheckpointConfig):
     # days per optimizer step; 0 = auto: 4 without activity input (closed loop, and the speed budget), 2 with
     # it (chosen on the validation days of A-C, docs/baselines.md "Smoother selection")
     batch_days: int = 0
-    max_epochs: int = 120  # a cap for the time budget; early stopping normally ends training first
-    patience: int = 15
-    lr_patience: int = 0  # >0: halve the learning rate after this many epochs without improvement (not evaluated on A-C)
+    # 0 = auto: 120 without activity input, 200 with (a cap: early stopping normally ends training first)
+    max_epochs: int = 0
+    patience: int = 0  # 0 = auto: 15 epochs without activity input, 30 with
+    # >0: halve the learning rate after this many epochs without improvement; 0 = off; -1 = auto: off without
+    # activity input, 8 with it (chosen on held-out training days, docs/baselines.md "Fourth round")
+    lr_patience: int = -1
     warm_epochs: int = 5  # closed-loop retraining continues from the previous weights
     warm_patience: int = 2
     val_days: int = 5
@@ -97,17 +100,20 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro: features must be class or node, not {self.features!r}")
         if self.es_metric not in ("auto", "f1", "moved_accuracy", "window"):
             raise UsageError(f"slatepro: es_metric must be auto, f1, moved_accuracy or window, not {self.es_metric!r}")
-        if self.horizon < 1 or self.max_epochs < 1 or self.latent < 4:
-            raise UsageError("slatepro: horizon, max_epochs must be >= 1 and latent >= 4")
+        if self.horizon < 1 or self.latent < 4:
+            raise UsageError("slatepro: horizon must be >= 1 and latent >= 4")
+        for name, low in (("max_epochs", 0), ("patience", 0), ("lr_patience", -1)):
+            if getattr(self, name) < low:
+                raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= {low} "
+                                 f"({low} = auto, set by the activity input)")
         if self.batch_days < 0:
             raise UsageError(f"slatepro option batch_days={self.batch_days!r}: must be >= 1 day, or 0 = auto")
         if not 0.0 <= self.ema < 1.0:
             raise UsageError(f"slatepro option ema={self.ema!r}: must be a decay in [0, 1) (0 = off)")
-        if self.compare_raw and (self.ema == 0.0 or self.lr_patience > 0):
-            raise UsageError("slatepro option compare_raw=true: needs ema > 0 and lr_patience=0")
-        if self.refit and (self.ema > 0 or self.lr_patience > 0):
-            raise UsageError("slatepro option refit=true: not with ema or lr_patience (the refit replays a constant "
-                             "learning rate on raw weights)")
+        if self.compare_raw and self.ema == 0.0:
+            raise UsageError("slatepro option compare_raw=true: needs ema > 0")
+        if self.refit and self.ema > 0:
+            raise UsageError("slatepro option refit=true: not with ema (the refit replays raw weights)")
 
 
 class SlateProNet(nn.Module):
@@ -301,6 +307,18 @@ class SlateProRobot(PredictiveRobot):
         """Days per optimizer step in use (``batch_days=0``: 2 with activity input, 4 without)."""
         return self.cfg.batch_days or (2 if self.uses_activity else 4)
 
+    def schedule(self) -> tuple[int, int, int]:
+        """(max_epochs, patience, lr_patience) of a training from scratch, the auto values resolved: with
+        activity input a plateau schedule (halve the rate after 8 epochs without improvement, patience 30,
+        cap 200), without it a constant rate (patience 15, cap 120, the 3-minute budget's setting)."""
+        c, act = self.cfg, self.uses_activity
+        lr_patience = c.lr_patience if c.lr_patience >= 0 else (8 if act else 0)
+        schedule = (c.max_epochs or (200 if act else 120), c.patience or (30 if act else 15), lr_patience)
+        if lr_patience and (c.compare_raw or c.refit):
+            raise UsageError(f"slatepro option {'compare_raw' if c.compare_raw else 'refit'}=true needs a constant "
+                             f"learning rate: add lr_patience=0 (the default with activity input is {lr_patience})")
+        return schedule
+
     def _validation_score(self, idx: torch.Tensor, acts: torch.Tensor) -> tuple[float, float]:
         """Early-stopping score from the teacher-forced one-step predictions of the validation days.
 
@@ -373,6 +391,7 @@ class SlateProRobot(PredictiveRobot):
         cfg = self.cfg
         set_torch_threads(cfg.threads)
         self.uses_activity = cfg.activity and any(tr.activity is not None for tr in traces)
+        max_epochs, patience, lr_patience = self.schedule()  # before any work: a conflict is a one-line error
         idx, acts = self._tensors(traces)
         D = idx.shape[0]
         n_val = min(cfg.val_days, max(1, D // 13)) if D > 1 else 0
@@ -419,9 +438,9 @@ class SlateProRobot(PredictiveRobot):
                     self.net.load_state_dict(raw)
 
         log = early_stopping_fit(epoch, selected_score, selected_state,
-                                 self.net.load_state_dict, cfg.warm_epochs if warm else cfg.max_epochs,
-                                 cfg.warm_patience if warm else cfg.patience,
-                                 optimizer=opt, lr_patience=0 if warm else cfg.lr_patience,
+                                 self.net.load_state_dict, cfg.warm_epochs if warm else max_epochs,
+                                 cfg.warm_patience if warm else patience,
+                                 optimizer=opt, lr_patience=0 if warm else lr_patience,
                                  monitor=raw_score if cfg.compare_raw else None)
         if cfg.refit and not warm and n_val and log["best_epoch"]:
             torch.manual_seed(self.ctx.seed)  # the very initial weights of the constructor
@@ -431,7 +450,8 @@ class SlateProRobot(PredictiveRobot):
             log["refit"] = {"epochs": log["best_epoch"], "days": D, "final_loss": round(losses[-1], 5)}
         self._lr = float(opt.param_groups[0]["lr"])
         log.update({"days": D, "val_days": n_val, "warm": warm, "final_lr": self._lr, "es_metric": self.es_metric,
-                    "batch_days": self.batch_days, "ema": cfg.ema})
+                    "batch_days": self.batch_days, "ema": cfg.ema, "max_epochs": max_epochs, "patience": patience,
+                    "lr_patience": lr_patience})
         self.train_log.append(log)
         self.net.eval()
         self._lat_day = None
