@@ -122,3 +122,41 @@ def test_bad_checkpoint_is_one_clear_error(data_root, tmp_path, capsys):
     assert "trained on household 'C'" in capsys.readouterr().err
     assert main([*base, "--robot-opt", f"checkpoint={ckpt}", "--robot-opt", "ff=32"]) == 2
     assert "ff=64" in capsys.readouterr().err
+
+
+def test_seeds_in_worker_processes_give_the_sequential_figures(data_root, tmp_path, capsys):
+    """--seeds with --jobs 2: one (seed, household) per worker; each household's robot seeds itself, so
+    the figures are exactly those of one sequential run per seed, and the seed really changes them."""
+    quick = ["--robot", "slatepro", "--households", "B,C", "--data", str(data_root), "--days", "8",
+             "--robot-opt", "max_epochs=2", "--quiet"]
+    out = tmp_path / "many"
+    assert main(["evaluate-offline", *quick, "--seeds", "0-1", "--jobs", "2", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "over seeds 0-1" in printed and "B F1@30" in printed
+    summary = json.loads((out / "seeds.json").read_text())["summary"]
+    assert summary["seeds"] == [0, 1] and summary["households"] == ["B", "C"]
+    counts = {}
+    for seed in (0, 1):
+        par = json.loads((out / f"seed-{seed}" / "results.json").read_text())
+        assert list(par["households"]) == ["B", "C"] and par["config"]["seed"] == seed
+        seq = run_cli(tmp_path / f"seq{seed}", *quick, "--seed", str(seed))
+        for key in ("B", "C"):
+            assert par["households"][key]["offline"]["window_counts"] == seq["households"][key]["offline"]["window_counts"]
+        counts[seed] = [par["households"][k]["offline"]["window_counts"] for k in ("B", "C")]
+        assert summary["per_seed"][str(seed)]["window_f1"] == pytest.approx(
+            [w["mean"] for w in par["summary"]["offline"]["window_f1"]])
+    assert counts[0] != counts[1]
+    means = [summary["per_seed"][s]["window_f1"][2] for s in ("0", "1")]
+    assert summary["over_seeds"]["window_f1"][2]["mean"] == pytest.approx(sum(means) / 2)
+
+
+def test_seed_options_errors_are_one_line(data_root, tmp_path, capsys):
+    from initiative.cli.offline import parse_seeds
+
+    assert parse_seeds("0,1,2") == [0, 1, 2] and parse_seeds("0-2,7,1") == [0, 1, 2, 7]
+    base = ["evaluate-offline", "--robot", "markov", "--households", "C", "--data", str(data_root), "--quiet"]
+    for extra, message in ((["--seeds", "0,x"], "'x' is not a seed"), (["--seeds", "3-1"], "is empty"),
+                           (["--seeds", "0,1", "--seed", "2"], "--seed and --seeds: choose one"),
+                           (["--jobs", "0"], "--jobs 0: must be >= 1")):
+        assert main([*base, *extra, "--out", str(tmp_path / "x")]) == 2
+        assert message in capsys.readouterr().err

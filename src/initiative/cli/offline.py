@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 from ..atomic import check_output_dir
 from ..errors import UsageError
-from ..experiments.offline import WINDOW_STEPS, OfflineSpec, offline_table, run_offline
+from ..atomic import atomic_write
+from ..experiments.offline import (WINDOW_STEPS, OfflineSpec, offline_table, run_offline, run_offline_seeds,
+                                   seeds_table, summarize_seeds)
 from ..experiments.runner import write_results
 from .common import add_data_option, parse_kv
 
@@ -26,7 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_data_option(p)
     p.add_argument("--out", metavar="DIR", help="output directory for results.json (default runs/offline-ROBOT)")
     p.add_argument("--robot-opt", action="append", metavar="KEY=VALUE", help="robot option, repeatable")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, help="random seed (default 0)")
+    p.add_argument("--seeds", metavar="LIST", help="evaluate once per seed, e.g. 0,1,2 or 0-4: OUT/seed-S/results.json "
+                   "each, and OUT/seeds.json with the mean ± std over seeds (the seed moves a trained robot's "
+                   "figures by several points)")
+    p.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes, one (seed, household) each "
+                   "(default 1; -1 = all cores); the figures do not depend on it")
     p.add_argument("--horizon", type=int, default=WINDOW_STEPS,
                    help=f"roll-out steps asked of predict() = the longest window (default {WINDOW_STEPS})")
     p.add_argument("--n-retrain", type=int, default=0, metavar="N",
@@ -43,28 +52,62 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` or ``"0-4"`` (or a mix, ``"0-2,7"``) -> distinct seeds in the order given."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            lo, _, hi = part.partition("-")
+            rng = range(int(lo), int(hi) + 1) if hi else [int(lo)]
+        except ValueError:
+            raise UsageError(f"--seeds {text!r}: {part!r} is not a seed (give e.g. 0,1,2 or 0-4)") from None
+        if not rng:
+            raise UsageError(f"--seeds {text!r}: the range {part!r} is empty")
+        seeds += [s for s in rng if s not in seeds]
+    return seeds
+
+
 def main(args: argparse.Namespace) -> int:
     for flag, value, low in (("--days", args.days, 1), ("--seed", args.seed, 0), ("--horizon", args.horizon, 1),
                              ("--holdout", args.holdout, 0)):
         if value is not None and value < low:
             raise UsageError(f"{flag} {value}: must be >= {low}")
+    if args.holdout and args.days:
+        raise UsageError("--holdout and --days: choose one (--holdout scores the last training days, --days is a quick run)")
+    if args.seeds is not None and args.seed is not None:
+        raise UsageError("--seed and --seeds: choose one")
+    if args.jobs == 0 or args.jobs < -1:
+        raise UsageError(f"--jobs {args.jobs}: must be >= 1, or -1 for all cores")
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else None
     if args.out:
         check_output_dir(args.out)  # before any work: a bad --out must not cost a whole evaluation
     spec = OfflineSpec(robot=args.robot, households=args.households, robot_options=parse_kv(args.robot_opt, "--robot-opt"),
-                       data=args.data, seed=args.seed, horizon=args.horizon, n_retrain=max(0, args.n_retrain),
+                       data=args.data, seed=args.seed or 0, horizon=args.horizon, n_retrain=max(0, args.n_retrain),
                        privileged_activity=args.privileged_activity, holdout=args.holdout)
-    if args.holdout and args.days:
-        raise UsageError("--holdout and --days: choose one (--holdout scores the last training days, --days is a quick run)")
-    results = run_offline(spec, progress=not args.quiet, days=args.days)
-    cfg = results["config"]
+    if seeds is None and args.jobs == 1:
+        by_seed = {spec.seed: run_offline(spec, progress=not args.quiet, days=args.days)}
+    else:
+        by_seed = run_offline_seeds(spec, seeds or [spec.seed], jobs=args.jobs, progress=not args.quiet, days=args.days)
+    first = next(iter(by_seed.values()))
+    cfg = first["config"]
     out = args.out or f"runs/offline-{cfg['variant']}".replace(":", "_").replace("+", "_").replace("(", "").replace(")", "")
     if args.holdout and not args.out:
         out += f"-holdout{args.holdout}"
-    path = write_results(results, out)
-    print(f"offline  robot={cfg['variant']}  households={','.join(cfg['households'])}  wall={results['wall_seconds']:.1f}s")
+    for seed, results in by_seed.items():
+        path = write_results(results, out if seeds is None else f"{out}/seed-{seed}")
+        print(f"offline  robot={cfg['variant']}  households={','.join(cfg['households'])}  seed={seed}  "
+              f"wall={results['wall_seconds']:.1f}s")
+        print(offline_table(results))
+        print(f"results: {path}")
     if args.holdout:
         print(f"scored on the last {args.holdout} training days of each household (--holdout), not on its test days")
-    print(offline_table(results))
+    if seeds is not None:
+        summary = summarize_seeds(by_seed)
+        spath = Path(out) / "seeds.json"
+        atomic_write(spath, json.dumps({"config": {**cfg, "seed": None, "seeds": seeds}, "summary": summary}, indent=1))
+        print(f"\nover seeds {args.seeds} (each row: the mean over households):")
+        print(seeds_table(summary))
+        print(f"summary: {spath}")
     print("F1@30min is the figure SLaTe-PRO's abstract quotes (mean over households).")
-    print(f"results: {path}")
     return 0

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -376,11 +376,8 @@ def quick_split(n_days: int) -> int:
     return max(1, round(n_days * 10 / 75))
 
 
-def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = None) -> dict:
-    """Offline evaluation on every household of the spec. ``days`` (quick runs): only the first N
-    days of each stream, the last :func:`quick_split` of them held out as test days."""
-    from tqdm import tqdm
-
+def _prepare(spec: OfflineSpec, days: int | None) -> tuple[Path, list[str], list[Household]]:
+    """Checks and loads everything a run needs, before any work: the robot, the data, the households."""
     robot_factory(spec.robot)
     if spec.horizon < 1:
         raise UsageError("--horizon must be >= 1")
@@ -393,6 +390,29 @@ def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = Non
         households = [h.subset(range(min(days, len(h.days)))) for h in households]
     if spec.holdout:
         households = [training_only(h, spec.holdout) for h in households]
+    return root, keys, households
+
+
+def _assemble(spec: OfflineSpec, root: Path, keys: Sequence[str], households: Sequence[Household],
+              per: dict[str, dict], wall: float, days: int | None) -> dict:
+    return {
+        "schema_version": RESULTS_SCHEMA_VERSION,
+        "config": spec.config(root, keys),
+        "code_version": code_version(),
+        "data_version": combined_data_version(households),
+        "households": per,
+        "summary": summarize_offline(per),
+        "wall_seconds": wall,
+        "days": days,
+    }
+
+
+def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = None) -> dict:
+    """Offline evaluation on every household of the spec. ``days`` (quick runs): only the first N
+    days of each stream, the last :func:`quick_split` of them held out as test days."""
+    from tqdm import tqdm
+
+    root, keys, households = _prepare(spec, days)
     t0 = time.perf_counter()
     per: dict[str, dict] = {}
     with tqdm(total=sum(len(h.days) for h in households), desc=f"offline {variant_name(spec)}", unit="day",
@@ -402,16 +422,95 @@ def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = Non
             test_days = spec.holdout or (quick_split(len(h.days)) if days else None)
             per[h.key] = evaluate_household(spec, h, test_days=test_days,
                                             on_day=lambda: bar.update(1))
-    return {
-        "schema_version": RESULTS_SCHEMA_VERSION,
-        "config": spec.config(root, keys),
-        "code_version": code_version(),
-        "data_version": combined_data_version(households),
-        "households": per,
-        "summary": summarize_offline(per),
-        "wall_seconds": time.perf_counter() - t0,
-        "days": days,
-    }
+    return _assemble(spec, root, keys, households, per, time.perf_counter() - t0, days)
+
+
+def _offline_task(spec: OfflineSpec, days: int | None) -> tuple[int, str, dict]:
+    """One (seed, household) evaluation in a worker process."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    key = list(spec.households)[0]
+    return spec.seed, key, run_offline(spec, progress=False, days=days)["households"][key]
+
+
+def run_offline_seeds(spec: OfflineSpec, seeds: Sequence[int], jobs: int = 1, progress: bool = True,
+                      days: int | None = None) -> dict[int, dict]:
+    """One offline evaluation per seed (``spec.seed`` is ignored), each the ``results`` of
+    :func:`run_offline`. With ``jobs > 1`` every (seed, household) runs in its own worker process:
+    each household's robot seeds itself, so the figures are those of the sequential run."""
+    if not seeds:
+        raise UsageError("--seeds: give at least one seed")
+    if jobs == 1:
+        return {s: run_offline(replace(spec, seed=s), progress=progress, days=days) for s in seeds}
+    import joblib
+    from tqdm import tqdm
+
+    root, keys, households = _prepare(spec, days)
+    tasks = [replace(spec, seed=s, households=[k], data=str(root)) for s in seeds for k in keys]
+    per: dict[int, dict[str, dict]] = {s: {} for s in seeds}
+    with joblib.parallel_config(backend="loky"), tqdm(total=len(tasks), desc=f"offline {variant_name(spec)}",
+                                                      unit="run", disable=None if progress else True) as bar:
+        par = joblib.Parallel(n_jobs=min(jobs, len(tasks)) if jobs > 0 else jobs, return_as="generator_unordered")
+        for seed, key, result in par(joblib.delayed(_offline_task)(t, days) for t in tasks):
+            per[seed][key] = result
+            bar.set_postfix_str(f"seed {seed} household {key} done")
+            bar.update(1)
+    out = {}
+    for s in seeds:
+        hh = {k: per[s][k] for k in keys}  # the households' order, whatever order the workers finished in
+        wall = sum(float(h.get("train_seconds", 0.0)) + float(h.get("test_seconds", 0.0)) for h in hh.values())
+        out[s] = _assemble(replace(spec, seed=s), root, keys, households, hh, wall, days)
+        out[s]["jobs"] = jobs
+    return out
+
+
+def summarize_seeds(by_seed: Mapping[int, Mapping]) -> dict:
+    """Across seeds: each seed's household means, then their mean and population std over seeds,
+    and each household's mean over seeds (what moves with the seed is the point of several)."""
+    seeds = list(by_seed)
+    first = by_seed[seeds[0]]
+    keys = list(first["households"])
+    per_seed = {}
+    for s, r in by_seed.items():
+        so = r["summary"]["offline"]
+        per_seed[s] = {"window_f1": [w["mean"] for w in so["window_f1"] or []],
+                       "event_f1": so["event_f1"]["mean"] if so.get("event_f1") else None,
+                       "households": {k: h["offline"]["window_f1"] for k, h in r["households"].items()}}
+
+    def mean_std(rows: list) -> Any:
+        arr = np.array(rows, dtype=float)
+        if arr.ndim > 1:
+            return [{"mean": float(m), "std": float(d)} for m, d in zip(arr.mean(axis=0), arr.std(axis=0))]
+        return {"mean": float(arr.mean()), "std": float(arr.std())}
+
+    events = [p["event_f1"] for p in per_seed.values() if p["event_f1"] is not None]
+    return {"seeds": seeds, "households": keys,
+            "window_minutes": next(iter(first["households"].values()))["offline"].get("window_minutes") or [],
+            "per_seed": per_seed,
+            "over_seeds": {"window_f1": mean_std([p["window_f1"] for p in per_seed.values()]),
+                           "event_f1": mean_std(events) if events else None},
+            "household_over_seeds": {k: mean_std([p["households"][k] for p in per_seed.values()]) for k in keys}}
+
+
+def seeds_table(summary: Mapping) -> str:
+    """Per seed: the household-mean window F1s and event F1; last row their mean ± std over seeds."""
+    from .tables import markdown_table
+
+    mins = summary["window_minutes"]
+    header = ["Seed", *[f"F1@{m}min" for m in mins], "Event F1", *[f"{k} F1@30" for k in summary["households"]]]
+    at30 = mins.index(30) if 30 in mins else len(mins) // 2
+    rows = []
+    for s, p in summary["per_seed"].items():
+        ev = "" if p["event_f1"] is None else f"{p['event_f1']:.3f}"
+        rows.append([str(s), *[f"{x:.3f}" for x in p["window_f1"]], ev,
+                     *[f"{p['households'][k][at30]:.3f}" for k in summary["households"]]])
+    o = summary["over_seeds"]
+    ev = "" if o["event_f1"] is None else f"{o['event_f1']['mean']:.3f} ± {o['event_f1']['std']:.3f}"
+    hh = summary["household_over_seeds"]
+    rows.append(["mean ± std", *[f"{w['mean']:.3f} ± {w['std']:.3f}" for w in o["window_f1"]], ev,
+                 *[f"{hh[k][at30]['mean']:.3f} ± {hh[k][at30]['std']:.3f}" for k in summary["households"]]])
+    return markdown_table(header, rows)
 
 
 def evaluate_offline(robot: str, households: Sequence[str] | str | None = ("A", "B", "C"), data: Any = None,
