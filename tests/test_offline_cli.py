@@ -132,7 +132,7 @@ def test_seeds_in_worker_processes_give_the_sequential_figures(data_root, tmp_pa
     out = tmp_path / "many"
     assert main(["evaluate-offline", *quick, "--seeds", "0-1", "--jobs", "2", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "over seeds 0-1" in printed and "B F1@30" in printed
+    assert "over seeds 0-1" in printed and "B F1@30min" in printed
     summary = json.loads((out / "seeds.json").read_text())["summary"]
     assert summary["seeds"] == [0, 1] and summary["households"] == ["B", "C"]
     counts = {}

@@ -426,10 +426,8 @@ def run_offline(spec: OfflineSpec, progress: bool = True, days: int | None = Non
 
 
 def _offline_task(spec: OfflineSpec, days: int | None) -> tuple[int, str, dict]:
-    """One (seed, household) evaluation in a worker process."""
-    import os
-
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    """One (seed, household) evaluation in a worker process (joblib's loky workers already cap each
+    worker's BLAS and torch threads at cores / workers)."""
     key = list(spec.households)[0]
     return spec.seed, key, run_offline(spec, progress=False, days=days)["households"][key]
 
@@ -498,8 +496,9 @@ def seeds_table(summary: Mapping) -> str:
     from .tables import markdown_table
 
     mins = summary["window_minutes"]
-    header = ["Seed", *[f"F1@{m}min" for m in mins], "Event F1", *[f"{k} F1@30" for k in summary["households"]]]
-    at30 = mins.index(30) if 30 in mins else len(mins) // 2
+    at30 = mins.index(30) if 30 in mins else len(mins) // 2  # the headline window, or the middle one
+    per_household = f"F1@{mins[at30]}min" if mins else "F1"
+    header = ["Seed", *[f"F1@{m}min" for m in mins], "Event F1", *[f"{k} {per_household}" for k in summary["households"]]]
     rows = []
     for s, p in summary["per_seed"].items():
         ev = "" if p["event_f1"] is None else f"{p['event_f1']:.3f}"
