@@ -355,3 +355,109 @@ def test_slatepro_schedule_auto_is_a_plateau_with_activity_input_constant_withou
     assert robot.train_pending()
     log = robot.train_log[-1]
     assert (log["max_epochs"], log["patience"], log["lr_patience"], log["epochs"]) == (2, 1, 0, 2)
+
+
+def test_slatepro_direct_encoder_layer_call_matches_the_layer_bit_for_bit(trained):
+    """The roll-outs call the predictor layer's fused kernel directly; it must be what the layer computes."""
+    from initiative.robots.slatepro import encoder_layer
+
+    net = trained["slatepro"].net
+    layer = net.predictor.layers[0]
+    net.eval()
+    gen = torch.Generator().manual_seed(0)
+    for L in (1, 7, 40):
+        x = torch.randn(2, L, layer.self_attn.embed_dim, generator=gen)
+        mask = torch.triu(torch.full((L, L), float("-inf")), diagonal=1)
+        with torch.no_grad():
+            want = layer(x, src_mask=mask, is_causal=True)
+        with torch.inference_mode():
+            got = encoder_layer(layer, x, mask)
+        assert torch.equal(got, want)
+    # with autograd on (training) the call goes through the layer itself
+    x = torch.randn(1, 5, layer.self_attn.embed_dim, generator=gen, requires_grad=True)
+    mask = torch.triu(torch.full((5, 5), float("-inf")), diagonal=1)
+    out = encoder_layer(layer, x, mask)
+    assert out.requires_grad and torch.equal(out, layer(x, src_mask=mask, is_causal=True))
+
+
+def test_graph_space_add_reports_growth_and_rejects_unknown_nodes(periodic):
+    from initiative.robots.graphnet import GraphSpace
+
+    sp = GraphSpace(periodic.info)
+    start = [set(c) for c in sp.cands]
+    arr = np.array([[periodic.info.initial_arrangement[o] for o in sp.objects]])
+    assert not sp.add(arr) and not sp.add(np.repeat(arr, 3, axis=0))  # nothing new
+    pairs = sp.pairs
+    desk = node_id(periodic, "desk")
+    i = sp.objects.index(node_id(periodic, "bowl"))
+    moved = arr.copy()
+    moved[0, i] = desk
+    assert sp.add(np.concatenate([arr, moved]))
+    assert sp.cands[i] == start[i] | {sp.index[desk]} and sp.pairs is not pairs  # the pair list is rebuilt
+    assert all(sp.cands[j] == start[j] for j in range(sp.O) if j != i)
+    assert not sp.add(moved)
+    with pytest.raises(ValueError, match="unknown node id"):
+        sp.add(np.full_like(arr, 424242))
+    with pytest.raises(ValueError, match="outside"):
+        sp.restore([[sp.N]] + [[]] * (sp.O - 1))
+
+
+def test_slatepro_trains_after_roll_outs_that_grew_its_candidates(periodic):
+    """Roll-outs run in inference mode; a candidate set grown there (the pair list rebuilt inside a
+    roll-out) must still serve a later retraining, which needs autograd on those tensors."""
+    robot = make("slatepro", periodic, max_epochs=2, patience=2)
+    feed_training_days(robot, periodic, periodic.days[:3])
+    assert robot.train_pending()
+    world = World(periodic)
+    robot.start_day(20, world.arrangement)
+    world.apply(node_id(periodic, "book"), node_id(periodic, "cupboard"))  # a place never seen for the book
+    robot.observe(periodic.day_start, ())
+    view = View(periodic.day_start + 10, 20, world.arrangement, periodic.info, ())
+    grew = robot.space._pairs
+    robot.predict(view.t, view, 3)
+    assert robot.space._pairs is not grew  # rebuilt inside the roll-out
+    robot.fit(robot.traces, warm=True)  # raises if an inference-mode tensor reached autograd
+    assert robot.train_log[-1]["warm"]
+
+
+def test_decoder_reuses_its_pair_features_only_while_weights_and_pairs_are_unchanged(periodic):
+    """Without autograd the decoder keeps its pair input features; a weight update, a loaded state or
+    a grown pair list must each give the figures of a fresh computation."""
+    from initiative.robots.graphnet import GraphSpace, GraphTranslator
+
+    torch.manual_seed(0)
+    sp = GraphSpace(periodic.info)
+    seen = np.array([[periodic.info.initial_arrangement[o] for o in sp.objects]] * 2)
+    for k, o in enumerate(sp.objects):  # a second place for each object, so that its softmax has a choice
+        seen[1, k] = node_id(periodic, "sink" if o != node_id(periodic, "book") else "desk")
+    sp.add(seen)
+    dec, other = GraphTranslator(sp.n_feat), GraphTranslator(sp.n_feat)
+    ctx = torch.randn(1, 16)
+
+    def both():
+        e = sp.one_hot(sp.to_index(np.array([[periodic.info.initial_arrangement[o] for o in sp.objects]])))
+        with torch.inference_mode():
+            cached = dec(sp, ctx, e)
+        fresh = dec(sp, ctx, e)  # autograd on: never cached
+        return cached, fresh.detach()
+
+    before, fresh = both()
+    assert torch.equal(before, fresh) and dec._pre_cache is None  # a grad-mode call drops the cache
+    with torch.no_grad():
+        dec(sp, ctx, sp.one_hot(sp.to_index(np.array([[periodic.info.initial_arrangement[o]
+                                                           for o in sp.objects]]))))
+    assert dec._pre_cache is not None
+    opt = torch.optim.SGD(dec.parameters(), lr=0.5)
+    dec.child.weight.grad = torch.ones_like(dec.child.weight)
+    opt.step()  # an in-place update of one of the cached features' weights
+    cached, fresh = both()
+    assert torch.equal(cached, fresh) and not torch.equal(cached, before)  # the update reached the figures
+    dec.load_state_dict(other.state_dict())
+    cached, fresh = both()
+    assert torch.equal(cached, fresh)
+    i = sp.objects.index(node_id(periodic, "bowl"))
+    grown = np.array([[periodic.info.initial_arrangement[o] for o in sp.objects]])
+    grown[0, i] = node_id(periodic, "desk")
+    assert sp.add(grown)
+    cached, fresh = both()
+    assert torch.equal(cached, fresh) and cached.shape[-1] == len(sp.pairs.obj_of_pair)

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from ..data.model import HOME_ID, HouseholdInfo
 
@@ -93,6 +94,7 @@ class GraphSpace:
         home = self.index.get(HOME_ID)
         self.allowed = [[j for j in range(self.N) if j != self.obj_node[i].item() and j != home] for i in range(self.O)]
         self.cands: list[set[int]] = [set() for _ in range(self.O)]
+        self._member = np.zeros((self.O, self.N), dtype=bool)  # _member[i, j]: j in cands[i]
         self.add(np.array([[info.initial_arrangement[o] for o in self.objects]]))
         self._pairs: Pairs | None = None
 
@@ -110,52 +112,61 @@ class GraphSpace:
             grew = not any(self.cands)
             if grew:
                 self.cands = [set(a) for a in self.allowed]
+                for i, c in enumerate(self.allowed):
+                    self._member[i, c] = True
             return grew
-        arr = np.asarray(parents).reshape(-1, self.O)
-        grew = False
-        for i in range(self.O):
-            for p in np.unique(arr[:, i]).tolist():
-                j = self.index[int(p)]
-                if j not in self.cands[i]:
-                    self.cands[i].add(j)
-                    grew = True
-        if grew:
-            self._pairs = None
-        return grew
+        # called at every tick of the closed loop: test membership in one array operation and
+        # touch the Python sets only for what is new (rarely anything)
+        j = self.to_index(np.asarray(parents).reshape(-1, self.O)).numpy()
+        new = ~self._member[np.arange(self.O), j]
+        if not new.any():
+            return False
+        for r, i in zip(*np.nonzero(new)):
+            self.cands[i].add(int(j[r, i]))
+            self._member[i, j[r, i]] = True
+        self._pairs = None
+        return True
 
     def restore(self, cands: Sequence[Sequence[int]]) -> None:
         """Add a checkpoint's candidate destinations (what the saved model was trained to score)."""
         if len(cands) != self.O:
             raise ValueError("candidate sets for another number of objects")
+        if any(not 0 <= int(j) < self.N for c in cands for j in c):
+            raise ValueError(f"a candidate destination outside this household's {self.N} nodes")
         self.cands = [set(self.cands[i]) | {int(j) for j in c} for i, c in enumerate(cands)]
+        for i, c in enumerate(self.cands):
+            self._member[i, sorted(c)] = True
         self._pairs = None
 
     @property
     def pairs(self) -> Pairs:
         if self._pairs is None:
-            rows, locs, owner = [], [], []
-            for r, l in self.static:
-                rows.append(r)
-                locs.append(l)
-            n_static = len(rows)
-            table = torch.full((self.O, self.N), -1, dtype=torch.long)
-            per = [sorted(c) for c in self.cands]
-            M = max(len(c) for c in per)
-            pad = torch.full((self.O, M), -1, dtype=torch.long)
-            cand_nodes = torch.zeros((self.O, M), dtype=torch.long)
-            k = 0
-            for i, cs in enumerate(per):
-                for m, j in enumerate(cs):
-                    rows.append(int(self.obj_node[i]))
-                    locs.append(j)
-                    owner.append(i)
-                    table[i, j] = k
-                    pad[i, m] = k
-                    cand_nodes[i, m] = j
-                    k += 1
-            self._pairs = Pairs(torch.tensor(rows), torch.tensor(locs), n_static, torch.tensor(owner), table, pad,
-                                cand_nodes)
+            with torch.inference_mode(False):  # built during a roll-out, used by training too
+                self._pairs = self._build_pairs()
         return self._pairs
+
+    def _build_pairs(self) -> Pairs:
+        rows, locs, owner = [], [], []
+        for r, l in self.static:
+            rows.append(r)
+            locs.append(l)
+        n_static = len(rows)
+        table = torch.full((self.O, self.N), -1, dtype=torch.long)
+        per = [sorted(c) for c in self.cands]
+        M = max(len(c) for c in per)
+        pad = torch.full((self.O, M), -1, dtype=torch.long)
+        cand_nodes = torch.zeros((self.O, M), dtype=torch.long)
+        k = 0
+        for i, cs in enumerate(per):
+            for m, j in enumerate(cs):
+                rows.append(int(self.obj_node[i]))
+                locs.append(j)
+                owner.append(i)
+                table[i, j] = k
+                pad[i, m] = k
+                cand_nodes[i, m] = j
+                k += 1
+        return Pairs(torch.tensor(rows), torch.tensor(locs), n_static, torch.tensor(owner), table, pad, cand_nodes)
 
     def one_hot(self, parent_idx: torch.Tensor) -> torch.Tensor:
         """[..., O] parent node indices -> [..., Po] one-hot weights over the object pairs."""
@@ -195,6 +206,20 @@ class GraphTranslator(nn.Module):
         self.imp = _MessageMLP(edge, context)
         self.score = _MessageMLP(edge, context)
         nn.init.normal_(self.w_edge, std=0.5)
+        self._pre_cache: tuple | None = None
+
+    def _pre(self, space: GraphSpace, pr: Pairs) -> torch.Tensor:
+        """[P, hidden]: the pairs' input features before the edge weight is added. They depend on the
+        pair list and three weights only, so without autograd (roll-outs, validation) they are kept
+        until one of those changes (an optimizer step or a loaded state bumps a weight's version)."""
+        key = (self.child.weight._version, self.parent.weight._version, self.b_in._version)
+        c = self._pre_cache
+        if not torch.is_grad_enabled() and c is not None and c[0] is pr and c[1] is space.feat and c[2] == key:
+            return c[3]
+        feat = space.feat
+        pre = F.embedding(feat[pr.rows], self.child.weight) + F.embedding(feat[pr.locs], self.parent.weight) + self.b_in
+        self._pre_cache = None if torch.is_grad_enabled() else (pr, feat, key, pre)
+        return pre
 
     def forward(self, space: GraphSpace, context: torch.Tensor, e_obj: torch.Tensor, binary: bool = False) -> torch.Tensor:
         """Parent probabilities of the object pairs.
@@ -216,14 +241,15 @@ class GraphTranslator(nn.Module):
             e_obj, inv = torch.unique(e_obj, dim=0, return_inverse=True)
         Bu = e_obj.shape[0]
         e = torch.cat([torch.ones(Bu, pr.n_static), e_obj], dim=1)  # static edges are fixed
-        feat = space.feat
-        pre = self.child(feat[pr.rows]) + self.parent(feat[pr.locs]) + self.b_in  # [P, hidden]
+        pre = self._pre(space, pr)  # [P, hidden]
+        # layers as functions (the same kernels): module calls cost more than these small products
+        w_out, b_out = self.inf_out.weight, self.inf_out.bias
         if binary:  # h takes one of two values per pair: tabulate them
-            h0 = self.inf_out(torch.relu(pre))
-            h1 = self.inf_out(torch.relu(pre + self.w_edge))
+            h0 = F.linear(torch.relu(pre), w_out, b_out)
+            h1 = F.linear(torch.relu(pre + self.w_edge), w_out, b_out)
             h = h0 + e[..., None] * (h1 - h0)
         else:
-            h = self.inf_out(torch.relu(pre[None] + e[..., None] * self.w_edge))  # [B, P, edge]
+            h = F.linear(torch.relu(pre[None] + e[..., None] * self.w_edge), w_out, b_out)  # [B, P, edge]
         base = self.imp.base(space, h, e[:, None, :])  # [B, 1, P, hid]
         imp = torch.sigmoid(self.imp.head(base, context if self.importance_context else None))  # [B, G or 1, P]
         base = self.score.base(space, h, imp)[:, :, pr.n_static:]  # object pairs only
@@ -251,14 +277,14 @@ class _MessageMLP(nn.Module):
         wh = w[..., None] * h[:, None]  # [B, G', P, E]
         out_of = torch.zeros(B, Gw, space.N, E).index_add_(2, pr.rows, wh)  # sum_k W_ik h_ik
         into = torch.zeros(B, Gw, space.N, E).index_add_(2, pr.locs, wh)  # sum_k W_ki h_ki
-        u_row = self.node_row(torch.cat([out_of, into], dim=-1))
-        u_loc = self.node_loc(torch.cat([into, out_of], dim=-1))
-        return u_row[:, :, pr.rows] + u_loc[:, :, pr.locs] + self.pair(h)[:, None]
+        u_row = F.linear(torch.cat([out_of, into], dim=-1), self.node_row.weight)
+        u_loc = F.linear(torch.cat([into, out_of], dim=-1), self.node_loc.weight)
+        return u_row[:, :, pr.rows] + u_loc[:, :, pr.locs] + F.linear(h, self.pair.weight, self.pair.bias)[:, None]
 
     def head(self, base: torch.Tensor, c: torch.Tensor | None) -> torch.Tensor:
         """[B, G', P, hidden] (+ context [B, G, C]) -> [B, G, P] scores."""
-        x = base if c is None else base + self.ctx(c)[:, :, None, :]
-        return self.out(torch.relu(x))[..., 0]
+        x = base if c is None else base + F.linear(c, self.ctx.weight)[:, :, None, :]
+        return F.linear(torch.relu(x), self.out.weight, self.out.bias)[..., 0]
 
 
 def segment_softmax(logits: torch.Tensor, seg: torch.Tensor, n: int) -> torch.Tensor:

@@ -138,6 +138,7 @@ class SlateProNet(nn.Module):
         self.predictor = nn.TransformerEncoder(
             nn.TransformerEncoderLayer(d, 2, cfg.ff, 0.1, batch_first=True), 1, enable_nested_tensor=False)
         self.decoder = GraphTranslator(n_feat, context=d)
+        self._masks: dict[int, torch.Tensor] = {}  # causal masks by length (constants, not state)
 
     def encode(self, space: GraphSpace, prev: torch.Tensor, cur: torch.Tensor, tvec: torch.Tensor) -> torch.Tensor:
         """Transition latents: [B, O] parent node indices before and after, [B, d] time -> [B, d].
@@ -168,8 +169,35 @@ class SlateProNet(nn.Module):
     def predict_next(self, z: torch.Tensor, tvec: torch.Tensor) -> torch.Tensor:
         """[B, L, d] latents (+ their ticks' time vectors) -> [B, L, d]: position u predicts u+1."""
         L = z.shape[1]
-        mask = torch.triu(torch.full((L, L), float("-inf")), diagonal=1)
-        return unit(self.predictor(z + tvec, mask=mask, is_causal=True))
+        mask = self._masks.get(L)
+        if mask is None:
+            with torch.inference_mode(False):  # a roll-out may build it; training uses it too
+                mask = self._masks[L] = torch.triu(torch.full((L, L), float("-inf")), diagonal=1)
+        # the layers called as nn.TransformerEncoder would call them (no nested tensors, no final
+        # norm), without its per-call mask checks: the closed loop makes ~45,000 calls per run
+        x = z + tvec
+        for layer in self.predictor.layers:
+            x = encoder_layer(layer, x, mask)
+        return unit(x)
+
+
+def encoder_layer(layer: nn.TransformerEncoderLayer, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """``layer(x, src_mask=mask, is_causal=True)`` for a causal float ``mask`` [L, L].
+
+    In eval mode without autograd that call ends in one fused kernel (the layer's "fast path"),
+    after eligibility checks (a walk over the submodules for hooks, two mask conversions) that cost
+    more than the kernel itself on 16-d latents; the roll-outs call it here directly, with the
+    arguments the layer would pass (torch is pinned exactly; a test checks the two agree bit for
+    bit). Training, and anything with autograd on, goes through the layer."""
+    if layer.training or torch.is_grad_enabled():
+        return layer(x, src_mask=mask, is_causal=True)
+    sa = layer.self_attn
+    B, L = x.shape[:2]
+    return torch._transformer_encoder_layer_fwd(
+        x, sa.embed_dim, sa.num_heads, sa.in_proj_weight, sa.in_proj_bias, sa.out_proj.weight, sa.out_proj.bias,
+        layer.activation_relu_or_gelu == 2, layer.norm_first, layer.norm1.eps, layer.norm1.weight, layer.norm1.bias,
+        layer.norm2.weight, layer.norm2.bias, layer.linear1.weight, layer.linear1.bias, layer.linear2.weight,
+        layer.linear2.bias, mask.view(1, 1, L, L).expand(B, sa.num_heads, -1, -1), 2)
 
 
 def info_nce(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -465,11 +493,12 @@ class SlateProRobot(PredictiveRobot):
         if len(self._lat) > k:
             self._lat = self._lat[:k]
         if len(self._lat) < k:
-            self.space.add(today)
-            idx = self.space.to_index(today)
             start = len(self._lat)
-            prev = torch.cat([idx[:1], idx[:-1]])[start:k]
-            cur = idx[start:k]
+            self.space.add(today[start:k])  # the earlier ticks were added when they were encoded
+            lo = max(start - 1, 0)
+            idx = self.space.to_index(today[lo:k])  # ticks lo..k-1
+            prev = torch.cat([idx[:1], idx[:-1]])[start - lo:]
+            cur = idx[start - lo:]
             zg = self.net.encode(self.space, prev, cur, self.tv[start:k])
             if self.uses_activity:
                 labels = self._privileged_activity.get(self._day)
@@ -479,9 +508,10 @@ class SlateProRobot(PredictiveRobot):
             self._lat.extend(zg)
         return torch.stack(self._lat)
 
-    @torch.no_grad()
+    @torch.inference_mode()  # as no_grad, the same kernels, without autograd's per-tensor bookkeeping
     def rollout(self, t: int, today: np.ndarray, current: np.ndarray, horizon: int) -> Rollout:
-        self.net.eval()
+        if self.net.training:  # eval() walks every submodule: once per fit, not once per tick
+            self.net.eval()
         k = today.shape[0]  # ticks 0..k-1 observed; the current state is today[k-1]
         self.space.add(current[None])
         z = self._latents(today)[None]  # [1, k, d]

@@ -231,9 +231,10 @@ class StreakRobot(PredictiveRobot):
         self.net.eval()
 
     # -- inference ------------------------------------------------------------------------
-    @torch.no_grad()
+    @torch.inference_mode()  # as no_grad, the same kernels, without autograd's per-tensor bookkeeping
     def rollout(self, t: int, today: np.ndarray, current: np.ndarray, horizon: int) -> Rollout:
-        self.net.eval()
+        if self.net.training:  # eval() walks every submodule: once per fit, not once per tick
+            self.net.eval()
         k = self.builder.tick_index(t)
         self.space.add(current[None])
         e = self.space.one_hot(self.space.to_index(current)[None])
