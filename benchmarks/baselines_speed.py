@@ -95,8 +95,9 @@ def compare(args: argparse.Namespace) -> None:
     """This checkout against ``--against``, alternating, each in a fresh process."""
     here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src")
     codes = {"this": os.path.abspath(here), "against": os.path.abspath(args.against)}
-    base = [sys.executable, os.path.abspath(__file__), "--data", args.data or "", "--household", args.household,
-            "--robots", args.robots, "--rows-json"] + (["--skip-closed-loop"] if args.skip_closed_loop else [])
+    base = ([sys.executable, os.path.abspath(__file__), "--household", args.household, "--robots", args.robots,
+             "--rows-json"] + (["--data", args.data] if args.data else [])
+            + (["--skip-closed-loop"] if args.skip_closed_loop else []))
     runs: dict[str, list[list[dict]]] = {k: [] for k in codes}
     for r in range(args.repeat):
         for name in (("against", "this") if r % 2 else ("this", "against")):
