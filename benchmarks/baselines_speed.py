@@ -43,6 +43,8 @@ def main() -> None:
     ap.add_argument("--rows-json", action="store_true", help=argparse.SUPPRESS)  # one run, rows as JSON
     args = ap.parse_args()
     if args.against:
+        if args.repeat < 1:
+            ap.error("--repeat must be at least 1")
         compare(args)
         return
 
