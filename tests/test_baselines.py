@@ -306,7 +306,7 @@ def test_early_stopping_monitor_keeps_the_primary_selection():
     assert log["epochs"] == 4 and len(log["monitor_history"]) == 7
 
 
-def test_slatepro_batch_days_auto_is_two_days_with_activity_input_four_without(periodic):
+def test_slatepro_batch_days_auto_is_one_day_with_activity_input_four_without(periodic):
     with pytest.raises(UsageError, match="batch_days"):
         make("slatepro", periodic, batch_days=-1)
     used = {}
@@ -316,7 +316,7 @@ def test_slatepro_batch_days_auto_is_two_days_with_activity_input_four_without(p
         assert robot.train_pending()
         assert robot.uses_activity == privileged
         used[privileged] = robot.train_log[-1]["batch_days"]
-    assert used == {False: 4, True: 2}
+    assert used == {False: 4, True: 1}
     robot = make("slatepro", periodic, batch_days=3, max_epochs=1)
     feed_training_days(robot, periodic, periodic.days[:6], privileged=True)
     assert robot.train_pending() and robot.train_log[-1]["batch_days"] == 3
@@ -378,6 +378,31 @@ def test_slatepro_direct_encoder_layer_call_matches_the_layer_bit_for_bit(traine
     mask = torch.triu(torch.full((5, 5), float("-inf")), diagonal=1)
     out = encoder_layer(layer, x, mask)
     assert out.requires_grad and torch.equal(out, layer(x, src_mask=mask, is_causal=True))
+
+
+def test_encoder_layer_respects_a_disabled_fast_path(trained, monkeypatch):
+    """``torch.backends.mha.set_fastpath_enabled(False)`` keeps roll-outs off the fused kernel too."""
+    from initiative.robots.slatepro import encoder_layer
+
+    layer = trained["slatepro"].net.predictor.layers[0]
+    layer.eval()
+
+    def fused(*args, **kwargs):
+        raise AssertionError("the fused kernel was called with the fast path disabled")
+
+    monkeypatch.setattr(torch, "_transformer_encoder_layer_fwd", fused)
+    x = torch.randn(1, 4, layer.self_attn.embed_dim)
+    mask = torch.triu(torch.full((4, 4), float("-inf")), diagonal=1)
+    was = torch.backends.mha.get_fastpath_enabled()
+    torch.backends.mha.set_fastpath_enabled(False)
+    try:
+        with torch.inference_mode():
+            got = encoder_layer(layer, x, mask)
+    finally:
+        torch.backends.mha.set_fastpath_enabled(was)
+    assert got.shape == x.shape
+    with torch.inference_mode(), pytest.raises(AssertionError, match="fused kernel"):
+        encoder_layer(layer, x, mask)  # with the fast path on, the direct call is what runs
 
 
 def test_graph_space_add_reports_growth_and_rejects_unknown_nodes(periodic):
@@ -461,3 +486,41 @@ def test_decoder_reuses_its_pair_features_only_while_weights_and_pairs_are_uncha
     assert sp.add(grown)
     cached, fresh = both()
     assert torch.equal(cached, fresh) and cached.shape[-1] == len(sp.pairs.obj_of_pair)
+
+
+@pytest.mark.parametrize("steered", [False, True])
+def test_decoder_importance_pass_sees_the_latent_only_with_importance_context(periodic, steered):
+    """``importance_context=true`` (SLaTe-PRO's decoder) lets the latent steer the edge-importance
+    pass; the default computes that pass from the arrangement alone. With the last layer's context
+    weights zeroed, two latents decode alike exactly when the importance pass ignores them."""
+    robot = make("slatepro", periodic, importance_context=steered, max_epochs=1)
+    feed_training_days(robot, periodic, periodic.days[:3])
+    assert robot.train_pending()
+    dec, sp = robot.net.decoder, robot.space
+    assert dec.importance_context is steered
+    with torch.no_grad():
+        dec.score.ctx.weight.zero_()
+        dec.imp.ctx.weight.normal_(std=5.0)
+        e = sp.one_hot(sp.to_index(np.array([[periodic.info.initial_arrangement[o] for o in sp.objects]])))
+        a = dec(sp, torch.randn(1, 16), e)
+        b = dec(sp, torch.randn(1, 16), e)
+    assert torch.equal(a, b) is not steered
+
+
+def test_importance_context_is_part_of_a_checkpoints_architecture(periodic, tmp_path):
+    """A model trained with the latent in its importance pass is refused by a robot without it (the
+    weights would load, the function would differ); a checkpoint from before the option existed was
+    trained without it and still loads into a default robot."""
+    ckpt = tmp_path / "imp.pt"
+    robot = make("slatepro", periodic, importance_context=True, max_epochs=1, save=str(ckpt))
+    feed_training_days(robot, periodic, periodic.days[:3])
+    assert robot.train_pending() and ckpt.is_file()
+    with pytest.raises(UsageError, match="importance_context=True"):
+        make("slatepro", periodic).load_checkpoint(ckpt)
+    state = torch.load(ckpt, weights_only=True)
+    del state["architecture"]["importance_context"]  # as written before the option existed
+    old = tmp_path / "old.pt"
+    torch.save(state, old)
+    make("slatepro", periodic).load_checkpoint(old)
+    with pytest.raises(UsageError, match="importance_context=False"):
+        make("slatepro", periodic, importance_context=True).load_checkpoint(old)

@@ -305,10 +305,13 @@ class PredictiveRobot(BaseRobot):
             raise DataError(path, "household", f"trained on a household {state.get('household')!r} whose scene "
                             "graph differs from this one")
         arch = state.get("architecture", {})
+        # a field a checkpoint lacks was added later: that model was trained with the field's default
+        defaults = {f.name: f.default for f in fields(self.act_cfg)}
         for k in self.architecture_fields:
-            if arch.get(k) != getattr(self.act_cfg, k):
-                raise UsageError(f"robot {self.name!r}: checkpoint={path} has {k}={arch.get(k)!r}, this robot "
-                                 f"{k}={getattr(self.act_cfg, k)!r} (pass --robot-opt {k}={arch.get(k)})")
+            saved = arch.get(k, defaults.get(k))
+            if saved != getattr(self.act_cfg, k):
+                raise UsageError(f"robot {self.name!r}: checkpoint={path} has {k}={saved!r}, this robot "
+                                 f"{k}={getattr(self.act_cfg, k)!r} (pass --robot-opt {k}={saved})")
         try:
             self.load_checkpoint_state(state["model"])
         except (KeyError, RuntimeError, ValueError, TypeError) as e:

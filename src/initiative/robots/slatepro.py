@@ -30,7 +30,7 @@ Simplifications, all for training speed on a CPU (SLaTe-PRO's own code needs ~16
 day-step here and hundreds of epochs), each switchable back: the set encoder (``encoder``),
 feed-forward width 64 instead of PyTorch's default 2048 (``ff``), tokens for movable objects
 only (static nodes give the same token at every tick), candidate destinations = locations seen
-(``candidates``), mini-batches of 4 days (2 with activity input) with early stopping on a validation split
+(``candidates``), mini-batches of 4 days (SLaTe-PRO's 1 with activity input) with early stopping on a validation split
 (``batch_days``, ``patience``); a start-of-day transition (no change, 06:00) is prepended so the
 model can predict from the first tick; the inert latent-similarity loss is left out.
 """
@@ -63,12 +63,15 @@ class SlateProConfig(CheckpointConfig):
     latent: int = 16
     overshoot: int = 6
     candidates: str = "observed"  # or "all": every node but the object itself is a possible parent
+    # the decoder's edge-importance pass sees the latent, as in SLaTe-PRO's decoder; off (ours, for speed):
+    # everything but the decoder's last layer is computed once per arrangement, for all latents decoded from it
+    importance_context: bool = False
     features: str = "class"  # node features: one-hot "class" (as SLaTe-PRO) or "node" identity
     activity: bool = True  # use activity labels when (and only when) the privileged offline path gives them
     activity_dropout: float = 0.2
     lr: float = 1e-2
-    # days per optimizer step; 0 = auto: 4 without activity input (closed loop, and the speed budget), 2 with
-    # it (chosen on the validation days of A-C, docs/baselines.md "Smoother selection")
+    # days per optimizer step; 0 = auto: 4 without activity input (closed loop, and the speed budget), 1 with
+    # it, SLaTe-PRO's own (chosen on held-out training days of A-C, docs/baselines.md "Seventh round")
     batch_days: int = 0
     # 0 = auto: 120 without activity input, 200 with (a cap: early stopping normally ends training first)
     max_epochs: int = 0
@@ -137,7 +140,7 @@ class SlateProNet(nn.Module):
         self.act_dec = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, n_activities))
         self.predictor = nn.TransformerEncoder(
             nn.TransformerEncoderLayer(d, 2, cfg.ff, 0.1, batch_first=True), 1, enable_nested_tensor=False)
-        self.decoder = GraphTranslator(n_feat, context=d)
+        self.decoder = GraphTranslator(n_feat, context=d, importance_context=cfg.importance_context)
         self._masks: dict[int, torch.Tensor] = {}  # causal masks by length (constants, not state)
 
     def encode(self, space: GraphSpace, prev: torch.Tensor, cur: torch.Tensor, tvec: torch.Tensor) -> torch.Tensor:
@@ -188,8 +191,9 @@ def encoder_layer(layer: nn.TransformerEncoderLayer, x: torch.Tensor, mask: torc
     after eligibility checks (a walk over the submodules for hooks, two mask conversions) that cost
     more than the kernel itself on 16-d latents; the roll-outs call it here directly, with the
     arguments the layer would pass (torch is pinned exactly; a test checks the two agree bit for
-    bit). Training, and anything with autograd on, goes through the layer."""
-    if layer.training or torch.is_grad_enabled():
+    bit). Training, anything with autograd on, and a user who switched PyTorch's fast path off
+    (``torch.backends.mha.set_fastpath_enabled(False)``) go through the layer."""
+    if layer.training or torch.is_grad_enabled() or not torch.backends.mha.get_fastpath_enabled():
         return layer(x, src_mask=mask, is_causal=True)
     sa = layer.self_attn
     B, L = x.shape[:2]
@@ -213,7 +217,7 @@ def info_nce(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 class SlateProRobot(PredictiveRobot):
     name = "slatepro"
     accepts_activity_labels = True
-    architecture_fields = ("encoder", "ff", "token_hidden", "latent", "features")
+    architecture_fields = ("encoder", "ff", "token_hidden", "latent", "features", "importance_context")
 
     def __init__(self, ctx: RobotContext):
         super().__init__(ctx)
@@ -332,8 +336,8 @@ class SlateProRobot(PredictiveRobot):
 
     @property
     def batch_days(self) -> int:
-        """Days per optimizer step in use (``batch_days=0``: 2 with activity input, 4 without)."""
-        return self.cfg.batch_days or (2 if self.uses_activity else 4)
+        """Days per optimizer step in use (``batch_days=0``: 1 with activity input, 4 without)."""
+        return self.cfg.batch_days or (1 if self.uses_activity else 4)
 
     def schedule(self) -> tuple[int, int, int]:
         """(max_epochs, patience, lr_patience) of a training from scratch, the auto values resolved: with
