@@ -6,8 +6,8 @@ switched back to SLaTe-PRO's own choice, side by side in one process (docs/basel
 
 An epoch is 60 training days in mini-batches (4 days per step by default, 1 with ``--activity``); a
 configuration's figure is the median time of ``--steps`` optimizer steps (forward, backward, Adam)
-times its steps per epoch, after one untimed warm-up step. Validation, which every configuration pays
-alike, is left out. ``--activity`` trains the activity-input variant (household labels as input).
+times its steps per epoch, after one untimed warm-up step. Validation (about 0.4 s per epoch for the
+activity variant's roll-outs) is left out. ``--activity`` trains the activity-input variant (household labels as input).
 The point is the ratio to the default in the same run: it says which simplifications could be
 switched back within the 3-minute budget and which would need hours per model.
 """
