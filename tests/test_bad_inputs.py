@@ -198,6 +198,8 @@ DATA_CASES: list[tuple[str, Callable[[Path], None], tuple[str, ...]]] = [
     ("meta-num-ticks-wrong", edit(M, lambda m: m.update(num_ticks=100)), ("meta.json", "num_ticks")),
     ("meta-household-int", edit(M, lambda m: m.update(household=7)), ("meta.json", "household")),
     ("meta-nodes-not-list", edit(M, lambda m: m.update(nodes={})), ("meta.json", "nodes")),
+    ("meta-node-id-past-int64", edit(M, lambda m: _node(m, "furniture").update(id=10**19)),
+     ("meta.json", "nodes[", ".id", "64-bit")),
     ("node-duplicate-id", edit(M, lambda m: m["nodes"][2].update(id=m["nodes"][1]["id"])), ("meta.json", "nodes[2].id")),
     ("node-kind-unknown", edit(M, lambda m: m["nodes"][1].update(kind="spaceship")), ("meta.json", "nodes[1].kind")),
     ("node-movable-string", edit(M, lambda m: m["nodes"][1].update(movable="yes")), ("meta.json", "nodes[1].movable")),
@@ -384,6 +386,15 @@ COMMAND_CASES: list[tuple[list[str], tuple[str, ...], int]] = [
     (["--robot", "markov", "--robot-opt", "threshold=high"], ("threshold",), 2),
     (["--robot", "markov", "--robot-opt", "bogus=1"], ("bogus",), 2),
     (["--robot", "fremen", "--robot-opt", "tau=.inf"], ("tau",), 2),
+    (["--robot", "fremen", "--robot-opt", "periods=a,b"], ("periods", "'a'"), 2),
+    (["--robot", "fremen", "--robot-opt", "floor=-1"], ("floor",), 2),
+    (["--robot", "gap", "--robot-opt", "pf_seed=-1"], ("pf_seed",), 2),
+    (["--robot", "gap", "--robot-opt", "time_periods_h=[0]"], ("time_periods_h",), 2),
+    (["--robot", "gap", "--robot-opt", "lr=1e400"], ("lr", "finite"), 2),
+    (["--robot", "slatepro", "--robot-opt", "encoder=transformer", "--robot-opt", "latent=5"], ("latent", "even"), 2),
+    (["--robot", "slatepro", "--robot-opt", "lr=-1"], ("lr",), 2),
+    (["--robot", "slatepro", "--robot-opt", "activity_dropout=2"], ("activity_dropout",), 2),
+    (["--robot", "slatepro", "--robot-opt", "val_days=-1"], ("val_days",), 2),
     (["--robot-opt", "novalue"], ("expects KEY=VALUE",), 2),
     (["--robot", "gap", "--robot-opt", "c_thresh=2"], ("c_thresh",), 2),
     (["--robot", "gap", "--robot-opt", "lr=.nan"], ("lr",), 2),
@@ -489,6 +500,11 @@ OTHER_COMMANDS: list[tuple[Callable[[Path, Path], list[str]], tuple[str, ...], i
     (lambda d, t: ["evaluate-offline", "--robot", "markov", "--days", "0", "--data", str(d)], ("--days",), 2),
     (lambda d, t: ["evaluate-offline", "--robot", "markov", "--seed", "-1", "--data", str(d)], ("--seed",), 2),
     (lambda d, t: ["evaluate-offline", "--robot", "markov", "--horizon", "0", "--data", str(d)], ("--horizon",), 2),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--households", "A", "--days", "3", "--horizon", "200",
+                   "--data", str(d)], ("--horizon 200", "at most"), 2),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--seeds", "0-100000000", "--data", str(d)],
+     ("--seeds", "more than"), 2),
+    (lambda d, t: ["evaluate-offline", "--robot", "markov", "--seeds", "0-", "--data", str(d)], ("--seeds", "'0-'"), 2),
 ]
 
 
@@ -522,3 +538,18 @@ def test_from_equals_to_is_never_a_planned_move(template, tmp_path):
     with pytest.raises(DataError) as info:
         load_household(hdir(root))
     assert info.value.field == "events[5].to" and info.value.path.endswith("000.json")
+
+
+def test_numbers_written_with_an_exponent_are_numbers(data_root):
+    """YAML 1.1 (which reads --robot-opt) takes 1e-1 for text; a float option takes it as 0.1."""
+    from initiative.cli.common import parse_kv
+    from initiative.data import load_households
+    from initiative.robots import make_robot
+    from initiative.robots.base import RobotContext
+    from initiative.robots.gap.config import GapConfig
+
+    opts = parse_kv(["threshold=1e-1", "tau=25"], "--robot-opt")
+    assert opts["threshold"] == "1e-1"  # what YAML gives
+    info = load_households(["A"], data_root)[0].info
+    assert make_robot("fremen", RobotContext(info, seed=0, options=opts)).cfg.threshold == 0.1
+    assert GapConfig.from_options({"c_thresh": "2e-1"}).c_thresh == 0.2

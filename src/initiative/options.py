@@ -15,7 +15,9 @@ def config_from_options(cls: type[T], options: Mapping[str, Any] | None, what: s
     """Build ``cls`` (a dataclass with defaults) from ``options``; unknown keys and wrong types are UsageErrors.
 
     The expected type of a field is the type of its default: an int is accepted for a
-    float, a list for a tuple, nothing else is converted.
+    float, a list (or comma-separated text) for a tuple, and for a float a number written as
+    text (YAML 1.1, which reads ``--robot-opt``, takes ``1e-3`` for a string); nothing else is
+    converted.
     """
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     values: dict[str, Any] = {}
@@ -27,6 +29,8 @@ def config_from_options(cls: type[T], options: Mapping[str, Any] | None, what: s
         if isinstance(default, bool):
             ok = isinstance(value, bool)
         elif isinstance(default, float):
+            if isinstance(value, str):  # YAML 1.1 reads 1e-3 (no dot) as text: take it as the number it spells
+                value = _number_or_text(value)
             ok = isinstance(value, (int, float)) and not isinstance(value, bool)
             value = float(value) if ok else value
             if ok and not math.isfinite(value):
@@ -46,3 +50,10 @@ def config_from_options(cls: type[T], options: Mapping[str, Any] | None, what: s
             raise UsageError(f"{what} option {key}={value!r}: expected {type(default).__name__}")
         values[key] = value
     return cls(**values)
+
+
+def _number_or_text(text: str) -> Any:
+    try:
+        return float(text.strip())
+    except ValueError:
+        return text

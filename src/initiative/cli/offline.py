@@ -6,9 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from ..atomic import check_output_dir
+from ..atomic import atomic_write, check_output_dir
 from ..errors import UsageError
-from ..atomic import atomic_write
 from ..experiments.offline import (WINDOW_STEPS, OfflineSpec, offline_table, run_offline, run_offline_seeds,
                                    seeds_table, summarize_seeds)
 from ..experiments.runner import write_results
@@ -52,20 +51,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0,1,2"`` or ``"0-4"`` (or a mix, ``"0-2,7"``) -> distinct seeds in the order given."""
-    seeds: list[int] = []
+def parse_seeds(text: str, most: int = 1000) -> list[int]:
+    """``"0,1,2"`` or ``"0-4"`` (or a mix, ``"0-2,7"``) -> distinct seeds in the order given (at most ``most``:
+    a mistyped range such as ``0-100000000`` is an error, not a run of a hundred million seeds)."""
+    seeds: dict[int, None] = {}  # ordered, and a constant-time membership test
     for part in text.split(","):
         part = part.strip()
+        lo, sep, hi = part.partition("-")
         try:
-            lo, _, hi = part.partition("-")
-            rng = range(int(lo), int(hi) + 1) if hi else [int(lo)]
+            rng = range(int(lo), int(hi) + 1) if sep else [int(lo)]
         except ValueError:
             raise UsageError(f"--seeds {text!r}: {part!r} is not a seed (give e.g. 0,1,2 or 0-4)") from None
         if not rng:
             raise UsageError(f"--seeds {text!r}: the range {part!r} is empty")
-        seeds += [s for s in rng if s not in seeds]
-    return seeds
+        if max(rng) >= 2**63:
+            raise UsageError(f"--seeds {text!r}: seeds must be below 2**63")
+        if len(rng) > most or len(seeds.keys() | set(rng)) > most:
+            raise UsageError(f"--seeds {text!r}: more than {most} seeds")
+        seeds.update(dict.fromkeys(rng))
+    return list(seeds)
 
 
 def main(args: argparse.Namespace) -> int:

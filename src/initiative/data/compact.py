@@ -137,6 +137,8 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
             raise DataError(meta_path, f"{where}.kind", f"unknown kind {kind!r} (expected one of {NODE_KINDS})")
         if nid in nodes:
             raise DataError(meta_path, f"{where}.id", f"duplicate node id {nid}")
+        if not -2**63 <= nid < 2**63:  # ids live in int64 arrays (robots, traces)
+            raise DataError(meta_path, f"{where}.id", f"node id {nid} is outside the 64-bit integer range")
         room = n.get("room")
         if room is not None and (not isinstance(room, int) or isinstance(room, bool)):
             raise DataError(meta_path, f"{where}.room", f"expected a node id or null, got {room!r}")

@@ -390,6 +390,10 @@ def _prepare(spec: OfflineSpec, days: int | None) -> tuple[Path, list[str], list
         households = [h.subset(range(min(days, len(h.days)))) for h in households]
     if spec.holdout:
         households = [training_only(h, spec.holdout) for h in households]
+    for h in households:  # anchors are ticks 1..T-H of a day of T+1 ticks: at least one is needed
+        if spec.horizon > len(h.ticks) - 2:
+            raise UsageError(f"--horizon {spec.horizon}: household {h.key}'s days have {len(h.ticks)} ticks, "
+                             f"so the horizon can be at most {len(h.ticks) - 2} ticks")
     return root, keys, households
 
 

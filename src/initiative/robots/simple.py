@@ -170,8 +170,19 @@ class FremenConfig(ActConfig):
     def check(self) -> None:
         from ..errors import UsageError
 
-        if self.tau <= 0 or any(float(p) <= 0 for p in self.periods):
-            raise UsageError("fremen: tau and every period must be > 0")
+        for p in self.periods:
+            try:
+                ok = float(p) > 0 and not isinstance(p, bool)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise UsageError(f"fremen option periods: {p!r} is not a period in minutes (> 0), "
+                                 f"e.g. periods=[1440,720]")
+        self.periods = tuple(float(p) for p in self.periods)
+        if self.tau <= 0:
+            raise UsageError("fremen: tau must be > 0")
+        if self.floor <= 0:
+            raise UsageError(f"fremen option floor={self.floor!r}: must be > 0 (it keeps every probability positive)")
 
 
 class FremenRobot(_PerObjectRobot):

@@ -103,8 +103,19 @@ class SlateProConfig(CheckpointConfig):
             raise UsageError(f"slatepro: features must be class or node, not {self.features!r}")
         if self.es_metric not in ("auto", "f1", "moved_accuracy", "window"):
             raise UsageError(f"slatepro: es_metric must be auto, f1, moved_accuracy or window, not {self.es_metric!r}")
-        if self.horizon < 1 or self.latent < 4:
-            raise UsageError("slatepro: horizon must be >= 1 and latent >= 4")
+        if self.horizon < 1 or self.latent < 4 or self.latent % 2:
+            raise UsageError("slatepro: horizon must be >= 1 and latent an even number >= 4 "
+                             "(the latent predictor has 2 attention heads)")
+        for name in ("token_hidden", "ff", "threads", "warm_epochs"):
+            if getattr(self, name) < 1:
+                raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= 1")
+        for name in ("val_days", "warm_patience", "overshoot"):
+            if getattr(self, name) < 0:
+                raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= 0")
+        if not self.lr > 0:
+            raise UsageError(f"slatepro option lr={self.lr!r}: must be > 0")
+        if not 0.0 <= self.activity_dropout < 1.0:
+            raise UsageError(f"slatepro option activity_dropout={self.activity_dropout!r}: must be in [0, 1)")
         for name, low in (("max_epochs", 0), ("patience", 0), ("lr_patience", -1)):
             if getattr(self, name) < low:
                 raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= {low} "

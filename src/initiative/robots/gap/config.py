@@ -190,6 +190,13 @@ class GapConfig:
                 and 0.0 <= self.c_thresh_memory <= 1.0):
             raise UsageError("GAP options need c_thresh_step >= 1, 0 < c_thresh_min <= c_thresh_max <= 1 and "
                              "c_thresh_memory in [0, 1]")
+        non_negative = ("pf_seed", "val_days", "patience", "future_horizon", "reject_window", "link_gap")
+        for name in non_negative + ("seed", "max_moves_per_tick"):
+            v = getattr(self, name)
+            if v is not None and v < 0:
+                raise UsageError(f"GAP option {name} must be >= 0, got {v!r}")
+        if not self.time_periods_h or any(not p > 0 for p in self.time_periods_h):
+            raise UsageError(f"GAP option time_periods_h must be periods in hours, each > 0, got {self.time_periods_h!r}")
         if self.laplace_alpha <= 0:
             raise UsageError("GAP option laplace_alpha must be > 0")
         if self.accept_prior_success <= 0 or self.accept_prior_reject < 0:
@@ -253,6 +260,14 @@ def _coerce(name: str, value: Any, hint: Any) -> Any:
             raise UsageError(f"GAP option {name} expects an integer, got {value!r}")
         return int(value)
     if hint is float:
+        if isinstance(value, str):  # YAML 1.1 reads 1e-3 (no dot) as text: take it as the number it spells
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+            else:
+                if not math.isfinite(value):
+                    raise UsageError(f"GAP option {name} expects a finite number, got {value!r}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise UsageError(f"GAP option {name} expects a number, got {value!r}")
         return float(value)
