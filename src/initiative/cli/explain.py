@@ -6,7 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
+from ..data.errors import DataError
 from ..errors import InitiativeError  # not a usage error: exit 1
+
+REASON_FIELDS = ("missed_by_reason", "missed_first_of_day_by_reason")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,12 +30,53 @@ def load_results(path: str) -> tuple[Path, dict]:
     if not f.is_file():
         raise InitiativeError(f"{f}: no results.json here (run `initiative run ... --out {path}` first)")
     try:
-        res = json.loads(f.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        res = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:  # ValueError: not JSON, or not UTF-8
         raise InitiativeError(f"{f}: not a readable results file ({exc})") from None
     if not isinstance(res, dict) or not isinstance(res.get("households"), dict):
         raise InitiativeError(f"{f}: field 'households' missing; not a results.json of `initiative run`")
+    check_results(f, res)
     return f, res
+
+
+def check_results(f: Path, res: dict) -> None:
+    """The fields explain reads have the types `initiative run` writes; DataError naming the first that does not."""
+    cfg = res.get("config", {})
+    if not isinstance(cfg, dict):
+        raise DataError(f, "config", f"must be an object, got {_shown(cfg)}")
+    if cfg.get("protocol") == "offline":
+        raise DataError(f, "config.protocol", "an offline evaluation's results (`initiative evaluate-offline`); "
+                        "explain takes the results of `initiative run`")
+    if not res["households"]:
+        raise DataError(f, "households", "is empty: no household to explain")
+    for k, h in res["households"].items():
+        where = f"households.{k}"
+        if not isinstance(h, dict):
+            raise DataError(f, where, f"must be an object, got {_shown(h)}")
+        recall = h.get("recall", 0)
+        if isinstance(recall, bool) or not isinstance(recall, (int, float)):
+            raise DataError(f, f"{where}.recall", f"must be a number, got {_shown(recall)}")
+        for field in REASON_FIELDS:
+            counts = h.get(field, {})
+            if not isinstance(counts, dict):
+                raise DataError(f, f"{where}.{field}", f"must be an object of counts, got {_shown(counts)}")
+            for r, n in counts.items():
+                _check_count(f, f"{where}.{field}.{r}", n)
+        counts = h.get("counts", {})
+        if not isinstance(counts, dict):
+            raise DataError(f, f"{where}.counts", f"must be an object, got {_shown(counts)}")
+        _check_count(f, f"{where}.counts.as_is", counts.get("as_is", 0))
+
+
+def _check_count(f: Path, field: str, n: object) -> None:
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise DataError(f, field, f"must be a whole number >= 0, got {_shown(n)}")
+
+
+def _shown(value: object) -> str:
+    """A value as the file spells it, cut short."""
+    text = json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def miss_table(res: dict) -> str:
@@ -40,8 +84,8 @@ def miss_table(res: dict) -> str:
     hh = res["households"]
     reasons: dict[str, int] = {}
     for h in hh.values():
-        for r, n in (h.get("missed_by_reason") or {}).items():
-            reasons[r] = reasons.get(r, 0) + int(n)
+        for r, n in h.get("missed_by_reason", {}).items():
+            reasons[r] = reasons.get(r, 0) + n
     order = sorted(reasons, key=lambda r: -reasons[r])
     keys = list(hh)
     head = f"{'reason':26s}" + "".join(f" {k:>22s}" for k in keys) + f" {'all':>8s}"
@@ -51,16 +95,16 @@ def miss_table(res: dict) -> str:
         cells = []
         for k in keys:
             h = hh[k]
-            n = int((h.get("missed_by_reason") or {}).get(r, 0))
-            f = int((h.get("missed_first_of_day_by_reason") or {}).get(r, 0))
-            tot = max(1, int(h.get("counts", {}).get("as_is", 0)))
+            n = h.get("missed_by_reason", {}).get(r, 0)
+            f = h.get("missed_first_of_day_by_reason", {}).get(r, 0)
+            tot = max(1, h.get("counts", {}).get("as_is", 0))
             cells.append(f" {n:>6d} ({f:>5d}) {100.0 * n / tot:5.1f}%")
         lines.append(f"{r:26s}" + "".join(cells) + f" {100.0 * reasons[r] / max(1, total_all):7.1f}%")
     tot_cells = []
     for k in keys:
         h = hh[k]
-        n = sum(int(v) for v in (h.get("missed_by_reason") or {}).values())
-        f = sum(int(v) for v in (h.get("missed_first_of_day_by_reason") or {}).values())
+        n = sum(h.get("missed_by_reason", {}).values())
+        f = sum(h.get("missed_first_of_day_by_reason", {}).values())
         tot_cells.append(f" {n:>6d} ({f:>5d}) {'':6s}")
     lines.append("-" * len(head))
     lines.append(f"{'as-is moves (first of day)':26s}" + "".join(tot_cells))

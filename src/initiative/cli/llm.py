@@ -68,24 +68,48 @@ def cache_summary(args: argparse.Namespace) -> int:
         raise UsageError(f"no LLM cache at {root}")
     entries: Counter = Counter()
     tokens: Counter = Counter()
-    bad = 0
-    for path in root.rglob("*.json"):
+    bad: list[str] = []  # "path: why" of each entry that cannot be summarised
+    for path in sorted(root.rglob("*.json")):
         try:
-            e = json.loads(path.read_text(encoding="utf-8"))
-            req = e["request"]
-        except (OSError, ValueError, KeyError, TypeError):
-            bad += 1
+            key, prompt, completion = summarise_entry(json.loads(path.read_text(encoding="utf-8")))
+        except (OSError, ValueError) as exc:  # ValueError: not UTF-8, not JSON, or not shaped like an entry
+            bad.append(f"{path}: {exc}")
             continue
-        if e.get("kind") == "embed":
-            key = ("embeddings", req.get("model"))
-        else:
-            key = (req.get("response_format", {}).get("json_schema", {}).get("name"), req.get("model"))
         entries[key] += 1
-        usage = e.get("usage") or {}
-        tokens[key, "prompt"] += int(usage.get("prompt_tokens") or 0)
-        tokens[key, "completion"] += int(usage.get("completion_tokens") or 0)
-    print(f"LLM cache {root}: {sum(entries.values())} entries" + (f", {bad} unreadable" if bad else ""))
+        tokens[key, "prompt"] += prompt
+        tokens[key, "completion"] += completion
+    print(f"LLM cache {root}: {sum(entries.values())} entries"
+          + (f", {len(bad)} unreadable or malformed (first: {bad[0]})" if bad else ""))
     for (name, model), n in sorted(entries.items(), key=lambda kv: (-kv[1], str(kv[0]))):
         print(f"  {name:<34} {model:<24} {n:>7} entries  {tokens[(name, model), 'prompt']:>11} prompt + "
               f"{tokens[(name, model), 'completion']:>9} completion tokens recorded")
     return 0
+
+
+def summarise_entry(e: object) -> tuple[tuple[str, str], int, int]:
+    """``((schema name or 'embeddings', model), prompt tokens, completion tokens)`` of one cache entry;
+    ValueError naming the field when the entry is not shaped the way the client writes one."""
+    req = e.get("request") if isinstance(e, dict) else None
+    if not isinstance(req, dict):
+        raise ValueError("field 'request' missing or not an object")
+    model = req.get("model")
+    if not isinstance(model, str):
+        raise ValueError("field 'request.model' missing or not text")
+    if e.get("kind") == "embed":
+        name = "embeddings"
+    else:
+        fmt = req.get("response_format")
+        schema = fmt.get("json_schema") if isinstance(fmt, dict) else None
+        name = schema.get("name") if isinstance(schema, dict) else None
+        if not isinstance(name, str):
+            raise ValueError("field 'request.response_format.json_schema.name' missing or not text")
+    usage = e.get("usage") or {}
+    if not isinstance(usage, dict):
+        raise ValueError("field 'usage' is not an object")
+    counts = []
+    for k in ("prompt_tokens", "completion_tokens"):
+        n = usage.get(k) or 0
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ValueError(f"field 'usage.{k}' is not a token count: {n!r:.40}")
+        counts.append(n)
+    return (name, model), counts[0], counts[1]

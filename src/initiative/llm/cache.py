@@ -7,8 +7,9 @@ Files are written atomically (temporary file + rename), so parallel runs may sha
 cache directory and an interrupted run leaves no half-written entries. Copy or archive the
 directory to share a run: replaying it needs no endpoint (``--llm-cache DIR --llm-cache-only``).
 
-Documented repair: an entry that is not valid JSON (a truncated copy, a hand edit) is
-counted as ``cache_corrupt``, treated as a miss and overwritten by the next good answer.
+Documented repair: an entry that is not valid UTF-8 JSON (a truncated copy, a hand edit) is
+counted as ``cache_corrupt``, treated as a miss and overwritten by the next good answer. Where
+no endpoint may be asked (``--llm-cache-only``), the miss names the corrupt file instead.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ import os
 import tempfile
 from pathlib import Path
 from typing import Any, Mapping
+
+from ..errors import UsageError
 
 CACHE_FORMAT = "v1"
 
@@ -35,6 +38,8 @@ def cache_key(payload: Mapping[str, Any]) -> str:
 class DiskCache:
     def __init__(self, root: str | os.PathLike):
         self.root = Path(root).expanduser()
+        if self.root.exists() and not self.root.is_dir():
+            raise UsageError(f"LLM cache {self.root} (--llm-cache / $INITIATIVE_LLM_CACHE) is not a directory")
         self.corrupt = 0
         self.write_errors = 0
 
@@ -42,23 +47,29 @@ class DiskCache:
         return self.root / CACHE_FORMAT / kind / key[:2] / f"{key}.json"
 
     def get(self, kind: str, key: str) -> dict | None:
+        return self.read(kind, key)[0]
+
+    def read(self, kind: str, key: str) -> tuple[dict | None, str | None]:
+        """``(entry, None)``; ``(None, None)`` when absent; ``(None, why)`` for a corrupt entry (counted)."""
         p = self.path(kind, key)
         try:
-            text = p.read_text(encoding="utf-8")
+            entry = json.loads(p.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            return None
-        except OSError:
-            self.corrupt += 1
-            return None
-        try:
-            entry = json.loads(text)
-        except json.JSONDecodeError:
-            self.corrupt += 1
-            return None
+            return None, None
+        except OSError as exc:
+            return self.bad(f"unreadable ({exc.strerror or exc})")
+        except UnicodeDecodeError as exc:
+            return self.bad(f"not UTF-8 text (byte {exc.start})")
+        except json.JSONDecodeError as exc:
+            return self.bad(f"not valid JSON ({exc.msg} at line {exc.lineno})")
         if not isinstance(entry, dict) or "response" not in entry:
-            self.corrupt += 1
-            return None
-        return entry
+            return self.bad("not a cache entry (no field 'response')")
+        return entry, None
+
+    def bad(self, why: str) -> tuple[None, str]:
+        """Count a corrupt entry; the caller treats it as a miss."""
+        self.corrupt += 1
+        return None, why
 
     def put(self, kind: str, key: str, entry: Mapping[str, Any]) -> bool:
         """Write an entry atomically; False (and counted) when the directory is not writable."""

@@ -259,7 +259,16 @@ class LLMClient:
         """The output-token cap sent for one purpose (see DEFAULT_MAX_TOKENS)."""
         return int(self.max_tokens.get(purpose, self.max_tokens.get("*", FALLBACK_MAX_TOKENS)))
 
-    def _miss_error(self, purpose: str, key: str) -> LLMError | LLMFatalError:
+    def _miss_error(self, purpose: str, key: str, kind: str, problem: str | None = None) -> LLMError | LLMFatalError:
+        """The error for a request the cache cannot answer; ``problem`` says why its entry there is unusable."""
+        if problem is not None and self.cache is not None:
+            what = (f"{purpose}: request {key[:12]} is in the LLM cache, but its entry {self.cache.path(kind, key)} "
+                    f"is corrupt: {problem}")
+            if self.cache_only:
+                return LLMCacheOnlyMiss(f"{what} (cache-only mode); delete it and fill the cache again with a run "
+                                        "against an endpoint, or drop --llm-cache-only")
+            return LLMCacheMiss(f"{what}, and no LLM endpoint is configured to ask again; set OPENAI_API_KEY or "
+                                "--llm-base-url")
         where = f"in {self.cache_dir}" if self.cache else "(no cache configured)"
         if self.cache_only:
             return LLMCacheOnlyMiss(f"{purpose}: request {key[:12]} is not in the LLM cache {where} (cache-only "
@@ -388,22 +397,24 @@ class LLMClient:
                     raise _BadAnswer("validate", str(exc))
             return answer
 
+        problem = None  # why the cache's entry for this request cannot be used, if it has one
         if self.cache is not None:
-            entry = self.cache.get("chat", key)
+            entry, problem = self.cache.read("chat", key)
             if entry is not None:
                 try:
                     answer = check_content(entry.get("content"))
+                    prompt_tokens, completion_tokens = _cached_usage(entry)
                 except _BadAnswer as exc:
                     self._error(purpose, f"cache_{exc.kind}")  # an entry that no longer checks is a miss
+                    problem = str(exc) if exc.kind == "usage" else f"its answer does not check ({exc})"
                 else:
-                    usage = entry.get("usage") or {}
-                    self._count(purpose, cache_hits=1, cached_prompt_tokens=int(usage.get("prompt_tokens") or 0),
-                                cached_completion_tokens=int(usage.get("completion_tokens") or 0))
+                    self._count(purpose, cache_hits=1, cached_prompt_tokens=prompt_tokens,
+                                cached_completion_tokens=completion_tokens)
                     return answer
         self._count(purpose, cache_misses=1)
         if not self.can_call:
             self._count(purpose, failures=1)
-            raise self._miss_error(purpose, key)
+            raise self._miss_error(purpose, key, "chat", problem)
 
         state: dict[str, Any] = {}
 
@@ -448,19 +459,25 @@ class LLMClient:
             return np.zeros((0, 0), dtype=np.float32)
         keys = [cache_key({"kind": "embed", "model": model, "input": t}) for t in texts]
         vectors: dict[str, list[float]] = {}
+        problems: dict[str, str] = {}  # why a cached entry cannot be used
         self._count(purpose, queries=len(texts))
         if self.cache is not None:
             for k in dict.fromkeys(keys):
-                entry = self.cache.get("embed", k)
+                entry, why = self.cache.read("embed", k)
                 vec = entry.get("response") if entry else None
                 if isinstance(vec, list) and vec and all(isinstance(x, (int, float)) for x in vec):
                     vectors[k] = vec
+                elif entry is not None:
+                    why = "field 'response' is not a non-empty list of numbers"
+                if why:
+                    problems[k] = why
         hits = sum(1 for k in keys if k in vectors)
         self._count(purpose, cache_hits=hits, cache_misses=len(keys) - hits)
         todo = [(k, t) for k, t in dict(zip(keys, texts)).items() if k not in vectors]
         if todo and not self.can_call:
             self._count(purpose, failures=1)
-            raise self._miss_error(purpose, todo[0][0])
+            k = next((k for k, _ in todo if k in problems), todo[0][0])
+            raise self._miss_error(purpose, k, "embed", problems.get(k))
         for start in range(0, len(todo), EMBED_BATCH):
             chunk = todo[start:start + EMBED_BATCH]
             inputs = [t for _, t in chunk]
@@ -514,6 +531,38 @@ def _max_tokens(value: int | Mapping[str, int] | None) -> dict[str, int]:
     return caps
 
 
+def _cached_usage(entry: Mapping[str, Any]) -> tuple[int, int]:
+    """``(prompt_tokens, completion_tokens)`` recorded in a cache entry; _BadAnswer when malformed."""
+    usage = entry.get("usage")
+    if usage is None:
+        return 0, 0
+    if not isinstance(usage, Mapping):
+        raise _BadAnswer("usage", f"field 'usage' is not an object: {usage!r:.40}")
+    counts = []
+    for name in ("prompt_tokens", "completion_tokens"):
+        n = usage.get(name)
+        if n is None:
+            n = 0
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise _BadAnswer("usage", f"usage.{name} is not a token count: {n!r:.40}")
+        counts.append(n)
+    return counts[0], counts[1]
+
+
+def _env_number(name: str, convert: Callable[[str], Any], what: str) -> Any:
+    """An optional number > 0 from the environment variable ``name``; a bad one is a UsageError naming it."""
+    value = os.environ.get(name)
+    if not value:
+        return None
+    try:
+        n = convert(value)
+    except ValueError:
+        n = None
+    if n is None or not 0 < n < float("inf"):
+        raise UsageError(f"${name}={value!r}: must be {what}")
+    return n
+
+
 def _truthy(value: str | None) -> bool:
     return (value or "").strip().lower() in ("1", "true", "yes", "on")
 
@@ -544,14 +593,15 @@ def client_from_settings(settings: Mapping[str, Any] | None = None) -> LLMClient
     api_key = s.get("api_key") or env.get("OPENAI_API_KEY") or None
     cache_dir = s.get("cache_dir") or env.get(ENV_CACHE) or None
     cache_only = bool(s.get("cache_only")) or _truthy(env.get(ENV_CACHE_ONLY))
+    max_tokens = s.get("max_tokens")
+    if max_tokens is None:
+        max_tokens = _env_number(ENV_MAX_TOKENS, int, "a whole number of tokens >= 1")
+    timeout = s.get("timeout") or _env_number(ENV_TIMEOUT, float, "a number of seconds > 0") or 60.0
     try:
-        timeout = float(s.get("timeout") or env.get(ENV_TIMEOUT) or 60.0)
+        timeout = float(timeout)
         max_retries = int(s.get("max_retries", 4))
         backoff = float(s.get("backoff", 1.0))
         max_fail = int(s.get("max_consecutive_failures", 5))
-        max_tokens = s.get("max_tokens")
-        if max_tokens is None and env.get(ENV_MAX_TOKENS):
-            max_tokens = int(env[ENV_MAX_TOKENS])
     except (TypeError, ValueError) as exc:
         raise UsageError(f"bad LLM setting: {exc}") from None
     has_endpoint = bool(base_url or api_key)
