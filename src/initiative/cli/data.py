@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from ..data.compact import household_dirs, load_household
@@ -80,8 +81,10 @@ def _fetch(args: argparse.Namespace) -> int:
 def _import(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from ..atomic import check_output_dir
     from ..data.importer import import_tree
 
+    check_output_dir(args.out, "OUT")  # before any work: OUT must be (or become) a writable directory
     households = import_tree(Path(args.path), Path(args.out),
                              progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False, disable=None))
     for h in households:
@@ -114,15 +117,39 @@ def _stats(args: argparse.Namespace) -> int:
 
     from ..data.stats import stats_rows, stats_table
     from ..errors import UsageError
+    from ..sim.loop import LoopConfig
 
     if args.jobs < 1:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.days is not None and not args.no_closed_loop:
+        # the closed-loop runs use the default warm-up, which `data stats` has no option for
+        warmup = LoopConfig().warmup_days
+        if args.days <= warmup:
+            raise UsageError(f"--days {args.days}: the closed-loop runs observe the first {warmup} days without "
+                             f"acting, so --days must be more than {warmup} (or pass --no-closed-loop)")
+    if args.json:
+        _check_json_target(Path(args.json))
     rows = stats_rows(args.dirs, closed_loop=not args.no_closed_loop, jobs=args.jobs, days=args.days,
                       progress=lambda xs: tqdm(xs, desc="stats", unit="household", leave=False, disable=None))
     print(stats_table(rows))
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+        try:
+            Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+        except OSError as exc:
+            raise UsageError(f"--json {args.json}: cannot write ({exc.strerror or exc})") from None
     return 0
+
+
+def _check_json_target(path: Path) -> None:
+    """``--json FILE`` must be writable before the (possibly minutes long) statistics run, not after."""
+    from ..errors import UsageError
+
+    if path.is_dir():
+        raise UsageError(f"--json {path}: is a directory (give a file name)")
+    if not path.parent.is_dir():
+        raise UsageError(f"--json {path}: {path.parent} is not an existing directory")
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UsageError(f"--json {path}: cannot write there")
 
 
 def _info(args: argparse.Namespace) -> int:

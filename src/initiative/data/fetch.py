@@ -12,10 +12,12 @@ import shutil
 import tarfile
 import tempfile
 import urllib.error
+import urllib.parse
 import urllib.request
 import zipfile
 from pathlib import Path
 
+from ..errors import UsageError
 from .errors import DataError
 from .importer import SOURCE_COMMIT, SOURCE_URL, import_tree
 from .model import Household
@@ -84,11 +86,22 @@ def extract(archive: Path, dest: Path) -> None:
         raise DataError(archive, None, f"not a zip or tar archive ({exc})") from None
 
 
+def _check_url(url: str, option: str) -> None:
+    """A URL urllib can open (http, https, ftp or file); a bare path or word is a usage error, not a crash."""
+    scheme = urllib.parse.urlsplit(url).scheme.lower()
+    if scheme not in ("http", "https", "ftp", "file"):
+        hint = f" (for this local archive give file://{Path(url).resolve()})" if Path(url).is_file() else ""
+        raise UsageError(f"{option} {url!r}: not an http(s), ftp or file URL{hint}; "
+                         "to import a directory already on disk use `initiative data import`")
+
+
 def fetch(url: str | None = None, out: Path | None = None, sha256: str | None = None, keep_archive: bool = False) -> list[Household]:
     """Download, extract, import and verify; the cache holds the result only when everything passed."""
     from tqdm import tqdm
 
+    option = "--url" if url else f"${ENV_URL}" if os.environ.get(ENV_URL) else "the default URL"
     url = url or os.environ.get(ENV_URL) or DEFAULT_URL
+    _check_url(url, option)
     out = Path(out) if out else default_data_dir()
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=".fetch-") as tmp:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from .compact import FORMAT, FORMAT_VERSION, SPLITS, load_household, write_household
+from ..errors import UsageError
 from .errors import DataError
 from .model import HOME_ID, Household
 
@@ -39,6 +40,49 @@ def find_household_sources(path: Path) -> dict[str, Path]:
     return found
 
 
+def _read_json(path: Path) -> object:
+    """The JSON in ``path``; unreadable, non-UTF-8 or malformed text is a :class:`DataError` naming it."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DataError(path, None, f"not valid JSON ({exc})") from None
+
+
+def _is_int(x: object) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _read_common(path: Path) -> dict:
+    """``common_data.json`` with every field the importer uses checked for its type."""
+    common = _read_json(path)
+    if not isinstance(common, dict):
+        raise DataError(path, None, f"expected a JSON object, got {type(common).__name__}")
+    for key in ("node_ids", "node_classes", "node_categories", "static_nodes", "activities", "dt", "start_time", "end_time"):
+        if key not in common:
+            raise DataError(path, key, "missing field")
+    for key, ok, what in (("node_ids", _is_int, "integers"), ("static_nodes", _is_int, "integers"),
+                          ("node_classes", lambda x: isinstance(x, str), "strings"),
+                          ("node_categories", lambda x: isinstance(x, str), "strings"),
+                          ("activities", lambda x: isinstance(x, str), "strings")):
+        v = common[key]
+        if not isinstance(v, list) or not all(ok(x) for x in v):
+            raise DataError(path, key, f"expected a list of {what}, got {json.dumps(v)[:60]}")
+    n = len(common["node_ids"])
+    if len(set(common["node_ids"])) != n:
+        raise DataError(path, "node_ids", "repeats an id")
+    for key in ("node_classes", "node_categories"):
+        if len(common[key]) != n:
+            raise DataError(path, key, f"has {len(common[key])} entries for {n} node_ids")
+    for key in ("dt", "start_time", "end_time"):
+        if not _is_int(common[key]):
+            raise DataError(path, key, f"expected whole minutes, got {common[key]!r}")
+    if common["dt"] <= 0:
+        raise DataError(path, "dt", f"must be > 0 minutes, got {common['dt']}")
+    if common["end_time"] < common["start_time"]:
+        raise DataError(path, "end_time", f"{common['end_time']} is before start_time {common['start_time']}")
+    return common
+
+
 def _load_pt(path: Path) -> dict:
     import torch  # lazy: only importing needs it
 
@@ -47,10 +91,23 @@ def _load_pt(path: Path) -> dict:
     except Exception as exc:  # torch raises many types for a corrupt file
         first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
         raise DataError(path, None, f"cannot read as a torch file ({type(exc).__name__}: {first})") from None
+    if not isinstance(data, dict):
+        raise DataError(path, None, f"expected a dict of tensors, got {type(data).__name__}")
     for key in ("edges", "times", "activity", "node_ids"):
         if key not in data:
             raise DataError(path, key, "missing field")
+    for key in ("edges", "times", "activity"):
+        if not torch.is_tensor(data[key]):
+            raise DataError(path, key, f"expected a tensor, got {type(data[key]).__name__}")
     return data
+
+
+def _check_shapes(path: Path, data: dict, n: int) -> None:
+    """The shapes the conversion indexes by: ``times[T]``, ``edges[T, N, N]``, ``activity[T]``."""
+    t = data["times"].numel()
+    for key, shape in (("times", (t,)), ("edges", (t, n, n)), ("activity", (t,))):
+        if tuple(data[key].shape) != shape:
+            raise DataError(path, key, f"expected shape {list(shape)} ({t} ticks, {n} nodes), got {list(data[key].shape)}")
 
 
 def _parents(edges_k, node_ids: list[int]) -> list[int | None]:
@@ -68,18 +125,88 @@ def _parents(edges_k, node_ids: list[int]) -> list[int | None]:
     return out
 
 
+def _read_schedule(path: Path, activities: list[str]) -> list[dict]:
+    """The day's schedule from its ``converted_scripts_*`` file, each entry checked here so errors name the script."""
+    raw = _read_json(path)
+    if not isinstance(raw, dict):
+        raise DataError(path, None, f"expected a JSON object, got {type(raw).__name__}")
+    entries = raw.get("schedule", [])
+    if not isinstance(entries, list):
+        raise DataError(path, "schedule", f"expected a list, got {type(entries).__name__}")
+    schedule = []
+    for j, s in enumerate(entries):
+        if not isinstance(s, dict) or not all(k in s for k in ("activity", "start", "end")):
+            raise DataError(path, f"schedule[{j}]", "expected activity, start and end")
+        if s["activity"] not in activities:
+            raise DataError(path, f"schedule[{j}].activity", f"{s['activity']!r} is not in common_data.json's activities")
+        for key in ("start", "end"):
+            v = s[key]
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or v != int(v):
+                raise DataError(path, f"schedule[{j}].{key}", f"expected whole minutes, got {v!r}")
+        schedule.append({"name": s["activity"], "start": int(s["start"]), "end": int(s["end"])})
+    return schedule
+
+
+def _convert_day(src: Path, split: str, pt: Path, common: dict) -> tuple[dict, dict, dict]:
+    """One ``.pt`` (and its script) as a compact day; also its static layout and initial arrangement."""
+    name = src.name
+    node_ids, static, activities = common["node_ids"], set(common["static_nodes"]), common["activities"]
+    dt, start, end = common["dt"], common["start_time"], common["end_time"]
+    cls_of = dict(zip(node_ids, common["node_classes"]))
+    rel = f"{name}/processed_seqLM_coarse/{split}/{pt.name}"
+    data = _load_pt(pt)
+    if list(data["node_ids"]) != node_ids:
+        raise DataError(pt, "node_ids", "differ from common_data.json")
+    if data["times"].dim() != 1:
+        raise DataError(pt, "times", f"expected one dimension, got shape {list(data['times'].shape)}")
+    times = [int(round(float(x))) for x in data["times"].tolist()]
+    if times != list(range(start, end + 1, dt)):
+        raise DataError(pt, "times", f"expected ticks {start}..{end} every {dt} min")
+    _check_shapes(pt, data, len(node_ids))
+    edges = data["edges"]
+    parents = [_parents(edges[k], node_ids) for k in range(len(times))]
+    for k, row in enumerate(parents):
+        for i, p in enumerate(row):
+            if p == -999999:
+                raise DataError(pt, f"edges[{k}, {i}]", f"node {node_ids[i]} has no single parent at {times[k]}")
+    sp = {nid: parents[0][i] for i, nid in enumerate(node_ids) if nid in static}
+    ia = {nid: parents[0][i] for i, nid in enumerate(node_ids) if nid not in static}
+    for k in range(1, len(times)):
+        for i, nid in enumerate(node_ids):
+            if nid in static and parents[k][i] != sp[nid]:
+                raise DataError(pt, f"edges[{k}]", f"static node {nid} ({cls_of[nid]}) moves at {times[k]}")
+    events = []
+    for k in range(1, len(times)):
+        for i, nid in enumerate(node_ids):
+            if nid not in static and parents[k][i] != parents[k - 1][i]:
+                events.append({"t": times[k], "obj": nid, "from": parents[k - 1][i], "to": parents[k][i]})
+    events.sort(key=lambda e: (e["t"], cls_of[e["obj"]], e["obj"]))
+    act = data["activity"].tolist()
+    for k, a in enumerate(act):
+        if a != int(a) or not 0 <= a < len(activities):
+            raise DataError(pt, f"activity[{k}]", f"{a!r} is not an index into the {len(activities)} activities")
+    sched_rel = f"{name}/converted_scripts_{split}/{pt.stem}.json"
+    sched_path = src / f"converted_scripts_{split}" / f"{pt.stem}.json"
+    schedule = _read_schedule(sched_path, activities) if sched_path.exists() else []
+    day = {
+        "household": name,
+        "split": split,
+        "index": int(pt.stem),
+        "source": {"ticks": rel, "schedule": sched_rel if sched_path.exists() else None},
+        "num_events": len(events),
+        "events": events,
+        "activity": [activities[int(a)] for a in act],
+        "schedule": schedule,
+    }
+    return sp, ia, day
+
+
 def import_household(src: Path, out: Path, progress: Callable[[Iterable], Iterable] | None = None) -> Household:
     """Convert one ``HouseholdX`` directory of the published layout into ``out`` (compact form)."""
     src = Path(src)
     name = src.name
     common_path = src / "processed_seqLM_coarse" / "common_data.json"
-    try:
-        common = json.loads(common_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DataError(common_path, None, f"cannot read ({exc})") from None
-    for key in ("node_ids", "node_classes", "node_categories", "static_nodes", "activities", "dt", "start_time", "end_time"):
-        if key not in common:
-            raise DataError(common_path, key, "missing field")
+    common = _read_common(common_path)
     node_ids: list[int] = list(common["node_ids"])
     classes: list[str] = list(common["node_classes"])
     categories: list[str] = list(common["node_categories"])
@@ -102,70 +229,32 @@ def import_household(src: Path, out: Path, progress: Callable[[Iterable], Iterab
     days_out: dict[str, dict[str, dict]] = {s: {} for s in SPLITS}
     it = progress(files) if progress else files
     for split, pt in it:
-        rel = f"{name}/processed_seqLM_coarse/{split}/{pt.name}"
-        data = _load_pt(pt)
-        if list(data["node_ids"]) != node_ids:
-            raise DataError(pt, "node_ids", "differ from common_data.json")
-        times = [int(round(float(x))) for x in data["times"].tolist()]
-        if times != list(range(start, end + 1, dt)):
-            raise DataError(pt, "times", f"expected ticks {start}..{end} every {dt} min")
-        edges = data["edges"]
-        parents = [_parents(edges[k], node_ids) for k in range(len(times))]
-        for k, row in enumerate(parents):
-            for i, p in enumerate(row):
-                if p == -999999:
-                    raise DataError(pt, f"edges[{k}, {i}]", f"node {node_ids[i]} has no single parent at {times[k]}")
-        sp = {nid: parents[0][i] for i, nid in enumerate(node_ids) if nid in static}
-        ia = {nid: parents[0][i] for i, nid in enumerate(node_ids) if nid not in static}
-        for k in range(1, len(times)):
-            for i, nid in enumerate(node_ids):
-                if nid in static and parents[k][i] != sp[nid]:
-                    raise DataError(pt, f"edges[{k}]", f"static node {nid} ({cls_of[nid]}) moves at {times[k]}")
+        if not (pt.stem.isascii() and pt.stem.isdigit()):
+            raise DataError(pt, None, "the file name must be the day's number, e.g. 000.pt")
+        try:
+            sp, ia, day = _convert_day(src, split, pt, common)
+        except DataError:
+            raise
+        except (TypeError, ValueError, KeyError, IndexError, AttributeError, RuntimeError) as exc:
+            # a safety net: any content the checks above did not foresee still names the file
+            raise DataError(pt, None, f"unexpected content ({type(exc).__name__}: {exc})") from None
         if static_parent is None:
             static_parent, initial = sp, ia
         elif sp != static_parent:
             raise DataError(pt, "edges[0]", "static layout differs from the first day")
         elif ia != initial:
             raise DataError(pt, "edges[0]", "the day does not start from the household's initial arrangement")
-        events = []
-        for k in range(1, len(times)):
-            for i, nid in enumerate(node_ids):
-                if nid not in static and parents[k][i] != parents[k - 1][i]:
-                    events.append({"t": times[k], "obj": nid, "from": parents[k - 1][i], "to": parents[k][i]})
-        events.sort(key=lambda e: (e["t"], cls_of[e["obj"]], e["obj"]))
-        act = [int(a) for a in data["activity"].tolist()]
-        if any(a < 0 or a >= len(activities) for a in act):
-            raise DataError(pt, "activity", "index outside the activity vocabulary")
-        sched_rel = f"{name}/converted_scripts_{split}/{pt.stem}.json"
-        sched_path = src / f"converted_scripts_{split}" / f"{pt.stem}.json"
-        schedule = []
-        if sched_path.exists():
-            try:
-                raw = json.loads(sched_path.read_text())
-            except (OSError, json.JSONDecodeError) as exc:
-                raise DataError(sched_path, None, f"not valid JSON ({exc})") from None
-            for j, s in enumerate(raw.get("schedule", [])):
-                try:
-                    schedule.append({"name": s["activity"], "start": s["start"], "end": s["end"]})
-                except (KeyError, TypeError):
-                    raise DataError(sched_path, f"schedule[{j}]", "expected activity, start and end") from None
-        days_out[split][pt.stem] = {
-            "household": name,
-            "split": split,
-            "index": int(pt.stem),
-            "source": {"ticks": rel, "schedule": sched_rel if sched_path.exists() else None},
-            "num_events": len(events),
-            "events": events,
-            "activity": [activities[a] for a in act],
-            "schedule": schedule,
-        }
+        days_out[split][pt.stem] = day
 
     assert static_parent is not None and initial is not None
     static_parent[HOME_ID] = None
 
     def room_of(nid: int) -> int | None:
-        cur = static_parent.get(nid)
+        cur, seen = static_parent.get(nid), {nid}
         while cur is not None and categories[idx_of[cur]] != "Rooms":
+            if cur in seen:  # a cycle would loop forever
+                raise DataError(files[0][1], "edges[0]", f"static node {nid} has a cycle above it")
+            seen.add(cur)
             cur = static_parent.get(cur)
         return cur
 
@@ -228,7 +317,10 @@ def import_tree(src: Path, out: Path, progress: Callable[[Iterable], Iterable] |
     if not sources:
         raise DataError(src, None, "no HouseholdX/processed_seqLM_coarse/common_data.json found here")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file there, or a place nobody can write
+        raise UsageError(f"output directory {out}: cannot create it ({exc.strerror or exc})") from None
     result = []
     for key, hdir in sources.items():
         result.append(import_household(hdir, out / f"household{key}", progress=progress))

@@ -16,6 +16,7 @@ import shutil
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from ...atomic import ensure_output_dir
 from ...errors import UsageError
 from .household import Generated, generate_household, household_key, household_seed
 from .library import Library, default_library_path, load_library
@@ -74,8 +75,7 @@ def generate(out: str | os.PathLike, households: int, days: int = 75, seed: int 
     for s in parsed:
         if s.get("day") is not None and s.get("day") >= days:
             raise UsageError(f"--scenario {s}: day {s.get('day')} is past the last day ({days - 1})")
-    root = Path(out)
-    root.mkdir(parents=True, exist_ok=True)
+    root = ensure_output_dir(out, "--out")  # a file or an unwritable place there: one usage line, not a traceback
     tasks = [(str(root), lib.path, seed, i, days, tuple(parsed), households) for i in range(households)]
     keys: list[str] = []
     if jobs == 1:
