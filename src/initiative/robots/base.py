@@ -82,4 +82,12 @@ class BaseRobot:
         return {}
 
 
-__all__ = ["BaseRobot", "DayLog", "Event", "Robot", "RobotContext", "View"]
+def refuse_options(ctx: RobotContext, robot: str) -> None:
+    """For robots without options: any ``--robot-opt`` is a usage error, not a silent no-op."""
+    if ctx.options:
+        from ..errors import UsageError
+
+        raise UsageError(f"robot {robot!r} takes no options (got --robot-opt {', '.join(sorted(ctx.options))})")
+
+
+__all__ = ["BaseRobot", "refuse_options", "DayLog", "Event", "Robot", "RobotContext", "View"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .base import BaseRobot, RobotContext
+from .base import BaseRobot, RobotContext, refuse_options
 
 
 class DoNothingRobot(BaseRobot):
@@ -10,4 +10,5 @@ class DoNothingRobot(BaseRobot):
 
 
 def make(ctx: RobotContext) -> DoNothingRobot:
+    refuse_options(ctx, DoNothingRobot.name)
     return DoNothingRobot(ctx)

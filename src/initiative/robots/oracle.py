@@ -15,7 +15,7 @@ from typing import Mapping, Sequence
 from ..data.model import Move
 from ..errors import UsageError
 from ..sim.events import View
-from .base import BaseRobot, RobotContext
+from .base import BaseRobot, RobotContext, refuse_options
 
 
 class OracleRobot(BaseRobot):
@@ -41,4 +41,5 @@ class OracleRobot(BaseRobot):
 
 
 def make(ctx: RobotContext) -> OracleRobot:
+    refuse_options(ctx, OracleRobot.name)
     return OracleRobot(ctx)
