@@ -310,6 +310,17 @@ def test_malformed_data_is_one_clear_error(case, mutate, needles, template, tmp_
     assert snapshot(prev) == before
 
 
+@pytest.mark.parametrize("name,needles", [("household", ("household:", "its key in its name")),
+                                          ("householda", ("householda", "same household key as householdA"))])
+def test_household_folder_names_are_unambiguous(name, needles, template, tmp_path, capsys):
+    root = fresh(template, tmp_path)
+    if (root / name).exists():
+        pytest.skip("a case-insensitive file system cannot hold householdA and householda side by side")
+    shutil.copytree(hdir(root), root / name)
+    code, _, err = cli(["data", "info", "--data", str(root)], capsys)
+    assert_one_clear_line(code, err, needles, 1)
+
+
 def test_schedule_nan_also_in_evaluate_offline(template, tmp_path, capsys):
     root = fresh(template, tmp_path)
     replace_text(D0, '"start": 360', '"start": NaN')(root)

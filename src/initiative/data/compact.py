@@ -97,11 +97,17 @@ def _get(obj: Any, key: str, path: Path, where: str, kind: type | tuple[type, ..
 
 def household_dirs(root: Path) -> dict[str, Path]:
     """Household keys ("A", "B", ...) found under a compact data root."""
-    found = {}
+    found: dict[str, Path] = {}
     if root.is_dir():
         for p in sorted(root.iterdir()):
             if p.is_dir() and p.name.lower().startswith("household") and (p / "meta.json").exists():
-                found[p.name[len("household"):]] = p
+                key = p.name[len("household"):]
+                if not key:  # it could be selected by no --households value
+                    raise DataError(p, None, "a household folder needs its key in its name, e.g. householdA")
+                twin = next((q for k, q in found.items() if k.lower() == key.lower()), None)
+                if twin is not None:  # keys are matched ignoring case: which one --households A means is ambiguous
+                    raise DataError(p, None, f"the same household key as {twin.name} (keys are matched ignoring case)")
+                found[key] = p
     return found
 
 
