@@ -286,3 +286,19 @@ def test_sweep_households_all_on_generated_data(tmp_path, capsys):
     cfg.write_text("name: g\nrobots: [oracle]\nusers: [scripted]\nhouseholds: all\n")
     assert main(["sweep", str(cfg), "--data", str(tmp_path / "data"), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     assert "2/2 cells" in capsys.readouterr().out
+
+
+def test_library_that_generates_invalid_days_is_named(tmp_path, capsys):
+    """A library can pass its own checks and still describe days the loader refuses (here an
+    activity lasting ~70 days): generate says so, naming the library, and writes no household."""
+    lib = json.loads(json.dumps(__import__("yaml").safe_load(Path(load_library().path).read_text())))
+    for act in lib["activities"].values():
+        act["duration"] = [100000, 100000]
+    p = tmp_path / "long.json"
+    p.write_text(json.dumps(lib))
+    out = tmp_path / "out"
+    assert main(["data", "generate", "--households", "1", "--days", "3", "--library", str(p), "--out", str(out),
+                 "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and str(p) in err and "not valid data" in err
+    assert not any(out.glob("household*"))

@@ -18,6 +18,8 @@ from typing import Callable, Iterable, Sequence
 
 from ...atomic import ensure_output_dir
 from ...errors import UsageError
+from ..compact import load_household
+from ..errors import DataError
 from .household import Generated, generate_household, household_key, household_seed
 from .library import Library, default_library_path, load_library
 from .scenarios import SCENARIOS, Scenario, parse_scenario
@@ -30,8 +32,8 @@ __all__ = ["generate", "generate_household", "write_generated", "household_key",
            "Generated", "generator_metadata"]
 
 
-def write_generated(out: Path, g: Generated) -> Path:
-    """Write one household atomically: into a temporary folder, then renamed into place."""
+def write_generated(out: Path, g: Generated, library_path: str | os.PathLike = "the library") -> Path:
+    """Write one household atomically: into a temporary folder, checked by the loader, then renamed into place."""
     final = out / f"household{g.key}"
     tmp = out / f".household{g.key}.tmp{os.getpid()}"
     if tmp.exists():
@@ -42,6 +44,12 @@ def write_generated(out: Path, g: Generated) -> Path:
         for stem, day in files.items():
             (d / f"{stem}.json").write_text(json.dumps(day) + "\n")
     (tmp / "meta.json").write_text(json.dumps(g.meta, indent=1) + "\n")
+    try:  # a library can describe a routine the loader must refuse (a cycle, a day past midnight): say so now
+        load_household(tmp, key=g.key)
+    except DataError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise DataError(library_path, None, f"household {g.key} generated from this library is not valid data: "
+                        f"{exc.field + ': ' if exc.field else ''}{exc.message}") from None
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
@@ -52,7 +60,7 @@ def _work(args: tuple) -> tuple[str, int]:
     out, library, seed, index, days, scenarios, total = args
     lib = load_library(library)
     g = generate_household(lib, seed, index, days, scenarios, total=total)
-    write_generated(Path(out), g)
+    write_generated(Path(out), g, library)
     return g.key, sum(len(d["events"]) for files in g.days.values() for d in files.values())
 
 
