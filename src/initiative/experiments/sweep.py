@@ -29,6 +29,7 @@ import hashlib
 import itertools
 import json
 import os
+import sys
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -37,8 +38,9 @@ from typing import Any, Callable, Iterable, Sequence
 import yaml
 
 from ..atomic import atomic_open, atomic_write, remove_stale_temps
+from ..data.errors import DataError
 from ..errors import UsageError
-from ..metrics import HEADLINE, aggregate
+from ..metrics import COUNT_KEYS, HEADLINE, aggregate
 
 CELL_FORMAT = 1
 
@@ -99,9 +101,15 @@ class SweepConfig:
     def from_file(cls, path: str | os.PathLike) -> "SweepConfig":
         p = Path(path)
         try:
-            data = yaml.safe_load(p.read_text())
+            data = yaml.safe_load(p.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise UsageError(f"{p}: file not found") from None
+        except IsADirectoryError:
+            raise UsageError(f"{p}: is a directory, not a sweep file") from None
+        except UnicodeDecodeError as exc:
+            raise UsageError(f"{p}: not UTF-8 text (byte {exc.start})") from None
+        except OSError as exc:
+            raise UsageError(f"{p}: cannot read ({exc.strerror or exc})") from None
         except yaml.YAMLError as exc:
             raise UsageError(f"{p}: not valid YAML ({exc})") from None
         return cls.from_dict(data or {}, str(p))
@@ -227,23 +235,30 @@ def run_cell(cell: dict, out_dir: str) -> dict:
 
 
 def finished_cells(out_dir: str | os.PathLike, data_versions: dict[str, str] | None = None,
-                   code: str | None = None, stale: list[str] | None = None) -> dict[str, dict]:
+                   code: str | None = None, stale: list[str] | None = None,
+                   bad: dict[str, str] | None = None) -> dict[str, dict]:
     """Cells already on disk that may be reused.
 
-    Unreadable or foreign files are ignored (and recomputed). With ``data_versions`` (household
-    key -> data version) and ``code`` (the code version), a cell computed with other data or
-    other code is not reused either; a line saying why is appended to ``stale``.
+    A file that is not a well-formed finished cell (unreadable, not JSON, another format, an id
+    that is not its name, or a missing or mistyped field that the summaries read) is not reused,
+    so it is recomputed; ``bad`` (when given) maps its name (the cell id) to a line naming the file
+    and the field at fault, ``PATH: FIELD: problem``, which :func:`run_cells` prints. With
+    ``data_versions`` (household key -> data version) and ``code`` (the code version), a cell
+    computed with other data or other code is not reused either; a line saying why is appended to
+    ``stale``.
     """
     found = {}
     for p in sorted((Path(out_dir) / "cells").glob("*.json")):
         try:
             rec = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            problem = _cell_problem(rec, p.stem)
+        except (OSError, ValueError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+            problem = None, f"not a readable JSON cell file ({type(exc).__name__})"
+        if problem is not None:
+            if bad is not None:
+                bad[p.stem] = str(DataError(p, *problem))
             continue
-        if not isinstance(rec, dict) or rec.get("format") != CELL_FORMAT or not isinstance(rec.get("cell"), dict) \
-                or rec["cell"].get("id") != p.stem:
-            continue
-        hh = rec["cell"].get("household")
+        hh = rec["cell"]["household"]
         if data_versions is not None and hh in data_versions and rec.get("data_version") != data_versions[hh]:
             if stale is not None:
                 stale.append(f"{p.stem}: household {hh} data {rec.get('data_version')} != {data_versions[hh]}")
@@ -256,6 +271,47 @@ def finished_cells(out_dir: str | os.PathLike, data_versions: dict[str, str] | N
     return found
 
 
+# the fields of a cell file that the sweep's summaries and the reproduction report read: (field, type, wanted)
+_MAPPING, _NAME, _INT, _NUMBER = (dict, "a mapping"), (str, "a name"), (int, "an integer"), ((int, float), "a number")
+_CELL_FIELDS = {"robot": _NAME, "user": _NAME, "household": _NAME, "seed": _INT, "robot_options": _MAPPING,
+                "user_options": _MAPPING, "loop": _MAPPING}
+_RESULT_FIELDS = {**{k: _NUMBER for k in HEADLINE}, "counts": _MAPPING, "evaluated_days": _INT,
+                  "days": (list, "a list"), "by_tag": _MAPPING, "user": _MAPPING}
+_OPTIONAL_RESULT_FIELDS = {"robot_move_fates": _MAPPING, "missed_by_reason": _MAPPING, "ledgers": _MAPPING}
+
+
+def _cell_problem(rec: Any, cid: str) -> tuple[str | None, str] | None:
+    """``(field, problem)`` when a cell file's JSON ``rec`` is not a well-formed finished cell ``cid``, else None."""
+    def check(obj: dict, prefix: str, spec: dict, optional: bool = False) -> tuple[str, str] | None:
+        for key, (types, want) in spec.items():
+            if key not in obj:
+                if optional:
+                    continue
+                return prefix + key, "missing"
+            v = obj[key]
+            if not isinstance(v, types) or isinstance(v, bool):
+                return prefix + key, f"must be {want}, got {json.dumps(v)[:60]}"
+        return None
+
+    if not isinstance(rec, dict):
+        return None, "expected a JSON object"
+    if rec.get("format") != CELL_FORMAT:
+        return "format", f"expected {CELL_FORMAT}, got {rec.get('format')!r}"
+    problem = check(rec, "", {"cell": _MAPPING, "result": _MAPPING})
+    if problem:
+        return problem
+    cell, res = rec["cell"], rec["result"]
+    if cell.get("id") != cid:
+        return "cell.id", f"expected {cid!r} (the file's name), got {cell.get('id')!r}"
+    optional_cell = {"days": _INT} if cell.get("days") is not None else {}
+    optional_top = {"wall_seconds": _NUMBER} if rec.get("wall_seconds") is not None else {}
+    return (check(cell, "cell.", _CELL_FIELDS) or check(cell, "cell.", optional_cell)
+            or check(res, "result.", _RESULT_FIELDS) or check(res, "result.", _OPTIONAL_RESULT_FIELDS, True)
+            or check(res["counts"], "result.counts.", {k: _INT for k in COUNT_KEYS})
+            or check(res["user"], "result.user.", {"queries": _INT, "decisions": _MAPPING})
+            or check(rec, "", optional_top))
+
+
 def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, backend: str = "loky",
               ray_address: str | None = None, progress: bool = True,
               on_done: Callable[[dict], None] | None = None, data_versions: dict[str, str] | None = None,
@@ -263,7 +319,10 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
     """Run the cells not yet on disk; return every finished cell record (old and new).
 
     With ``data_versions`` and ``code`` (see :func:`finished_cells`) a cell on disk computed with
-    other data or code is recomputed, and ``log`` says so.
+    other data or code is recomputed, and ``log`` says so. A cell file of these cells that is not a
+    well-formed finished cell is recomputed too (a tampered or foreign file is never reused nor
+    silently dropped): one line naming the file and the field at fault goes to ``log``, or to
+    stderr without one.
     """
     import joblib
     from tqdm import tqdm
@@ -272,11 +331,15 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
     (out / "cells").mkdir(parents=True, exist_ok=True)
     remove_stale_temps(out / "cells")
     stale: list[str] = []
-    done = finished_cells(out, data_versions, code, stale)
+    bad: dict[str, str] = {}
+    done = finished_cells(out, data_versions, code, stale, bad)
     wanted = {c["id"] for c in cells}
     stale = [s for s in stale if s.split(":", 1)[0] in wanted]
     if stale and log is not None:
         log(f"recomputing {len(stale)} cell(s) computed with other data or code, e.g. {stale[0]}")
+    say = log or (lambda line: print(f"sweep: {line}", file=sys.stderr))
+    for cid in sorted(wanted & set(bad)):  # never silently: each malformed cell file is named before it is recomputed
+        say(f"recomputing a cell file that is not a well-formed finished cell: {bad[cid]}")
     todo = [c for c in cells if c["id"] not in done]
     if todo:
         if backend == "ray":

@@ -209,6 +209,14 @@ class CheckpointConfig(ActConfig):
 CHECKPOINT_FORMAT = 1
 
 
+class CheckpointFieldError(ValueError):
+    """A malformed field of a checkpoint's model state; ``load_checkpoint`` names the file and ``model.FIELD``."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field, self.message = field, message
+
+
 def traces_fingerprint(traces: Sequence["DayTrace"]) -> str:
     """Identifies the exact days a model was fitted on (so a loaded model is not refitted on them)."""
     h = hashlib.sha256()
@@ -287,6 +295,8 @@ class PredictiveRobot(BaseRobot):
         import torch
 
         path = Path(path)
+        if path.is_dir():
+            raise UsageError(f"robot {self.name!r}: checkpoint={path}: is a directory, not a checkpoint file")
         if not path.is_file():
             raise UsageError(f"robot {self.name!r}: checkpoint={path}: no such file")
         try:
@@ -305,6 +315,10 @@ class PredictiveRobot(BaseRobot):
             raise DataError(path, "household", f"trained on a household {state.get('household')!r} whose scene "
                             "graph differs from this one")
         arch = state.get("architecture", {})
+        if not isinstance(arch, dict):
+            raise DataError(path, "architecture", f"must be a mapping of settings, got {type(arch).__name__}")
+        if state.get("fitted_on") is not None and not isinstance(state["fitted_on"], str):
+            raise DataError(path, "fitted_on", f"must be a fingerprint string, got {type(state['fitted_on']).__name__}")
         # a field a checkpoint lacks was added later: that model was trained with the field's default
         defaults = {f.name: f.default for f in fields(self.act_cfg)}
         for k in self.architecture_fields:
@@ -314,6 +328,8 @@ class PredictiveRobot(BaseRobot):
                                  f"{k}={getattr(self.act_cfg, k)!r} (pass --robot-opt {k}={saved})")
         try:
             self.load_checkpoint_state(state["model"])
+        except CheckpointFieldError as e:
+            raise DataError(path, f"model.{e.field}", e.message) from None
         except (KeyError, RuntimeError, ValueError, TypeError) as e:
             raise DataError(path, "model", f"does not fit this robot ({type(e).__name__}: {str(e)[:120]})") from None
         self._fitted_on = state.get("fitted_on") or None

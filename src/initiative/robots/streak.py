@@ -96,11 +96,34 @@ class StreakRobot(PredictiveRobot):
                 "rng": json.dumps(self.rng.bit_generator.state), "training": self.train_log}
 
     def load_checkpoint_state(self, state: Any) -> None:
+        from .predict import CheckpointFieldError
+
+        def checked_buffer(buf: Any) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+            """The rehearsal buffer as saved: [prev, cur, tick] transitions this model can train on."""
+            def fail(message: str) -> None:
+                raise CheckpointFieldError("buffer", message)
+
+            if not isinstance(buf, (list, tuple)) or len(buf) != 3:
+                fail("must be a list [prev, cur, tick] of three tensors")
+            if not all(isinstance(b, torch.Tensor) and b.dtype == torch.long for b in buf):
+                fail(f"must be three integer tensors, got {[type(b).__name__ for b in buf]}")
+            prev, cur, tick = buf
+            n, O = (len(tick) if tick.dim() == 1 else -1), self.space.O
+            if n < 0 or prev.shape != (n, O) or cur.shape != (n, O):
+                fail(f"must be prev and cur of shape [n, {O}] and tick of shape [n], got {[list(b.shape) for b in buf]}")
+            if n and not bool(((tick >= 1) & (tick < self.K)).all()):
+                fail(f"tick values must lie in 1..{self.K - 1}")
+            for b in (prev, cur):
+                if n and not (bool(((b >= 0) & (b < self.space.N)).all())
+                              and self.space._member[np.arange(O), b.numpy()].all()):
+                    fail("holds a parent that is not among the checkpoint's candidate destinations")
+            return prev, cur, tick
+
         self.net.load_state_dict(state["net"])
         self.space.restore(state["candidates"])
         self.fisher = dict(state["fisher"]) or None
         self.anchor = dict(state["anchor"]) or None
-        self.buf_prev, self.buf_cur, self.buf_tick = state["buffer"]
+        self.buf_prev, self.buf_cur, self.buf_tick = checked_buffer(state["buffer"])
         self.n_seen_transitions = int(state["seen_transitions"])
         self.rng.bit_generator.state = json.loads(state["rng"])
         self.train_log = list(state.get("training", []))
