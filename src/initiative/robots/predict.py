@@ -192,8 +192,8 @@ def check_act_config(cfg: ActConfig, robot: str) -> None:
     """Ranges of the options every predictive robot shares (a confidence, a window, a cap)."""
     if not 0.0 <= cfg.threshold <= 1.0:
         raise UsageError(f"robot {robot!r} option threshold={cfg.threshold!r}: must be a confidence in [0, 1]")
-    if cfg.horizon < 1:
-        raise UsageError(f"robot {robot!r} option horizon={cfg.horizon!r}: must be >= 1 tick")
+    if not 1 <= cfg.horizon <= 1440:  # no day has more ticks than minutes: a longer window is a typo, not a plan
+        raise UsageError(f"robot {robot!r} option horizon={cfg.horizon!r}: must be 1..1440 ticks (at most a day)")
     if cfg.max_moves < 0:
         raise UsageError(f"robot {robot!r} option max_moves={cfg.max_moves!r}: must be >= 0 (0 = the loop's cap)")
 

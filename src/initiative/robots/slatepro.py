@@ -106,10 +106,10 @@ class SlateProConfig(CheckpointConfig):
         if self.horizon < 1 or self.latent < 4 or self.latent % 2:
             raise UsageError("slatepro: horizon must be >= 1 and latent an even number >= 4 "
                              "(the latent predictor has 2 attention heads)")
-        for name in ("token_hidden", "ff", "threads", "warm_epochs"):
+        for name in ("token_hidden", "ff", "warm_epochs"):
             if getattr(self, name) < 1:
                 raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= 1")
-        for name in ("val_days", "warm_patience", "overshoot"):
+        for name in ("val_days", "warm_patience", "overshoot", "threads"):
             if getattr(self, name) < 0:
                 raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= 0")
         if not self.lr > 0:

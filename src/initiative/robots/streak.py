@@ -59,6 +59,14 @@ class StreakConfig(CheckpointConfig):
             raise UsageError("streak: candidates must be observed|all and features class|node")
         if self.buffer < 0 or self.batch < 1 or self.max_epochs < 1 or self.ewc_lambda < 0:
             raise UsageError("streak: buffer >= 0, batch >= 1, max_epochs >= 1, ewc_lambda >= 0")
+        for name in ("hidden", "warm_epochs", "fisher_samples"):
+            if getattr(self, name) < 1:
+                raise UsageError(f"streak option {name}={getattr(self, name)!r}: must be >= 1")
+        for name in ("round_days", "patience", "warm_patience", "threads"):
+            if getattr(self, name) < 0:
+                raise UsageError(f"streak option {name}={getattr(self, name)!r}: must be >= 0")
+        if not self.lr > 0:
+            raise UsageError(f"streak option lr={self.lr!r}: must be > 0")
 
 
 class StreakRobot(PredictiveRobot):
