@@ -198,6 +198,13 @@ DATA_CASES: list[tuple[str, Callable[[Path], None], tuple[str, ...]]] = [
     ("meta-num-ticks-wrong", edit(M, lambda m: m.update(num_ticks=100)), ("meta.json", "num_ticks")),
     ("meta-household-int", edit(M, lambda m: m.update(household=7)), ("meta.json", "household")),
     ("meta-nodes-not-list", edit(M, lambda m: m.update(nodes={})), ("meta.json", "nodes")),
+    ("meta-furniture-movable", edit(M, lambda m: _node(m, "furniture").update(movable=True)),
+     ("meta.json", "nodes[", ".movable", "only kind object")),
+    ("meta-room-unknown", edit(M, lambda m: _node(m, "furniture").update(room=99999)),
+     ("meta.json", "nodes[", ".room", "unknown node id")),
+    ("meta-room-is-home", edit(M, lambda m: _node(m, "furniture").update(room=-1)), ("meta.json", ".room", "not a room")),
+    ("meta-room-without-parent", edit(M, lambda m: next(e for e in m["static_tree"] if e["parent"] == -1)
+                                      .update(parent=None)), ("meta.json", "static_tree[", ".parent", "no parent")),
     ("meta-node-id-past-int64", edit(M, lambda m: _node(m, "furniture").update(id=10**19)),
      ("meta.json", "nodes[", ".id", "64-bit")),
     ("node-duplicate-id", edit(M, lambda m: m["nodes"][2].update(id=m["nodes"][1]["id"])), ("meta.json", "nodes[2].id")),

@@ -161,6 +161,13 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
         )
     if HOME_ID not in nodes:
         raise DataError(meta_path, "nodes", f"no home root (id {HOME_ID})")
+    for i, n in enumerate(nodes.values()):  # dict order is the file's order
+        if n.movable and n.kind != "object":
+            raise DataError(meta_path, f"nodes[{i}].movable", f"a {n.kind} ({n.cls}, id {n.id}) cannot be movable; "
+                            "only kind object can")
+        if n.room is not None and (n.room not in nodes or nodes[n.room].kind != "room"):
+            what = "an unknown node id" if n.room not in nodes else f"a {nodes[n.room].kind}, not a room"
+            raise DataError(meta_path, f"nodes[{i}].room", f"{n.room} is {what}")
 
     static_parent: dict[int, int | None] = {}
     for i, e in enumerate(_get(meta, "static_tree", meta_path, "", list)):
@@ -177,6 +184,9 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
             raise DataError(meta_path, f"{where}.node", f"node {node} ({nodes[node].cls}) is movable, not static")
         if parent is not None and parent not in nodes:
             raise DataError(meta_path, f"{where}.parent", f"unknown node id {parent}")
+        if parent is None and node != HOME_ID:  # only home is a root: every other chain must reach it
+            raise DataError(meta_path, f"{where}.parent", f"node {node} ({nodes[node].cls}) has no parent; only "
+                            f"home ({HOME_ID}) is a root")
         static_parent[node] = parent
     static_parent.setdefault(HOME_ID, None)
     for nid, n in nodes.items():
