@@ -198,6 +198,16 @@ def check_act_config(cfg: ActConfig, robot: str) -> None:
         raise UsageError(f"robot {robot!r} option max_moves={cfg.max_moves!r}: must be >= 0 (0 = the loop's cap)")
 
 
+def check_training_ranges(cfg: Any, robot: str, at_least_one: Sequence[str], non_negative: Sequence[str]) -> None:
+    """Counts a learned robot's training needs (sizes, epochs, days) and a learning rate > 0, checked up front."""
+    for names, low in ((at_least_one, 1), (non_negative, 0)):
+        for name in names:
+            if getattr(cfg, name) < low:
+                raise UsageError(f"{robot} option {name}={getattr(cfg, name)!r}: must be >= {low}")
+    if not cfg.lr > 0:
+        raise UsageError(f"{robot} option lr={cfg.lr!r}: must be > 0")
+
+
 @dataclass
 class CheckpointConfig(ActConfig):
     """Act rule plus sharing a trained model between runs (learned baselines only)."""

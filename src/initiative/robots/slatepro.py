@@ -50,7 +50,7 @@ from ..errors import UsageError
 from .base import RobotContext
 from .graphnet import (GraphSpace, GraphTranslator, argmax_per_object, early_stopping_fit, pair_nll, set_torch_threads,
                        sine_time, unit)
-from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, parse_options
+from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, check_training_ranges, parse_options
 
 UNKNOWN = -1  # activity id of masked / unknown ticks (ignored by every activity loss)
 
@@ -106,14 +106,8 @@ class SlateProConfig(CheckpointConfig):
         if self.horizon < 1 or self.latent < 4 or self.latent % 2:
             raise UsageError("slatepro: horizon must be >= 1 and latent an even number >= 4 "
                              "(the latent predictor has 2 attention heads)")
-        for name in ("token_hidden", "ff", "warm_epochs"):
-            if getattr(self, name) < 1:
-                raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= 1")
-        for name in ("val_days", "warm_patience", "overshoot", "threads"):
-            if getattr(self, name) < 0:
-                raise UsageError(f"slatepro option {name}={getattr(self, name)!r}: must be >= 0")
-        if not self.lr > 0:
-            raise UsageError(f"slatepro option lr={self.lr!r}: must be > 0")
+        check_training_ranges(self, "slatepro", ("token_hidden", "ff", "warm_epochs"),
+                              ("val_days", "warm_patience", "overshoot", "threads"))
         if not 0.0 <= self.activity_dropout < 1.0:
             raise UsageError(f"slatepro option activity_dropout={self.activity_dropout!r}: must be in [0, 1)")
         for name, low in (("max_epochs", 0), ("patience", 0), ("lr_patience", -1)):

@@ -33,7 +33,7 @@ import torch
 from ..errors import UsageError
 from .base import RobotContext
 from .graphnet import GraphSpace, GraphTranslator, argmax_per_object, early_stopping_fit, pair_nll, set_torch_threads, sine_time
-from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, parse_options
+from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, check_training_ranges, parse_options
 
 
 @dataclass
@@ -59,14 +59,8 @@ class StreakConfig(CheckpointConfig):
             raise UsageError("streak: candidates must be observed|all and features class|node")
         if self.buffer < 0 or self.batch < 1 or self.max_epochs < 1 or self.ewc_lambda < 0:
             raise UsageError("streak: buffer >= 0, batch >= 1, max_epochs >= 1, ewc_lambda >= 0")
-        for name in ("hidden", "warm_epochs", "fisher_samples"):
-            if getattr(self, name) < 1:
-                raise UsageError(f"streak option {name}={getattr(self, name)!r}: must be >= 1")
-        for name in ("round_days", "patience", "warm_patience", "threads"):
-            if getattr(self, name) < 0:
-                raise UsageError(f"streak option {name}={getattr(self, name)!r}: must be >= 0")
-        if not self.lr > 0:
-            raise UsageError(f"streak option lr={self.lr!r}: must be > 0")
+        check_training_ranges(self, "streak", ("hidden", "warm_epochs", "fisher_samples"),
+                              ("round_days", "patience", "warm_patience", "threads"))
 
 
 class StreakRobot(PredictiveRobot):
