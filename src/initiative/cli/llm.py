@@ -103,13 +103,6 @@ def summarise_entry(e: object) -> tuple[tuple[str, str], int, int]:
         name = schema.get("name") if isinstance(schema, dict) else None
         if not isinstance(name, str):
             raise ValueError("field 'request.response_format.json_schema.name' missing or not text")
-    usage = e.get("usage") or {}
-    if not isinstance(usage, dict):
-        raise ValueError("field 'usage' is not an object")
-    counts = []
-    for k in ("prompt_tokens", "completion_tokens"):
-        n = usage.get(k) or 0
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise ValueError(f"field 'usage.{k}' is not a token count: {n!r:.40}")
-        counts.append(n)
-    return (name, model), counts[0], counts[1]
+    from ..llm.client import cached_usage
+
+    return (name, model), *cached_usage(e)

@@ -531,22 +531,30 @@ def _max_tokens(value: int | Mapping[str, int] | None) -> dict[str, int]:
     return caps
 
 
-def _cached_usage(entry: Mapping[str, Any]) -> tuple[int, int]:
-    """``(prompt_tokens, completion_tokens)`` recorded in a cache entry; _BadAnswer when malformed."""
+def cached_usage(entry: Mapping[str, Any]) -> tuple[int, int]:
+    """``(prompt_tokens, completion_tokens)`` recorded in a cache entry (absent counts are 0); ValueError
+    naming the field when they are malformed. The client and ``initiative llm cache`` both read them here."""
     usage = entry.get("usage")
     if usage is None:
         return 0, 0
     if not isinstance(usage, Mapping):
-        raise _BadAnswer("usage", f"field 'usage' is not an object: {usage!r:.40}")
+        raise ValueError(f"field 'usage' is not an object: {usage!r:.40}")
     counts = []
     for name in ("prompt_tokens", "completion_tokens"):
         n = usage.get(name)
         if n is None:
             n = 0
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise _BadAnswer("usage", f"usage.{name} is not a token count: {n!r:.40}")
+            raise ValueError(f"field 'usage.{name}' is not a token count: {n!r:.40}")
         counts.append(n)
     return counts[0], counts[1]
+
+
+def _cached_usage(entry: Mapping[str, Any]) -> tuple[int, int]:
+    try:
+        return cached_usage(entry)
+    except ValueError as exc:  # the entry is corrupt: a miss, counted as cache_usage
+        raise _BadAnswer("usage", str(exc)) from None
 
 
 def _env_number(name: str, convert: Callable[[str], Any], what: str) -> Any:

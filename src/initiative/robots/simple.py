@@ -178,7 +178,6 @@ class FremenConfig(ActConfig):
             if not ok:
                 raise UsageError(f"fremen option periods: {p!r} is not a period in minutes (> 0), "
                                  f"e.g. periods=[1440,720]")
-        self.periods = tuple(float(p) for p in self.periods)
         if self.tau <= 0:
             raise UsageError("fremen: tau must be > 0")
         if self.floor <= 0:
