@@ -302,3 +302,28 @@ def test_library_that_generates_invalid_days_is_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "Traceback" not in err and str(p) in err and "not valid data" in err
     assert not any(out.glob("household*"))
+
+
+def test_generated_script_lines_are_the_moves_behind_the_day_records(tmp_path):
+    """The generator writes the person's minute-level moves as script_lines.json, so the paper protocol (the
+    default) runs on generated households: every net event of a tick is the last line of its object in that
+    tick, and the paper-protocol Oracle runs on them."""
+    from initiative.data.script_lines import load_script_lines
+    from initiative.robots import RobotContext, make_robot
+    from initiative.sim.loop import LoopConfig, run_stream
+    from initiative.sim.users import ScriptedUser
+
+    generate(tmp_path, households=1, days=8, seed=2)
+    h = load_household(tmp_path / "householdg0000")
+    lines = load_script_lines(h)
+    assert set(lines) == {d.name for d in h.days}
+    for day in h.days:
+        ls = lines[day.name]
+        assert all(a.t <= b.t for a, b in zip(ls, ls[1:])) and len(ls) >= len(day.moves)
+        for m in day.moves:
+            last = [ln for ln in ls if ln.obj == m.obj and m.t - h.dt < ln.t <= m.t]
+            assert last and last[-1].dst == m.dst, (day.name, m)
+    cfg = LoopConfig(protocol="paper")
+    oracle = make_robot("oracle", RobotContext(h.info, loop=cfg, privileged_days=h.days))
+    led = run_stream(h, oracle, ScriptedUser(), cfg)[-1]
+    assert led.protocol == "paper" and led.counts()["skipped"] > 0

@@ -58,8 +58,18 @@ def write_generated(out: Path, g: Generated, library_path: str | os.PathLike = "
         for stem, day in files.items():
             (d / f"{stem}.json").write_text(json.dumps(day) + "\n")
     (tmp / "meta.json").write_text(json.dumps(g.meta, indent=1) + "\n")
+    if g.lines:  # the person's fine plan, so that the paper protocol (the default) runs on generated households
+        from ..script_lines import FILENAME, script_lines_document
+
+        doc = script_lines_document(g.meta["household"], g.lines,
+                                    source_info={"generator": "initiative.data.generator", **g.meta["source"]})
+        (tmp / FILENAME).write_text(json.dumps(doc, separators=(",", ":")) + "\n", encoding="utf-8")
     try:  # a library can describe a routine the loader must refuse (a cycle, a day past midnight): say so now
-        load_household(tmp, key=g.key)
+        household = load_household(tmp, key=g.key)
+        if g.lines:
+            from ..script_lines import load_script_lines
+
+            load_script_lines(household)
     except DataError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         raise DataError(library_path, None, f"household {g.key} generated from this library is not valid data: "

@@ -770,6 +770,7 @@ class Generated:
     key: str
     meta: dict
     days: dict[str, dict[str, dict]]  # split -> file stem -> day record
+    lines: dict[str, list[list]] = field(default_factory=dict)  # "split/stem" -> fine script lines
 
 
 def split_of(days: int) -> int:
@@ -868,14 +869,29 @@ def _probe(lib: Library, home: Home, persons: list[Person], reserve: int, furnis
     return result
 
 
+def script_rows(home: Home, moves: list[tuple[int, int, int, int]]) -> list[list]:
+    """The day's minute-level moves as the person's fine script lines (``script_lines.json`` rows, in play
+    order), for ``--protocol paper``: what the day's events are the per-tick net of, put-backs included.
+    ``moves`` must be sorted (``tick_events`` sorts it); moves past the day's last tick are left out, as
+    they are from the events."""
+    rows = []
+    for t, _seq, obj, dst in moves:
+        if DAY_START + max(1, -((DAY_START - t) // DT)) * DT > DAY_END:
+            break
+        rows.append([float(t), obj, home.cls_of[obj], dst, home.cls_of[dst]])
+    return rows
+
+
 def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: int, weekday0: int, key: str,
-              routine_objects: list[int], rng: random.Random) -> tuple[dict, list[str], list[int]]:
-    """The household's days in order: the day records by split, the activity labels seen, moves per day."""
+              routine_objects: list[int], rng: random.Random) -> tuple[dict, list[str], list[int], dict]:
+    """The household's days in order: the day records by split, the activity labels seen, moves per day,
+    and each day's fine script lines by day name (``split/NNN``)."""
     n_test = split_of(days)
     n_train = days - n_test
     out_days: dict[str, dict[str, dict]] = {"train": {}, "test": {}}
     labels_seen: list[str] = ["idle"]
     total_events = []
+    lines: dict[str, list[list]] = {}
     for d in range(days):
         rules = rules_of(d)
         weekend = (weekday0 + d) % 7 >= 5
@@ -921,7 +937,8 @@ def play_days(lib: Library, home: Home, persons: list[Person], rules_of, days: i
                                  "source": {"generator": "initiative.data.generator", "day": d},
                                  "num_events": len(events), "events": events, "activity": labels,
                                  "schedule": schedule}
-    return out_days, labels_seen, total_events
+        lines[f"{split}/{stem}"] = script_rows(home, moves)
+    return out_days, labels_seen, total_events, lines
 
 
 FINAL_CHECKS = 2  # re-plays of the written days to bring the first-move share onto its target
@@ -1027,7 +1044,7 @@ def build_model(lib: Library, seed: int, index: int, days: int, scenarios: Seque
 
 def generate_household(lib: Library, seed: int, index: int, days: int, scenarios: Sequence[Any] = (),
                        total: int | None = None, key: str | None = None) -> Generated:
-    model, (out_days, labels_seen, total_events) = build_model(lib, seed, index, days, scenarios, total, key)
+    model, (out_days, labels_seen, total_events, lines) = build_model(lib, seed, index, days, scenarios, total, key)
     home, persons, plan, weekday0, key = model.home, model.persons, model.plan, model.weekday0, model.key
     n_test = split_of(days)
     n_train = days - n_test
@@ -1062,4 +1079,4 @@ def generate_household(lib: Library, seed: int, index: int, days: int, scenarios
                                    "day_shift_min": round(p.shift.get("breakfast", 0.0), 1)} for p in persons],
                       "scenarios": plan.records},
     }
-    return Generated(key=key, meta=meta, days=out_days)
+    return Generated(key=key, meta=meta, days=out_days, lines=lines)
