@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .data.model import Household, Move
+from .metrics import effort_balance
 from .sim.events import ROBOT
 from .sim.loop import DaySim, LoopConfig
 from .sim.users import make_user
@@ -121,8 +122,7 @@ class ProactiveHomeEnv(gym.Env):
         before = self._sim.ledger.counts()
         events = self._sim.tick(t, act=True, moves=moves)
         after = self._sim.ledger.counts()
-        reward = float((after["skipped"] - before["skipped"]) - (after["undo"] - before["undo"])
-                       - (after["corrected"] - before["corrected"]))
+        reward = float(effort_balance(after) - effort_balance(before))
         self._k += 1
         terminated = self._k >= len(self.ticks)
         if terminated:
@@ -169,8 +169,8 @@ def make_generated(seed: int = 0, index: int = 0, days: int = 75, scenarios: tup
     g = generate_household(load_library(None), int(seed), int(index), int(days), parsed)
     with tempfile.TemporaryDirectory(prefix="initiative-env-") as tmp:
         path = write_generated(Path(tmp), g)  # written and read back: the loader's checks apply
-        h = load_household(path, key=g.key)
-    return ProactiveHomeEnv(h, **kwargs)
+        # built before the folder goes: the paper protocol (the default) reads the script lines here
+        return ProactiveHomeEnv(load_household(path, key=g.key), **kwargs)
 
 
 def register_envs() -> None:

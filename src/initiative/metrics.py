@@ -58,6 +58,16 @@ def paper_figures(c: Mapping[str, int]) -> dict[str, float]:
     }
 
 
+def effort_balance(counts: Mapping[str, int]) -> int:
+    """Moves saved minus moves caused: ``baseline x (net saved % - perturbed %) / 100`` under either protocol
+    (the Gymnasium env's reward is its change over a tick)."""
+    if L.P_AS_IS in counts:
+        c = counts
+        saved = c[L.P_EARLY] + c[L.P_ACCEPTED] + c[L.P_SKIPPED] + c[L.P_SKIPPED_REP] - c["redirected"] - c["undo"]
+        return saved - (c[L.P_CORRECTED] + c[L.P_CORRECTED_REP] + c[L.P_CDC] + c["redirected"])
+    return counts["skipped"] - counts["undo"] - counts["corrected"]
+
+
 def figures(counts: Mapping[str, int]) -> dict[str, float]:
     """The headline figures from raw counts (the paper protocol's counts get its ledger's figures)."""
     if L.P_AS_IS in counts:

@@ -65,7 +65,13 @@ def check_results(f: Path, res: dict) -> None:
         counts = h.get("counts", {})
         if not isinstance(counts, dict):
             raise DataError(f, f"{where}.counts", f"must be an object, got {_shown(counts)}")
-        _check_count(f, f"{where}.counts.as_is", counts.get("as_is", 0))
+        key = _as_is_key(counts)
+        _check_count(f, f"{where}.counts.{key}", counts.get(key, 0))
+
+
+def _as_is_key(counts: dict) -> str:
+    """The count of moves done as-is: ``as_is`` (net protocol) or ``done_as_is`` (paper protocol's lines)."""
+    return "done_as_is" if "done_as_is" in counts else "as_is"
 
 
 def _check_count(f: Path, field: str, n: object) -> None:
@@ -97,7 +103,7 @@ def miss_table(res: dict) -> str:
             h = hh[k]
             n = h.get("missed_by_reason", {}).get(r, 0)
             f = h.get("missed_first_of_day_by_reason", {}).get(r, 0)
-            tot = max(1, h.get("counts", {}).get("as_is", 0))
+            tot = max(1, h.get("counts", {}).get(_as_is_key(h.get("counts", {})), 0))
             cells.append(f" {n:>6d} ({f:>5d}) {100.0 * n / tot:5.1f}%")
         lines.append(f"{r:26s}" + "".join(cells) + f" {100.0 * reasons[r] / max(1, total_all):7.1f}%")
     tot_cells = []
@@ -119,7 +125,8 @@ def main(args: argparse.Namespace) -> int:
     cfg = res.get("config", {})
     print(f"{f}: robot={cfg.get('robot')} user={cfg.get('user')}  "
           + "  ".join(f"{k}: recall {h.get('recall', 0):.3f}" for k, h in hh.items()))
-    print("planned moves done as-is, by why the robot missed them: count (of which an object's first move of the "
+    unit = "script lines" if res.get("protocol", cfg.get("protocol")) == "paper" else "planned moves"
+    print(f"{unit} done as-is, by why the robot missed them: count (of which an object's first move of the "
           "day) and share of the household's as-is moves")
     print(miss_table(res))
     return 0

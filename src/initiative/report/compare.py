@@ -30,23 +30,40 @@ RESAMPLES = 2000  # percentile intervals settle to ±0.1 point by ~1000 replicat
 LEVEL = 0.95
 
 
-def pooled(c: np.ndarray) -> dict[str, np.ndarray]:
-    """Headline figures from summed counts; columns of ``c``: baseline, skipped, as_is, corrected, undo.
+# the counts either protocol's figures need (net: baseline, skipped, as_is, corrected, undo; the paper
+# protocol's effort ledger: its per-line outcomes, undo and redirected); a count a run lacks is 0
+COUNT_COLUMNS = ("baseline", "skipped", "as_is", "corrected", "undo", "redirected", "skipped_repeated",
+                 "corrected_repeated", "corrected_despite_correct", "done_as_is", "done_early", "accepted")
+
+
+def pooled(c: np.ndarray, paper: bool = False) -> dict[str, np.ndarray]:
+    """Headline figures from summed counts (columns: COUNT_COLUMNS), under the net protocol or the paper one.
 
     The same ratios as metrics.figures, on arrays (a zero denominator gives 0, as there).
     """
-    base, sk, asis, cor, undo = (c[..., i].astype(float) for i in range(5))
+    x = {k: c[..., i].astype(float) for i, k in enumerate(COUNT_COLUMNS)}
 
     def ratio(a, b):
         return np.divide(a, b, out=np.zeros_like(a, dtype=float), where=b != 0)
 
-    tp, fp, fn = sk, undo + cor, asis
+    if paper:  # metrics.paper_figures
+        solo = (x["corrected"] + x["corrected_repeated"] + x["corrected_despite_correct"] + x["done_as_is"]
+                + x["done_early"] + x["accepted"] + x["skipped"] + x["skipped_repeated"])
+        savings = x["done_early"] + x["accepted"] + x["skipped"] + x["skipped_repeated"]
+        hard = x["corrected"] + x["corrected_repeated"] + x["corrected_despite_correct"] + x["redirected"]
+        tp = x["skipped"] + x["accepted"]
+        fp = x["corrected"] + x["corrected_despite_correct"] + x["undo"] + x["redirected"]
+        return {"net_saved_pct": 100.0 * ratio(savings - x["redirected"] - x["undo"], solo),
+                "perturbed_pct": 100.0 * ratio(hard, solo), "f1": ratio(2 * tp, 2 * tp + fp + x["done_as_is"])}
+    tp, fp, fn = x["skipped"], x["undo"] + x["corrected"], x["as_is"]
     p, r = ratio(tp, tp + fp), ratio(tp, tp + fn)
-    return {"net_saved_pct": 100.0 * ratio(sk - undo, base), "perturbed_pct": 100.0 * ratio(cor, base),
-            "f1": ratio(2 * p * r, p + r)}
+    return {"net_saved_pct": 100.0 * ratio(tp - x["undo"], x["baseline"]),
+            "perturbed_pct": 100.0 * ratio(x["corrected"], x["baseline"]), "f1": ratio(2 * p * r, p + r)}
 
 
-COUNT_COLUMNS = ("baseline", "skipped", "as_is", "corrected", "undo")
+def is_paper(r: Results) -> bool:
+    """Whether a run's counts are the paper protocol's (per-line outcomes, effort ledger)."""
+    return any("done_as_is" in (h.get("counts") or {}) for h in r["households"].values())
 
 
 def day_counts(h: dict) -> tuple[list[int], np.ndarray]:
@@ -92,11 +109,12 @@ def _interval(samples: np.ndarray, level: float) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def _boot(counts: dict[str, np.ndarray], idx: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+def _boot(counts: dict[str, np.ndarray], idx: dict[str, np.ndarray], paper: bool = False
+          ) -> dict[str, dict[str, np.ndarray]]:
     """Replicated figures per household (and their mean) for the drawn day indices."""
     out: dict[str, dict[str, np.ndarray]] = {}
     for key, c in counts.items():
-        out[key] = pooled(c[idx[key]].sum(axis=1))
+        out[key] = pooled(c[idx[key]].sum(axis=1), paper)
     if out:
         out["mean"] = {m: np.mean([out[k][m] for k in counts], axis=0) for m, _, _ in METRICS}
     return out
@@ -158,7 +176,7 @@ def compare(paths: Sequence[str | os.PathLike], labels: Sequence[str] | None = N
         boot = None
         if resamples and all(len(c) for c in counts.values()):
             idx = {k: rng.integers(0, len(c), size=(resamples, len(c))) for k, c in counts.items()}
-            boot = _boot(counts, idx)
+            boot = _boot(counts, idx, is_paper(r))
         for m, _, _ in METRICS:
             for k, h in r["households"].items():
                 est[m][k] = Estimate(float(h[m]), *(_interval(boot[k][m], level) if boot else (None, None)))
@@ -187,11 +205,12 @@ def _paired(a: Results, b: Results, resamples: int, level: float, rng) -> dict[s
     if not ca:
         return None
     whole = {k: np.zeros((1, len(c)), dtype=int) + np.arange(len(c)) for k, c in ca.items()}
-    pa, pb = _boot(ca, whole), _boot(cb, whole)
+    qa, qb = is_paper(a), is_paper(b)
+    pa, pb = _boot(ca, whole, qa), _boot(cb, whole, qb)
     ba = bb = None
     if resamples:
         idx = {k: rng.integers(0, len(c), size=(resamples, len(c))) for k, c in ca.items()}
-        ba, bb = _boot(ca, idx), _boot(cb, idx)
+        ba, bb = _boot(ca, idx, qa), _boot(cb, idx, qb)
     out: dict[str, dict[str, Estimate]] = {m: {} for m, _, _ in METRICS}
     for m, _, _ in METRICS:
         for k in [*ca, "mean"]:
@@ -249,8 +268,9 @@ def figure(cmp: Comparison, path: str | os.PathLike) -> Path:
                     continue
                 xs.append(g - 0.4 + width * (i + 0.5))
                 ys.append(e.value)
-                lo.append(e.value - e.lo if e.lo is not None else 0.0)
-                hi.append(e.hi - e.value if e.hi is not None else 0.0)
+                # a percentile interval can miss the point by a hair (a ratio of sums): whiskers never negative
+                lo.append(max(0.0, e.value - e.lo) if e.lo is not None else 0.0)
+                hi.append(max(0.0, e.hi - e.value) if e.hi is not None else 0.0)
             ax.bar(xs, ys, width=width * 0.92, color=colors[i % len(colors)], label=lab,
                    yerr=[lo, hi] if cmp.resamples else None, capsize=3, error_kw=dict(lw=1))
         ax.set_xticks(range(len(groups)))

@@ -5,7 +5,8 @@ what happened to every move: one gzip JSON line of header (format, household, th
 day moves touch, the clock), then one line per day (warm-up days too)::
 
     {"day": 5, "name": "train/005", "evaluated": true,
-     "plan": [[t, obj, src, dst], ...],          # the person's planned moves (the baseline plan)
+     "plan": [[t, obj, src, dst], ...],          # the person's planned moves (the baseline plan); under the
+                                                 # paper protocol the day's script lines (src null: not recorded)
      "ledger": {...}}                            # DayLedger.to_dict(): outcomes, entries, robot moves, ...
 
 About 2 KB a day once compressed. Runs written before this file existed have no ``ledgers/`` folder:
@@ -32,28 +33,49 @@ def ledger_path(run_dir: str | os.PathLike, key: str) -> Path:
     return Path(run_dir) / LEDGER_DIR / f"{key}.jsonl.gz"
 
 
-def header(household: Any) -> dict:
-    """What a reader needs to draw a day without the data: node names and the clock."""
+def header(household: Any, lines: Mapping[str, Any] | None = None) -> dict:
+    """What a reader needs to draw a day without the data: node names (with the script lines' objects that
+    are not nodes, towel and the like) and the clock."""
     nodes = {str(i): [n.cls, n.kind] for i, n in household.nodes.items()}
+    for day_lines in (lines or {}).values():
+        for ln in day_lines:
+            nodes.setdefault(str(ln.obj), [ln.obj_class, "object"])
     return {"format": LEDGER_FORMAT, "household": household.key, "name": household.name,
             "data_version": household.data_version, "dt": household.dt, "day_start": household.day_start,
             "day_end": household.day_end, "nodes": nodes}
 
 
-def compact_day(led: Any, household: Any) -> dict:
-    """One day's line: the plan (the ledger indexes into it) and the ledger itself."""
+def compact_day(led: Any, household: Any, lines: Mapping[str, Any] | None = None) -> dict:
+    """One day's line: the plan the ledger's outcomes index into (the net moves, or under the paper protocol
+    the day's script lines) and the ledger itself."""
     day = next(d for d in household.days if d.index == led.day)
-    return {"day": led.day, "name": led.day_name, "evaluated": led.evaluated,
-            "plan": [[m.t, m.obj, m.src, m.dst] for m in day.moves], "ledger": led.to_dict()}
+    if getattr(led, "protocol", "net") == "paper":
+        if lines is None:
+            raise ValueError("a paper-protocol ledger needs the household's script lines")
+        plan = [[ln.t, ln.obj, None, ln.dst] for ln in lines[day.name]]
+    else:
+        plan = [[m.t, m.obj, m.src, m.dst] for m in day.moves]
+    return {"day": led.day, "name": led.day_name, "evaluated": led.evaluated, "plan": plan, "ledger": led.to_dict()}
+
+
+def _script_lines(household: Any, ledgers: list) -> Mapping[str, Any] | None:
+    """The household's script lines when a ledger is the paper protocol's (its outcomes index into them)."""
+    if not any(getattr(led, "protocol", "net") == "paper" for led in ledgers):
+        return None
+    from ..data.script_lines import load_script_lines
+
+    return load_script_lines(household)
 
 
 def encode(household: Any, ledgers: Iterable[Any]) -> bytes:
+    ledgers = list(ledgers)
+    lines = _script_lines(household, ledgers)
     buf = io.BytesIO()
     # mtime=0: the same run gives the same bytes
     with gzip.GzipFile(fileobj=buf, mode="wb", mtime=0, compresslevel=6) as gz:
-        gz.write((json.dumps(header(household), separators=(",", ":")) + "\n").encode())
+        gz.write((json.dumps(header(household, lines), separators=(",", ":")) + "\n").encode())
         for led in ledgers:
-            gz.write((json.dumps(compact_day(led, household), separators=(",", ":")) + "\n").encode())
+            gz.write((json.dumps(compact_day(led, household, lines), separators=(",", ":")) + "\n").encode())
     return buf.getvalue()
 
 
@@ -113,4 +135,5 @@ def in_memory(h: Mapping) -> tuple[dict, dict[int, dict]] | None:
     leds, hh = h.get("_ledgers"), h.get("_household")
     if not leds or hh is None:
         return None
-    return header(hh), {led.day: compact_day(led, hh) for led in leds}
+    lines = _script_lines(hh, list(leds))
+    return header(hh, lines), {led.day: compact_day(led, hh, lines) for led in leds}

@@ -25,6 +25,17 @@ OUTCOMES = {
     L.AS_IS: ("#9a9a9a", "circle-open", "planned move done as-is", "the person did it as recorded (not anticipated)"),
     L.CORRECTED: ("#ff7f0e", "x", "planned move corrected", "the person fetched the object from where the robot "
                   "had put it (a perturbed action)"),
+    # the paper protocol's per-line tags (sim/protocols.py); its "skipped" and "corrected" are the ones above
+    L.P_SKIPPED_REP: ("#98df8a", "circle", "line skipped (repeated)", "a later line of this tick that the same "
+                      "robot move answered (saved)"),
+    L.P_CORRECTED_REP: ("#ffbb78", "x", "line corrected (repeated)", "a later line of this tick after a robot move "
+                        "elsewhere (perturbed)"),
+    L.P_CDC: ("#e377c2", "x", "corrected despite correct", "the person moved it although the robot had it right"),
+    L.P_AS_IS: ("#9a9a9a", "circle-open", "line done as-is", "the person did it as scripted (not anticipated)"),
+    L.P_EARLY: ("#17becf", "diamond", "line done early", "a redirect had already carried the object there (saved)"),
+    L.P_ACCEPTED: ("#1a7f1a", "square", "accepted", "left where the robot put it (saved)"),
+    L.P_NO_NEED: ("#d9d9d9", "circle-open", "no need to move", "the object was already there, not thanks to a "
+                  "robot move (outside the effort ledger)"),
 }
 FATES = {
     L.HELPFUL: ("#1a7f1a", "a planned move was skipped thanks to it"),
@@ -82,10 +93,14 @@ def timeline_figure(head: Mapping, rec: Mapping, title: str):
     row = {o: i for i, o in enumerate(rows)}
     fig = go.Figure()
 
-    def move_text(obj: int, src: int, dst: int) -> str:
-        return f"<b>{html.escape(names(obj))}</b>: {html.escape(names(src))} → {html.escape(names(dst))}"
+    def move_text(obj: int, src: int | None, dst: int) -> str:
+        frm = f"{html.escape(names(src))} " if src is not None else ""  # a script line records no source
+        return f"<b>{html.escape(names(obj))}</b>: {frm}→ {html.escape(names(dst))}"
 
+    kinds = L.PAPER_OUTCOMES if led.get("protocol") == "paper" else L.OUTCOMES  # the legend: this protocol's
     for outcome, (color, symbol, label, meaning) in OUTCOMES.items():
+        if outcome not in kinds:
+            continue
         xs, ys, texts = [], [], []
         for i, (t, obj, src, dst) in enumerate(plan):
             if i >= len(outcomes) or outcomes[i] != outcome:
@@ -251,9 +266,11 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
     name = rec_summary.get("name", "")
     c = rec_summary["counts"]
     state = "evaluated" if rec_summary.get("evaluated") else "warm-up: the robot watches and does not act"
+    paper = "done_as_is" in c
+    planned = "in the effort ledger" if paper else "planned"
     title = (f"Household {html.escape(key)}, day {d} ({html.escape(str(name))}, {state}): skipped {c.get('skipped', 0)}, "
-             f"as-is {c.get('as_is', 0)}, corrected {c.get('corrected', 0)} of {c.get('baseline', 0)} planned; "
-             f"undo {c.get('undo', 0)}; robot moves {c.get('robot_moves', 0)}")
+             f"as-is {c.get('done_as_is' if paper else 'as_is', 0)}, corrected {c.get('corrected', 0)} of "
+             f"{c.get('baseline', 0)} {planned}; undo {c.get('undo', 0)}; robot moves {c.get('robot_moves', 0)}")
     if found is None:
         where = f"{res.path}/ledgers/{key}.jsonl.gz" if res.path else f"ledgers/{key}.jsonl.gz"
         note = (f"this run has no per-move ledgers ({where}): it was written before `initiative run` saved them, "
@@ -274,19 +291,27 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
             "there: effort saved), <b>as-is</b> (done by the person as recorded), <b>corrected</b> (the person had to "
             "fetch it from where the robot left it). Triangles above a row: the robot's moves, coloured by what became "
             "of them; below: the person undoing them. Hover over a point for the move. Click a legend entry to hide "
-            "it; drag to zoom, double-click to zoom out.</p>")
+            "it; drag to zoom, double-click to zoom out."
+            + (" Under the paper protocol the circles are the day's script lines, tagged as the authors' harness "
+               "tags them (docs/protocols.md)." if paper else "") + "</p>")
     curve = curve_figure(res, key, d)
     parts.append('<h2>Over the run</h2>' + curve.to_html(full_html=False, include_plotlyjs=False, div_id="curve",
                                                          config={"displaylogo": False, "responsive": True}))
     parts.append('<h2>The run</h2>' + table_html(res))
-    parts.append('<p class="how">Pooled over each household\'s evaluated days; net saved = (skipped − undo) / planned, '
-                 "perturbed = corrected / planned, F1 with TP = skipped, FP = undo + corrected, FN = as-is. "
-                 "mean ± std: across households (population std).</p>")
+    if res.get("protocol") == "paper":
+        parts.append('<p class="how">Pooled over each household\'s evaluated days, with the authors\' effort '
+                     "ledger: net saved = (skipped + skipped repeated + done early + accepted − redirected − undo) "
+                     "/ solo, perturbed = (every corrected count + redirected) / solo; solo leaves out lines with no "
+                     "need to move. mean ± std: across households (sample std). docs/protocols.md.</p>")
+    else:
+        parts.append('<p class="how">Pooled over each household\'s evaluated days; net saved = (skipped − undo) / '
+                     "planned, perturbed = corrected / planned, F1 with TP = skipped, FP = undo + corrected, FN = "
+                     "as-is. mean ± std: across households (population std).</p>")
     robot, user = cfg.get("robot", "?"), cfg.get("user", "?")
     opts = ", ".join(f"{k}={v}" for k, v in (cfg.get("robot_options") or {}).items())
     loop = ", ".join(f"{k}={v}" for k, v in (cfg.get("loop") or {}).items())
     meta = [f"robot <b>{html.escape(str(robot))}</b>{' (' + html.escape(opts) + ')' if opts else ''}, user "
-            f"<b>{html.escape(str(user))}</b>, protocol {html.escape(str(cfg.get('protocol', 'net')))}, households "
+            f"<b>{html.escape(str(user))}</b>, protocol {html.escape(str(res.get('protocol') or (cfg.get('loop') or {}).get('protocol', 'net')))}, households "
             f"{html.escape(', '.join(keys))}",
             f"loop: {html.escape(loop)}; days: {html.escape(str(cfg.get('days') or 'all'))}",
             f"data {html.escape(str(res.get('data_version', '?')))} ({html.escape(str(cfg.get('data', '?')))}); "

@@ -18,6 +18,9 @@ end of every evaluated day the loop gives each as-is move one reason:
   docs/gap.md) or None where it has none;
 - and ``not_attempted`` where there is no hook or it gave no reason.
 
+Under the paper protocol the misses are the script lines done as-is; a line on an object that is not a
+node of the household (towel, blanket, ...) is ``not_a_node``: no robot can move it.
+
 A move's *window* is the time since the object's previous planned move of the day (or
 the start of the day): what the robot did before that belongs to an earlier use.
 """
@@ -35,7 +38,8 @@ WORLD_REJECTED = "world_rejected"
 UNDONE_EARLIER = "undone_earlier"
 PLACED_ELSEWHERE = "placed_elsewhere"
 NOT_ATTEMPTED = "not_attempted"
-LOOP_REASONS = (OVER_TICK_CAP, WORLD_REJECTED, UNDONE_EARLIER, PLACED_ELSEWHERE, NOT_ATTEMPTED)
+NOT_A_NODE = "not_a_node"  # paper protocol: a script line on an object the household's graph does not have
+LOOP_REASONS = (OVER_TICK_CAP, WORLD_REJECTED, UNDONE_EARLIER, PLACED_ELSEWHERE, NOT_ATTEMPTED, NOT_A_NODE)
 FIRST_OF_DAY = "first_of_day"  # prefix of the counts restricted to an object's first move of the day
 
 
@@ -51,14 +55,16 @@ class Miss:
     first_of_day: bool  # the object's first planned move of the day
 
 
-def day_misses(plan: Sequence[Any], outcomes: Sequence[str | None], day_start: int) -> list[tuple[int, Miss]]:
-    """(plan index, miss) of every as-is move; the index stays with the loop, the miss may go to the robot."""
+def day_misses(plan: Sequence[Any], outcomes: Sequence[str | None], day_start: int,
+               as_is: str = L.AS_IS) -> list[tuple[int, Miss]]:
+    """(plan index, miss) of every as-is move (outcome ``as_is``: the paper protocol's is ``done_as_is``);
+    the index stays with the loop, the miss may go to the robot."""
     prev: dict[int, int] = {}
     out = []
     for i, m in enumerate(plan):
         since = prev.get(m.obj)
         prev[m.obj] = m.t
-        if outcomes[i] == L.AS_IS:
+        if outcomes[i] == as_is:
             out.append((i, Miss(m.t, m.obj, m.src, m.dst, day_start - 1 if since is None else since, since is None)))
     return out
 
@@ -77,9 +83,10 @@ def loop_reason(miss: Miss, led: L.DayLedger) -> str | None:
     return None
 
 
-def explain_day(led: L.DayLedger, plan: Sequence[Any], day_start: int, robot: Any) -> dict[int, str]:
-    """plan index -> reason for every as-is move of the day."""
-    misses = day_misses(plan, led.outcomes, day_start)
+def explain_day(led: L.DayLedger, plan: Sequence[Any], day_start: int, robot: Any, as_is: str = L.AS_IS,
+                outcomes: Sequence[str | None] | None = None) -> dict[int, str]:
+    """plan index -> reason for every as-is move of the day (``outcomes``: the ledger's unless given)."""
+    misses = day_misses(plan, led.outcomes if outcomes is None else outcomes, day_start, as_is)
     reasons: dict[int, str] = {}
     ask: list[tuple[int, Miss]] = []
     for i, m in misses:
@@ -107,4 +114,5 @@ def first_of_day_indices(plan: Sequence[Any]) -> set[int]:
 
 
 __all__ = ["Miss", "explain_day", "day_misses", "loop_reason", "first_of_day_indices", "LOOP_REASONS",
-           "FIRST_OF_DAY", "OVER_TICK_CAP", "WORLD_REJECTED", "UNDONE_EARLIER", "PLACED_ELSEWHERE", "NOT_ATTEMPTED"]
+           "FIRST_OF_DAY", "OVER_TICK_CAP", "WORLD_REJECTED", "UNDONE_EARLIER", "PLACED_ELSEWHERE", "NOT_ATTEMPTED",
+           "NOT_A_NODE"]

@@ -42,6 +42,7 @@ from ..data.model import Day, Household, Move
 from ..errors import InvariantError
 from . import ledger as L
 from .events import USER
+from .misses import NOT_A_NODE, explain_day, first_of_day_indices
 from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove
 from .world import INTO_DESCENDANT
 
@@ -85,6 +86,7 @@ class PaperPerson:
         self.ptr = 0
         self.pending: dict[int, L.RobotMoveRecord] = {}  # obj -> the day's robot move of it not yet settled
         self.moved_early: set[tuple[int, int]] = set()  # (obj, dst) a redirect already carried there
+        self.as_is_src: dict[int, int | None] = {}  # line -> where the object was when the person did it as-is
         nodes = sim.h.nodes
         self.on_graph = [ln.obj in nodes for ln in self.lines]
         bind = getattr(sim.user, "bind_person", None)
@@ -230,6 +232,7 @@ class PaperPerson:
                     out = self._tag(rec, L.P_CORRECTED)
                     actions.append((i, L.USER_CORRECTED, rec))
                 else:
+                    self.as_is_src[i] = where
                     moved[o] = dst
                     out = L.P_AS_IS
                     actions.append((i, L.USER_AS_IS, None))
@@ -258,7 +261,20 @@ class PaperPerson:
             del self.pending[o]
 
     def finish(self) -> None:
-        pass
+        """Why each line done as-is was missed (sim/misses.py), as the net protocol records it per move."""
+        led, h = self.sim.ledger, self.sim.h
+        if not led.evaluated:
+            return
+        src = self.as_is_src
+        plan = [Move(line_tick(ln.t, h.day_start, h.dt), ln.obj, ln.dst if src.get(i) is None else src[i], ln.dst)
+                for i, ln in enumerate(self.lines)]
+        on_graph = [o if self.on_graph[i] else None for i, o in enumerate(led.outcomes)]
+        reasons = explain_day(led, plan, h.day_start, self.sim.robot, as_is=L.P_AS_IS, outcomes=on_graph)
+        for i, o in enumerate(led.outcomes):
+            if o == L.P_AS_IS and not self.on_graph[i]:
+                reasons[i] = NOT_A_NODE
+        first = first_of_day_indices(plan)
+        led.misses = [(i, reasons[i], i in first) for i in sorted(reasons)]
 
     def check(self) -> None:
         """Every line the person reached has exactly one outcome; the lines past the last tick have none."""
