@@ -31,17 +31,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also run every method on N generated households (held-out seeds) and around a routine shift")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--protocol", choices=("net", "paper", "both"), default="both",
-                   help="net: our net-move loop's tables only; paper: the authors' harness only (with its c_thresh "
-                   "sweep and GAP ablations); both (default: the paper protocol's Table II and act-reset table "
-                   "beside the net protocol's tables; docs/protocols.md)")
-    p.add_argument("--paper-full", action="store_true",
-                   help="with --protocol both: also the paper protocol's c_thresh sweep and GAP ablations")
+                   help="paper: the authors' harness only (every method under both users, the act-reset table, "
+                   "its c_thresh sweep and GAP ablations); net: our net-move loop's tables only; both (default: "
+                   "the paper protocol's tables and the net protocol's, about 40 min on 2 cores; docs/protocols.md)")
+    p.add_argument("--paper-core", action="store_true",
+                   help="the paper protocol's core only (Oracle, Markov and GAP, scripted user; act-reset Oracle): "
+                   "a faster run; --quick implies it")
+    p.add_argument("--paper-full", action="store_true", help=argparse.SUPPRESS)  # the default since 0.2
     add_data_option(p)
     add_llm_options(p)
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.paper_full:
+        from .common import deprecated
+
+        deprecated("--paper-full", "no flag (the whole paper protocol is now the default of `reproduce`)")
     if args.generated < 0:
         from ..errors import UsageError
 
@@ -50,7 +56,7 @@ def main(args: argparse.Namespace) -> int:
                             backend=args.backend, ray_address=args.ray_address, households=args.households,
                             days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
                             llm=llm_settings(args), generated=args.generated, protocol=args.protocol,
-                            paper_full=args.paper_full)
+                            paper_core=args.paper_core)
     rep = reproduce(opts)
     print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
     validity = rep.get("validity") or {}

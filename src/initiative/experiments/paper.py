@@ -85,3 +85,25 @@ REFERENCE_ABLATIONS = {  # GAP, scripted, retrain (results_final/ablation_*, rec
     "no precedence gate": (35.0, 13.0, 0.502), "no prep branch": (30.1, 7.9, 0.443),
     "no acceptance gate": (35.9, 16.0, 0.503), "no build-upon credit": (33.2, 12.2, 0.478),
 }
+
+
+# The most likely cause of each method's difference from the reference under the paper protocol (the report
+# prints it under the measured difference; docs/protocols.md gives the evidence for each).
+PAPER_CAUSES = {
+    "oracle": "none: the same harness and the same rule; every count of every 5-day window equals the reference's",
+    "gap": "our GAP with its shipped knobs (lead-time gate, our acceptance estimate and precedence factor, the "
+           "offline curator, training on all moves), not the reference's cell (no lead gate, acceptance gate with "
+           "build-upon, AB0 training, a gpt-4o curator); the row below is our GAP with the reference's knobs",
+    "gap-harness": "the reference's knobs on our GAP: what remains is our offline curator (the reference's is "
+                   "gpt-4o), our next-goal model trained on the loop's own observations, and candidate scores "
+                   "that multiply path probabilities where the reference sums a decayed beam score "
+                   "(docs/gap-harness.md)",
+    "slatepro": "a re-implementation trained on the loop's own observations with our threshold and the loop's cap "
+                "of 8 moves per tick; the reference fine-tunes a pretrained SLaTe-PRO checkpoint on AB100 "
+                "world-state tensors and emits every candidate above its threshold",
+    "streak": "the reference's scripted-user STREAK floods moves (its 'keep rejected' training data, no cap) and "
+              "its spread says the cell is unstable; ours proposes far fewer moves, capped at 8 per tick",
+    "nopa": "our NOPA segments episodes itself and keeps one destination per object (docs/nopa.md); the "
+            "reference cuts episodes at the data set's activity boundaries and counts realised moves",
+    "markov": "no reference counterpart",
+}

@@ -62,7 +62,7 @@ class ReproduceOptions:
     progress: bool = True
     generated: int = 0  # N > 0: also every method on N generated households and around a routine shift
     protocol: str = "both"  # net: our loop only; paper: the authors' harness only; both (default)
-    paper_full: bool = False  # paper protocol: also its c_thresh sweep and GAP ablations (long; see PAPER_*)
+    paper_core: bool = False  # paper protocol: its core only (Oracle, Markov, GAP, scripted; --quick implies it)
 
 
 def _fmt(mean: float, std: float, pct: bool) -> str:
@@ -130,6 +130,9 @@ class Plan:
                                                           robot_options={"preset": "paper"}, **base)
         else:
             self.skipped.append("c_thresh sweep, GAP split, accepted-only ablation: the `gap` robot is not installed")
+        for name, cfg in self.sweeps.items():  # the net tables say so (paper is the loop's default)
+            if not name.startswith("paper_"):
+                cfg.loop = {"protocol": "net", **cfg.loop}
 
     def _paper_sweeps(self, opts: ReproduceOptions, households: list[str]) -> None:
         """The paper protocol's experiments (docs/protocols.md), beside the reference harness's own figures."""
@@ -137,7 +140,7 @@ class Plan:
         robots = [m for m in PAPER_METHODS if m in ROBOTS]
         users = [u for u in ("scripted", "adaptive") if u in USERS]
         paper_loop = {"protocol": "paper"}
-        full = opts.paper_full or opts.protocol == "paper"
+        full = not (opts.paper_core or opts.quick)
         if full:
             # STREAK meets a reacting user with the footnote safeguards, as the reference's LLM-user cell does
             plain = [m for m in robots if m != "streak" or users == ["scripted"]]
@@ -151,8 +154,8 @@ class Plan:
                     loop=paper_loop, robot_options=dict(STREAK_SAFEGUARDS), **base)
             ar_robots = robots
         else:
-            # beside the net protocol's tables, the paper protocol's core: what fits the 45-minute budget
-            # (a GAP, SLaTe-PRO or STREAK run of a household is ~3-5 min of one core under this protocol)
+            # the paper protocol's core (--paper-core, --quick): the Oracle check and the fast rows, for a smoke
+            # test (a SLaTe-PRO or STREAK run of a household is 1-1.5 min of one core under this protocol)
             core = [m for m in PAPER_CORE_SCRIPTED if m in robots]
             self.sweeps["paper_table2"] = SweepConfig(name="paper_table2", robots=core, users=["scripted"],
                                                       loop=paper_loop, **base)
@@ -161,11 +164,10 @@ class Plan:
                                                                    users=["adaptive"], loop=paper_loop, **base)
             ar_robots = [m for m in ("oracle",) if m in robots]
             left = [METHOD_NAMES.get(m, m) for m in robots if m not in core]
-            self.skipped.append("paper protocol (the default `--protocol both` runs its core only, to stay within "
-                                f"~45 min on 2 cores): {', '.join(left)} under the scripted user, every learned "
-                                "method under the adaptive user and in the act-reset shape, the c_thresh sweep and "
-                                "the GAP ablations; `initiative reproduce --protocol paper` runs them all (about "
-                                "1.5 h on 2 cores), `--paper-full` adds them to `both`")
+            self.skipped.append(f"paper protocol (`--paper-core`{' / `--quick`' if opts.quick else ''}: its core "
+                                f"only): {', '.join(left)} under the scripted user, every learned method under "
+                                "the adaptive user and in the act-reset shape, the c_thresh sweep and the GAP "
+                                "ablations; without the flag `initiative reproduce` runs them all")
         if "gap" in robots and _gap_has_preset("harness"):
             # the reference's knobs for GAP (lead gate off, acceptance gate with build-upon, ...; branch `gap`)
             self.sweeps["paper_table2_gap_harness"] = SweepConfig(
@@ -275,9 +277,10 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         report = _assemble(plan, rows, offline, households, out, records, by_exp)
     else:
         report = _base_report(plan, households, records, rows)
-    if plan.paper:
+    if plan.paper:  # the default protocol's tables first, then the net protocol's
         md, report["paper_protocol"] = _assemble_paper(plan, rows)
-        report["markdown"] = list(report["markdown"]) + md
+        net = ["## The net-move protocol (`--protocol net`)", "", NET_PARAGRAPH, ""] if plan.net else []
+        report["markdown"] = md + net + list(report["markdown"])
     report["protocol"] = opts.protocol
     report["wall_seconds"] = time.perf_counter() - t0
     report["wall_seconds_closed_loop"] = wall_cells
@@ -748,7 +751,7 @@ def _base_report(plan: Plan, households, records: dict, rows: dict) -> dict:
 
 
 PROTOCOLS_PARAGRAPH = (
-    "**What the two protocols measure.** The *net* protocol (the tables above) replays each object's net move per "
+    "**What the two protocols measure.** The *net* protocol (the sections after this one) replays each object's net move per "
     "10-minute tick from a fresh arrangement every day: every planned move can be claimed, the Oracle perturbs "
     "only through its own one-tick-ahead rule, and the figures are shares of the person's net moves. The *paper* "
     "protocol replays the authors' harness: the person's fine VirtualHome script lines (several per object per "
@@ -760,6 +763,12 @@ PROTOCOLS_PARAGRAPH = (
     "methods on a benchmark where every move is claimable, quote the net protocol.")
 
 
+NET_PARAGRAPH = (
+    "Every table from here to the end of the report is measured under our net-move loop: the person's plan is "
+    "each object's net move per tick, every day starts from the initial arrangement, and every planned move can "
+    "be claimed; tables give the population sd. Table I's offline figures are the same under both protocols.")
+
+
 def _pm(pair: tuple, pct: bool) -> str:
     return _fmt(pair[0], pair[1], pct)
 
@@ -767,8 +776,8 @@ def _pm(pair: tuple, pct: bool) -> str:
 def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     """The paper protocol's tables beside the reference harness's own figures."""
     keys = ("net_saved_pct", "perturbed_pct", "f1")
-    md = ["## The paper protocol (the authors' harness)", "", PROTOCOLS_PARAGRAPH, "",
-          "`initiative run --protocol paper` (docs/protocols.md). Mean ± sample sd across households "
+    md = ["## The paper protocol (the default: the authors' harness)", "", PROTOCOLS_PARAGRAPH, "",
+          "`initiative run` (docs/protocols.md). Mean ± sample sd across households "
           f"{', '.join(plan.households)}.", ""]
     rep: dict[str, Any] = {}
     t2_names = ("paper_table2", "paper_table2_adaptive", "paper_table2_streak", "paper_table2_streak_guarded")
@@ -799,19 +808,21 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     rep["table2"] = table
     header = ["Method", *[f"{u}: {c}" for u in users for c in ("Net Saved (%)", "Perturbed (%)", "F1")],
               "reference, scripted: net / perturbed / F1", "reference, LLM user: net / perturbed / F1"]
+    absent = [m for m in paper.REFERENCE_TABLE2 if m not in table]
     md += ["### Table II under the paper protocol (retrain shape: 5 warm-up days, retrain every 5, 70 scored days, "
            "no reset)", "", markdown_table(header, body), "",
-           "Reference rows not run here: Plain LLM " + _pm(paper.REFERENCE_TABLE2["plain-llm"]["scripted"]["net_saved_pct"], True)
-           + " / " + _pm(paper.REFERENCE_TABLE2["plain-llm"]["scripted"]["perturbed_pct"], True) + " / "
-           + _pm(paper.REFERENCE_TABLE2["plain-llm"]["scripted"]["f1"], False) + " and NOPA "
-           + " / ".join(_pm(paper.REFERENCE_TABLE2["nopa"]["scripted"][k], k != "f1") for k in keys)
-           + " (scripted). The paper's older GAP row: "
+           ("Reference rows not run here: " + "; ".join(
+               f"{METHOD_NAMES.get(m, m)} " + " / ".join(_pm(paper.REFERENCE_TABLE2[m]["scripted"][k], k != "f1")
+                                                         for k in keys) for m in absent) + " (scripted). "
+            if absent else "")
+           + "The paper's older GAP row: "
            + " / ".join(_pm(paper.REFERENCE_OLDER["gap"]["scripted"][k], k != "f1") for k in keys)
            + " (scripted). Our `adaptive` column is the rule-based user asked about every robot move (the "
            "reference's query rule), not the reference's LLM person (`--user llm-paper`, which needs an LLM "
            "endpoint); read it beside the reference's LLM column for direction only. STREAK meets the adaptive "
            f"user with the footnote safeguards ({', '.join(f'{k}={v}' for k, v in STREAK_SAFEGUARDS.items())}), "
            "as the reference's LLM-user cell does.", ""]
+    md += _paper_differences(table)
     ar = rows.get("paper_act_reset", [])
     if ar:
         body, t = [], {}
@@ -870,6 +881,24 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
                "The reference's acceptance-gate and build-upon ablations need its acceptance gate, which only "
                "`preset=harness` has.", ""]
     return md, rep
+
+
+def _paper_differences(table: dict) -> list[str]:
+    """Each method's difference from the reference's scripted cell, measured, with its most likely cause."""
+    keys = (("net_saved_pct", "net saved", 1), ("perturbed_pct", "perturbed", 1), ("f1", "F1", 3))
+    out = ["**Each method against the reference (scripted user; ours − reference) and the most likely cause:**", ""]
+    for key, per_user in table.items():
+        robot = "gap" if key == "gap-harness" else key
+        ref = paper.REFERENCE_TABLE2.get(robot, {}).get("scripted")
+        ours = per_user.get("scripted")
+        name = {"gap": "GAP (shipped)", "gap-harness": "GAP (`preset=harness`)"}.get(key, METHOD_NAMES.get(key, key))
+        cause = paper.PAPER_CAUSES.get(key, "not analysed")
+        if ref is None or ours is None:
+            out.append(f"- **{name}**: {cause}.")
+            continue
+        diff = ", ".join(f"{label} {ours[k]['mean'] - ref[k][0]:+.{d}f}" for k, label, d in keys)
+        out.append(f"- **{name}**: {diff}. {cause[0].upper() + cause[1:]}.")
+    return out + [""]
 
 
 def _public_row(r: dict) -> dict:
