@@ -63,7 +63,7 @@ def main() -> None:
     rows = []
     for name in args.robots.split(","):
         load0 = os.getloadavg()[0]
-        robot = make_robot(name, RobotContext(h.info, seed=0, loop=LoopConfig()))
+        robot = make_robot(name, RobotContext(h.info, seed=0, loop=LoopConfig(protocol="net")))
         feed_training_days(robot, h, train)
         t0, c0 = time.perf_counter(), time.process_time()
         robot.train_pending()
@@ -72,7 +72,7 @@ def main() -> None:
         epochs = sum(r.get("epochs", 0) for r in log) or "-"  # STREAK: summed over its continual-learning rounds
         row = {"robot": name, "scratch_s": scratch, "epochs": epochs, "load": load0}
         if not args.skip_closed_loop:
-            cfg = LoopConfig()
+            cfg = LoopConfig(protocol="net")
             robot = make_robot(name, RobotContext(h.info, seed=0, loop=cfg))
             t0, c0 = time.perf_counter(), time.process_time()
             run_stream(h, robot, ScriptedUser(), cfg)

@@ -28,6 +28,7 @@ import numpy as np
 from initiative.cli.common import parse_kv
 from initiative.data.generator import generate
 from initiative.errors import UsageError
+from initiative.sim.loop import LoopConfig  # the net protocol: what these figures were measured under
 from initiative.experiments.runner import RunSpec, run
 
 NAMES = {"gap": "GAP", "markov": "time-of-day Markov", "slatepro": "SLaTe-PRO", "nopa": "NOPA", "oracle": "Oracle"}
@@ -83,7 +84,7 @@ def main(argv=None) -> int:
         t1 = time.perf_counter()
         per[m] = {}
         for root, keys in roots:
-            spec = RunSpec(robot=m, user=args.user, households=keys, data=root, days=args.days,
+            spec = RunSpec(loop=LoopConfig(protocol="net"), robot=m, user=args.user, households=keys, data=root, days=args.days,
                            robot_options=gap_opts if m == "gap" else {})
             res = run(spec, progress=False)
             for k, h in res["households"].items():

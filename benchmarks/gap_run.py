@@ -20,6 +20,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 from initiative.cli.common import parse_kv
+from initiative.sim.loop import LoopConfig  # the net protocol: what these figures were measured under
 from initiative.experiments.runner import RunSpec, run, write_results
 from initiative.experiments.tables import run_table
 
@@ -35,7 +36,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    spec = RunSpec(robot="gap", user=args.user, households=args.households,
+    spec = RunSpec(loop=LoopConfig(protocol="net"), robot="gap", user=args.user, households=args.households,
                    robot_options=parse_kv(args.robot_opt, "--robot-opt"), data=args.data, days=args.days)
     res = run(spec, progress=False)
     wall = time.perf_counter() - t0

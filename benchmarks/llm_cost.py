@@ -81,7 +81,7 @@ def main() -> int:
     args = ap.parse_args()
     root = resolve_data_root(args.data)
     households = load_households(parse_households(args.households, root), root)
-    cfg = LoopConfig()
+    cfg = LoopConfig(protocol="net")
 
     print("## LLM user with the Oracle (queries = robot moves not matching the next planned move in the window)")
     total_q, all_chars = 0, []

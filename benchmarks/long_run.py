@@ -27,6 +27,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 from initiative.cli.common import parse_kv
 from initiative.data.generator import generate
 from initiative.errors import UsageError
+from initiative.sim.loop import LoopConfig  # the net protocol: what these figures were measured under
 from initiative.experiments.runner import RunSpec, run
 
 LEARNED = ("gap", "slatepro", "streak", "markov", "fremen")
@@ -66,7 +67,7 @@ def main(argv=None) -> int:
     for r in robots:
         first = None
         for n in days:
-            spec = RunSpec(robot=r, user=args.user, households=[key], data=root, days=n,
+            spec = RunSpec(loop=LoopConfig(protocol="net"), robot=r, user=args.user, households=[key], data=root, days=n,
                            robot_options=gap_opts if r == "gap" else {})
             t0, c0 = time.perf_counter(), time.process_time()
             res = run(spec, progress=False)

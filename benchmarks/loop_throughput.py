@@ -26,7 +26,7 @@ def main() -> None:
     args = ap.parse_args()
     root = resolve_data_root(args.data)
     (h,) = load_households([args.household], root)
-    cfg = LoopConfig()
+    cfg = LoopConfig(protocol="net")
     print(f"household {h.name}: {len(h.days)} days, {h.num_moves} planned moves; user={args.user}")
     for name in ("nothing", "oracle"):
         best = float("inf")

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from initiative.data.generator import GENERATED_INDEX, generate
+from initiative.sim.loop import LoopConfig  # the net protocol: what these figures were measured under
 from initiative.experiments.runner import RunSpec, run
 
 DEFAULT_GRID = ["episode_gap=1,2,3,6", "w_m=0,0.5,1,2,5", "L_max=1,3,6,12", "restore=true,false"]
@@ -55,7 +56,7 @@ def main(argv=None) -> int:
         key, _, values = item.partition("=")
         for raw in values.split(","):
             value = yaml.safe_load(raw)
-            res = run(RunSpec(robot="nopa", user=args.user, households=keys, data=root, days=args.days,
+            res = run(RunSpec(loop=LoopConfig(protocol="net"), robot="nopa", user=args.user, households=keys, data=root, days=args.days,
                               robot_options={**base, key: value}), progress=False)
             rows = list(res["households"].values())
             f = lambda k: np.array([h[k] for h in rows], dtype=float)  # noqa: E731

@@ -22,6 +22,7 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from initiative.data.generator import HELD_OUT_SEEDS, generate
+from initiative.sim.loop import LoopConfig  # the net protocol: what these figures were measured under
 from initiative.experiments.runner import RunSpec, run
 
 
@@ -51,7 +52,7 @@ def main(argv=None) -> int:
         for combo in itertools.product(*grid.values()):
             opts = dict(zip(grid, combo))
             t0 = time.perf_counter()
-            res = run(RunSpec(robot="routine-oracle", user="scripted", households=keys, data=tmp,
+            res = run(RunSpec(loop=LoopConfig(protocol="net"), robot="routine-oracle", user="scripted", households=keys, data=tmp,
                               robot_options=opts), progress=False)
             s = res["summary"]
             moves = sum(h["counts"]["robot_moves"] for h in res["households"].values())

@@ -63,7 +63,7 @@ def main() -> None:
           f"{'with' if args.activity else 'without'} activity input; {args.steps} timed steps each")
     base = default_bd = None
     for _, label, opts in configs:
-        robot = make_robot("slatepro", RobotContext(h.info, seed=0, loop=LoopConfig(), options=dict(opts)))
+        robot = make_robot("slatepro", RobotContext(h.info, seed=0, loop=LoopConfig(protocol="net"), options=dict(opts)))
         feed_training_days(robot, h, train, privileged=args.activity)
         idx, acts = robot._tensors(robot.traces)
         robot.uses_activity = robot.cfg.activity and any(tr.activity is not None for tr in robot.traces)

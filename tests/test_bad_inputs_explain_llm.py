@@ -59,7 +59,7 @@ EXPLAIN_CASES = {
     "reason_count_fraction": ("households.A.missed_by_reason.x", 1.5),
     "first_of_day_list": ("households.A.missed_first_of_day_by_reason", [1]),
     "counts_list": ("households.A.counts", [1]),
-    "as_is_text": ("households.A.counts.as_is", "x"),
+    "as_is_text": ("households.A.counts.done_as_is", "x"),  # the paper protocol's (the default) as-is count
 }
 
 

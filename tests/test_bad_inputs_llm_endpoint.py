@@ -155,7 +155,7 @@ def test_the_plain_llm_robot_counts_too(opt, rc, valid, monkeypatch, capsys, tmp
         return
     entry = res["llm_fallbacks"]["by_purpose"]["predict_relocations"]
     assert (entry["role"], entry["fallbacks"], entry["queries"], entry["accepted"]) == ("robot", n, n, bool(opt))
-    assert res["valid"] is valid and res["households"]["A"]["robot_report"]["llm_failures"] == n == 109
+    assert res["valid"] is valid and res["households"]["A"]["robot_report"]["llm_failures"] == n == 108  # one per tick: the paper protocol (the default) stops at 14:30
     if not valid:
         assert f"the LLM robot (predict_relocations) fell back on {n} of {n} queries" in errors[0]
 

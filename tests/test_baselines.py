@@ -33,7 +33,7 @@ EXACT_TIMING = {"markov", "streak", "slatepro"}  # predict the move at the very 
 
 def make(name, household, seed=0, **extra):
     return make_robot(name, RobotContext(household.info, options={**FAST[name], **extra}, seed=seed,
-                                         loop=LoopConfig()))
+                                         loop=LoopConfig(protocol="net")))
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +173,7 @@ def test_registered(periodic):
 def test_closed_loop_on_the_periodic_routine(name, periodic):
     """No moves on warm-up days, retraining on the loop's schedule, and the routine gets taken over."""
     robot = make(name, periodic)
-    cfg = LoopConfig(warmup_days=5, n_retrain=5)
+    cfg = LoopConfig(protocol="net", warmup_days=5, n_retrain=5)
     ledgers = run_stream(periodic, robot, ScriptedUser(), cfg)
     assert all(led.counts()["robot_moves"] == 0 for led in ledgers[:5])
     assert robot.fits == 2  # trained before days 5 and 10; the retraining due after the last day is never paid

@@ -14,11 +14,11 @@ H = toy_household(LOCS, {"bowl": "cupboard", "cup": "cupboard"},
 
 
 def test_env_checker():
-    check_env(ProactiveHomeEnv(H), skip_render_check=True)
+    check_env(ProactiveHomeEnv(H, protocol="net"), skip_render_check=True)
 
 
 def test_one_day_rewards():
-    env = ProactiveHomeEnv(H)
+    env = ProactiveHomeEnv(H, protocol="net")
     obs, info = env.reset(seed=1, options={"day": 0})
     assert int(obs["t"]) == 360 and info == {}  # evaluation counts only at the end (docs/env.md)
     bowl, table, cup, sink = (env.index[node_id(H, c)] for c in ("bowl", "table", "cup", "sink"))

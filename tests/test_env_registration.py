@@ -95,4 +95,4 @@ def test_the_doc_snippet_runs():
     r = _py(blocks[0])
     assert r.returncode == 0, r.stderr
     t, total, baseline, as_is = r.stdout.split()
-    assert int(t) == 1440 and float(total) == 0.0 and int(baseline) == int(as_is) > 0
+    assert int(t) == 1430 and float(total) == 0.0 and int(baseline) == int(as_is) > 0  # paper protocol: to 14:30

@@ -30,7 +30,7 @@ def test_train_window_fits_on_the_newest_days_and_is_inactive_when_the_history_i
 
 
 def _markov_fits(h, **opts):
-    robot = MarkovRobot(RobotContext(h.info, options=opts, seed=0, loop=LoopConfig()))
+    robot = MarkovRobot(RobotContext(h.info, options=opts, seed=0, loop=LoopConfig(protocol="net")))
     seen = []
     fit = robot.fit
 
@@ -39,7 +39,7 @@ def _markov_fits(h, **opts):
         return fit(traces, warm)
 
     robot.fit = spy
-    ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig())
+    ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net"))
     return seen, [[(m.t, m.obj, m.dst) for m in x.robot_moves] for x in ledgers]
 
 
@@ -52,7 +52,7 @@ def test_learned_baselines_retrain_on_the_newest_train_window_days():
     _, moves_default = _markov_fits(h)  # the default (75) is longer than this history: nothing changes
     assert moves_default == moves_all
     with pytest.raises(UsageError, match="train_window"):
-        MarkovRobot(RobotContext(h.info, options={"train_window": -1}, seed=0, loop=LoopConfig()))
+        MarkovRobot(RobotContext(h.info, options={"train_window": -1}, seed=0, loop=LoopConfig(protocol="net")))
 
 
 def test_retrain_stride_skips_retrainings_only_once_the_history_outgrew_the_window():

@@ -19,13 +19,13 @@ FAST = {"max_epochs": 60, "patience": 10}
 
 
 def ctx_for(h, llm=None, privileged=False, **opts):
-    return RobotContext(h.info, options={**FAST, **opts}, seed=0, loop=LoopConfig(), llm=llm,
+    return RobotContext(h.info, options={**FAST, **opts}, seed=0, loop=LoopConfig(protocol="net"), llm=llm,
                         privileged_days=h.days if privileged else None, embedder=FakeEmbedder())
 
 
 def run(h, **opts):
     robot = GapRobot(ctx_for(h, **opts))
-    ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig())
+    ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net"))
     return robot, ledgers, summarize(ledgers)
 
 
@@ -69,7 +69,7 @@ def test_runs_are_deterministic():
 def test_label_curator_ablation_reads_labels_through_the_privileged_path():
     h = routine_household(11)
     robot = GapRobot(ctx_for(h, privileged=True, curator="label"))
-    res = summarize(run_stream(h, robot, ScriptedUser(), LoopConfig()))
+    res = summarize(run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net")))
     rep = robot.report()
     assert rep["curator"]["name"] == "label" and rep["curator"]["upper_bound"] is True
     assert "upper bound on grounding" in rep["grounding"]
@@ -112,8 +112,8 @@ def test_llm_curator_and_openai_embedder_through_a_stand_in_client():
             return FakeEmbedder(24).encode(list(texts))
 
     client = Client()
-    robot = GapRobot(RobotContext(h.info, options={**FAST, "curator": "llm"}, seed=0, loop=LoopConfig(), llm=client))
-    run_stream(h, robot, ScriptedUser(), LoopConfig())
+    robot = GapRobot(RobotContext(h.info, options={**FAST, "curator": "llm"}, seed=0, loop=LoopConfig(protocol="net"), llm=client))
+    run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net"))
     rep = robot.report()
     assert client.chats == 5 and client.embeds >= 1  # days 0-4 curated at the first retraining
     assert rep["embedder"] == {"name": "openai:text-embedding-3-small", "dim": 24}
@@ -134,8 +134,8 @@ def test_llm_curator_without_a_client_and_openai_embedder_without_one_refuse():
 def test_gap_on_real_data_with_the_offline_embedder(households):
     """Household A, 15 days, MiniLM: a short real run (the full check is benchmarks/gap_run.py)."""
     h = households["A"].subset(range(15))
-    robot = GapRobot(RobotContext(h.info, options={}, seed=0, loop=LoopConfig()))
-    res = summarize(run_stream(h, robot, ScriptedUser(), LoopConfig()))
+    robot = GapRobot(RobotContext(h.info, options={}, seed=0, loop=LoopConfig(protocol="net")))
+    res = summarize(run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net")))
     rep = robot.report()
     assert rep["embedder"] == {"name": "all-MiniLM-L6-v2", "dim": 384}
     assert res["net_saved_pct"] > 15 and res["precision"] > 0.7, res

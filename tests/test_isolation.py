@@ -144,7 +144,7 @@ def spy_run(h: Household, user: str = "adaptive") -> dict:
     shared = [d.moves for d in h.days] + [d.activity for d in h.days] + [d.schedule for d in h.days]
     Spy.plan_ids = {id(d) for d in h.days} | {id(m) for d in h.days for m in d.moves}
     Spy.plan_ids |= {id(x) for x in shared if len(x)}  # an empty tuple is one shared object: no door
-    spec = RunSpec(robot=f"{__name__}:make_spy", user=user, loop=LoopConfig(warmup_days=1, n_retrain=1))
+    spec = RunSpec(robot=f"{__name__}:make_spy", user=user, loop=LoopConfig(protocol="net", warmup_days=1, n_retrain=1))
     res = run_household(spec, h)
     assert res["counts"]["robot_moves"] > 0  # the spy acted, so the person reacted to something
     return res
@@ -215,7 +215,7 @@ def test_misses_are_explained_after_end_of_day_without_plan_indices():
             return [None] * len(misses)
 
     h = household()
-    led = loop_mod.run_day(h, h.days[0], Hooked(RobotContextFor(h)), _user("scripted"), LoopConfig(warmup_days=0))
+    led = loop_mod.run_day(h, h.days[0], Hooked(RobotContextFor(h)), _user("scripted"), LoopConfig(protocol="net", warmup_days=0))
     assert led.misses and order == ["end_of_day", "explain"]
 
 
@@ -232,7 +232,7 @@ def test_label_curator_gets_labels_only():
 def test_env_info_is_empty_until_the_episode_ends():
     from initiative.env import ProactiveHomeEnv
 
-    env = ProactiveHomeEnv(household(), user="adaptive")
+    env = ProactiveHomeEnv(household(), user="adaptive", protocol="net")
     _obs, info = env.reset(seed=0, options={"day": 0})
     assert info == {}
     done, infos = False, []

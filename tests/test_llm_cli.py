@@ -21,7 +21,7 @@ def run_cli(capsys, *args):
 
 def test_oracle_and_do_nothing_with_the_adaptive_user_run_offline(data_root, tmp_path, capsys):
     rc, out, _ = run_cli(capsys, "--robot", "oracle", "--user", "adaptive", "--households", "A,B,C",
-                         "--data", str(data_root), "--out", str(tmp_path / "o"))
+                         "--protocol", "net", "--data", str(data_root), "--out", str(tmp_path / "o"))
     assert rc == 0 and re.search(r"user decisions: A: \d+ queries \(allow \d+, redirect \d+\)", out)
     res = json.loads((tmp_path / "o" / "results.json").read_text())
     assert "llm" not in res  # nothing configured, nothing asked
@@ -69,7 +69,7 @@ def test_plain_llm_with_the_llm_user_end_to_end_then_from_the_cache(data_root, t
         n = len(srv.requests)
         s = first["llm"]
         plain, human = s["by_purpose"]["predict_relocations"], s["by_purpose"]["human_decision_observe_redirect"]
-        assert plain["calls"] == 109  # one query per tick of the one acting day
+        assert plain["calls"] == 108  # one query per tick of the one acting day (paper protocol: to 14:30)
         assert human["calls"] == first["households"]["A"]["user"]["queries"] > 0
         assert s["calls"] == n and s["cache_hits"] == 0 and s["failures"] == 0
         decisions = first["households"]["A"]["user"]["decisions"]

@@ -24,7 +24,7 @@ LOCS = {"kitchen": None, "table": "kitchen", "cupboard": "kitchen", "sink": "kit
 OBJS = {"bowl": "cupboard", "spoon": "cupboard", "milk": "fridge"}
 DAY = [("08:00", "bowl", "table"), ("08:10", "spoon", "bowl"), ("08:10", "milk", "table"),
        ("08:30", "bowl", "sink"), ("08:40", "milk", "fridge")]
-NO_WARMUP = LoopConfig(warmup_days=0)
+NO_WARMUP = LoopConfig(protocol="net", warmup_days=0)
 
 
 def hh():
@@ -244,8 +244,9 @@ def test_oracle_with_the_rule_based_user_costs_what_the_scripted_user_costs(data
     put the object back where the plan picks it up) costs exactly what the scripted user's corrections cost."""
     from initiative.experiments.runner import RunSpec, run
 
-    a = run(RunSpec(robot="oracle", user="adaptive", households=["A"], data=data_root), progress=False)
-    s = run(RunSpec(robot="oracle", user="scripted", households=["A"], data=data_root), progress=False)
+    net = LoopConfig(protocol="net")  # under the paper protocol the adaptive user is asked about every move
+    a = run(RunSpec(robot="oracle", user="adaptive", households=["A"], data=data_root, loop=net), progress=False)
+    s = run(RunSpec(robot="oracle", user="scripted", households=["A"], data=data_root, loop=net), progress=False)
     ha, hs = a["households"]["A"], s["households"]["A"]
     assert ha["counts"] == hs["counts"]
     d = ha["user"]["decisions"]

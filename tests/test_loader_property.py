@@ -99,7 +99,7 @@ def _replays_consistently(h) -> None:
         assert len(day.activity) == len(h.ticks) and all(a in h.activities for a in day.activity)
         assert all(h.day_start <= s.start <= s.end <= h.day_start + 1440 for s in day.schedule)
         # and the loop runs it: the do-nothing robot saves nothing and the ledger balances
-        led = run_day(h, day, BaseRobot(RobotContext(h.info)), ScriptedUser(), LoopConfig(warmup_days=0))
+        led = run_day(h, day, BaseRobot(RobotContext(h.info)), ScriptedUser(), LoopConfig(protocol="net", warmup_days=0))
         check_invariants(led)
         assert led.counts()["skipped"] == 0 and led.counts()["as_is"] == len(day.moves)
 

@@ -22,7 +22,7 @@ LOCS = {"kitchen": None, "table": "kitchen", "cupboard": "kitchen", "sink": "kit
 OBJS = {"bowl": "cupboard", "spoon": "cupboard", "milk": "fridge"}
 DAY = [("08:00", "bowl", "table"), ("08:10", "spoon", "bowl"), ("08:10", "milk", "table"),
        ("08:30", "bowl", "sink"), ("08:40", "milk", "fridge")]
-NO_WARMUP = LoopConfig(warmup_days=0)
+NO_WARMUP = LoopConfig(protocol="net", warmup_days=0)
 
 
 def hh(days=(DAY,)):
@@ -130,7 +130,7 @@ def test_cap_per_tick_rejects_the_rest():
     h = toy_household(LOCS, objs, [[("09:00", "cup0", "table")]])
     moves = [(f"cup{i}", "table") for i in range(10)]  # 10 valid moves in one tick
     led = run_day(h, h.days[0], ScriptRobot(h, {(0, "07:00"): moves}), ScriptedUser(),
-                  LoopConfig(warmup_days=0, max_moves_per_tick=8))
+                  LoopConfig(protocol="net", warmup_days=0, max_moves_per_tick=8))
     assert led.counts()["robot_moves"] == 8
     assert [r.reason for r in led.rejections] == ["over_tick_cap"] * 2
     assert [r.fate for r in led.robot_moves].count(L.UNRESOLVED) == 7
@@ -183,7 +183,7 @@ def test_oracle_perturbs_an_object_that_moves_at_t_and_t_plus_1():
 def test_warmup_retrain_schedule_and_what_the_robot_sees():
     h = hh([DAY] * 7)
     robot = ScriptRobot(h, {(d, "07:50"): [("bowl", "table")] for d in range(7)})
-    leds = run_stream(h, robot, ScriptedUser(), LoopConfig(warmup_days=2, n_retrain=3))
+    leds = run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net", warmup_days=2, n_retrain=3))
     assert [led.evaluated for led in leds] == [False, False, True, True, True, True, True]
     assert [led.counts()["robot_moves"] for led in leds] == [0, 0, 1, 1, 1, 1, 1]
     assert [log.retrain_due for log in robot.logs] == [False, False, True, False, False, True, False]

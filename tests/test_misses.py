@@ -43,7 +43,7 @@ def test_over_cap_rejection_of_the_same_placement():
     h = hh()
     led = run_day(h, h.days[0], ScriptRobot(h, {(0, "07:50"): [("spoon", "table")] + [("milk", "counter")]
                                                 + [("bowl", "table")]}), ScriptedUser(),
-                  LoopConfig(warmup_days=0, max_moves_per_tick=2))
+                  LoopConfig(protocol="net", warmup_days=0, max_moves_per_tick=2))
     r = reasons(led)
     assert led.outcomes[0] == "as_is" and r[0] == M.OVER_TICK_CAP  # the bowl's placement was the third move
 

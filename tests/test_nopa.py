@@ -47,7 +47,7 @@ def house():
 
 def _robot(house, privileged=False, **opts):
     opts = {"epochs": 60, "patience": 60, **opts}
-    ctx = RobotContext(house.info, options=opts, seed=0, loop=LoopConfig(),
+    ctx = RobotContext(house.info, options=opts, seed=0, loop=LoopConfig(protocol="net"),
                        privileged_days=house.days if privileged else None)
     return make_robot("nopa", ctx)
 
@@ -176,13 +176,13 @@ def test_labels_ablation_reads_the_labels_and_is_marked_privileged(house):
         _robot(house, episodes="labels")
     assert needs_privileged("nopa", {"episodes": "labels"}) and not needs_privileged("nopa", {})
     spec = RunSpec(robot="nopa", households=[house.key], robot_options={"episodes": "labels"},
-                   loop=LoopConfig(warmup_days=5))
+                   loop=LoopConfig(protocol="net", warmup_days=5))
     res = run_household(spec, house.subset(range(7)))
     rep = res["robot_report"]
     assert rep["privileged"] is True and rep["variant"] == "nopa+labels(privileged)"
     c = res["counts"]
     assert c["skipped"] + c["as_is"] + c["corrected"] == c["baseline"]
-    plain = run_household(RunSpec(robot="nopa", households=[house.key], loop=LoopConfig(warmup_days=5)),
+    plain = run_household(RunSpec(robot="nopa", households=[house.key], loop=LoopConfig(protocol="net", warmup_days=5)),
                           house.subset(range(7)))
     assert plain["robot_report"]["privileged"] is False
 

@@ -65,6 +65,10 @@ def test_every_reference_outcome_on_a_hand_made_day(tmp_path):
             c["no_need_to_move"], c["not_run"]) == (1, 2, 2, 1, 3, 2, 1)
     assert (c["robot_moves"], c["unseen"], c["unresolved"], c["human_cycle_skipped"]) == (6, 1, 2, 1)
     assert c["baseline"] == 1 + 2 + 2 + 1 + 3  # solo leaves no_need_to_move out
+    # why each line done as-is was missed: the towel is no node (no robot can move it); the cup's first line and
+    # the spoon's cycle-closing line had no robot move in their window
+    assert [(i, why) for i, why, _first in led.misses] == [(4, "not_attempted"), (9, "not_a_node"),
+                                                            (10, "not_attempted")]
     fates = [r.fate for r in led.robot_moves]
     assert fates == [L.HELPFUL, L.CAUSED_CORRECTION, L.CAUSED_CORRECTION, L.SUPERSEDED, L.UNRESOLVED, L.UNRESOLVED]
     # the quirk: the bowl stays where the corrected line put it although the script moves it on to the sink
@@ -102,7 +106,7 @@ def test_schedules_of_the_shapes():
     assert [p for p, (_, r, _) in enumerate(act) if r] == [64] and sum(a for a, _, _ in act) == 10
     assert all(z for _, _, z in act)
     with pytest.raises(UsageError, match="needs protocol=paper"):
-        LoopConfig(shape="act-reset")
+        LoopConfig(protocol="net", shape="act-reset")
     with pytest.raises(UsageError, match="protocol"):
         LoopConfig(protocol="exact")
 
@@ -115,7 +119,7 @@ def test_oracle_no_free_tick_under_the_paper_protocol_only(tmp_path):
     led = run_stream(h, oracle, ScriptedUser(), PAPER)[0]
     assert led.outcomes == ["skipped", "done_as_is", "skipped"]  # the chained bowl->sink has no free tick
     assert [(r.t, r.dst) for r in led.robot_moves] == [(470, node_id(h, "table")), (500, node_id(h, "table"))]
-    net_cfg = LoopConfig(warmup_days=0)
+    net_cfg = LoopConfig(protocol="net", warmup_days=0)
     net_oracle = OracleRobot(RobotContext(h.info, loop=net_cfg, privileged_days=h.days))
     assert run_stream(h, net_oracle, ScriptedUser(), net_cfg)[0].counts()["robot_moves"] == 3
 
@@ -159,7 +163,7 @@ def test_redirect_without_a_planned_line_is_an_undo_and_to_the_robot_destination
 
 def test_missing_or_bad_script_lines_are_clear_errors(tmp_path):
     h = dataclasses.replace(toy_household(LOCS, OBJS, [[]]), path=str(tmp_path))
-    with pytest.raises(DataError, match="script_lines.json.*--protocol paper"):
+    with pytest.raises(DataError, match="script_lines.json.*paper protocol.*--protocol net"):
         run_stream(h, ScriptRobot(h, {}), ScriptedUser(), PAPER)
     h = paper_household(tmp_path, [[(485, "bowl", "table")]])
     doc = json.loads((tmp_path / "script_lines.json").read_text())
@@ -219,7 +223,13 @@ def test_cli_run_records_the_protocol_and_every_outcome_count(data_root, tmp_pat
             "corrected_despite_correct", "unseen"} <= set(c)
     vals = [res["households"][k]["f1"] for k in "AB"]
     assert res["summary"]["f1"]["std"] == pytest.approx(abs(vals[0] - vals[1]) / 2 ** 0.5)  # sample sd
-    assert main(["run", "--robot", "oracle", "--shape", "act-reset", "--data", str(data_root),
+    # paper is the default: no --protocol gives the same run; a shape needs the paper protocol
+    assert main(["run", "--robot", "oracle", "--households", "A,B", "--days", "10", "--data", str(data_root),
+                 "--out", str(tmp_path / "default"), "--quiet"]) == 0
+    default = json.loads((tmp_path / "default" / "results.json").read_text())
+    assert default["protocol"] == "paper" and default["households"]["A"]["counts"] == c
+    capsys.readouterr()
+    assert main(["run", "--robot", "oracle", "--protocol", "net", "--shape", "act-reset", "--data", str(data_root),
                  "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "needs --protocol paper" in capsys.readouterr().err
 
@@ -360,12 +370,51 @@ def test_reproduce_plans_the_paper_protocol_beside_the_net_one():
 
     net = Plan(ReproduceOptions(protocol="net"), ["A"], 75, have_llm=False)
     assert not any(n.startswith("paper") for n in net.sweeps)
+    assert all(cfg.loop["protocol"] == "net" for cfg in net.sweeps.values())  # said, not left to the default
     both = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
     assert set(net.sweeps) < set(both.sweeps)
-    assert both.sweeps["paper_table2"].robots == ["oracle", "markov", "gap"]
+    # the default runs the whole paper part: every method, both users, act-reset, c_thresh sweep, ablations
+    assert both.sweeps["paper_table2"].robots == ["oracle", "markov", "slatepro", "nopa", "gap"]
+    assert both.sweeps["paper_table2"].users == ["scripted", "adaptive"]
     assert both.sweeps["paper_act_reset"].loop == {"protocol": "paper", "shape": "act-reset"}
-    assert "paper_cthresh" not in both.sweeps and any("--protocol paper" in s for s in both.skipped)
+    assert both.sweeps["paper_act_reset"].robots == ["oracle", "markov", "slatepro", "streak", "nopa", "gap"]
+    assert {"paper_cthresh", "paper_ablation_no_pf", "paper_ablation_no_prep"} <= set(both.sweeps)
+    core = Plan(ReproduceOptions(paper_core=True), ["A"], 75, have_llm=False)
+    assert core.sweeps["paper_table2"].robots == ["oracle", "markov", "gap"]
+    assert "paper_cthresh" not in core.sweeps and any("--paper-core" in s for s in core.skipped)
+    assert "paper_cthresh" not in Plan(ReproduceOptions(quick=True), ["A"], 20, have_llm=False).sweeps
     paper_only = Plan(ReproduceOptions(protocol="paper"), ["A"], 75, have_llm=False)
     assert not any(not n.startswith("paper") for n in paper_only.sweeps)
-    assert paper_only.sweeps["paper_table2"].users == ["scripted", "adaptive"]
-    assert {"paper_cthresh", "paper_ablation_no_pf", "paper_ablation_no_prep"} <= set(paper_only.sweeps)
+    assert set(paper_only.sweeps) == {n for n in both.sweeps if n.startswith("paper")}
+
+
+def test_explain_view_and_compare_read_a_paper_run(data_root, tmp_path, capsys):
+    """The paper protocol is the default, so the tools that read a run must read its per-line outcomes."""
+    from initiative.cli import main
+    from initiative.report.compare import compare
+    from initiative.report.results import read_results
+
+    out = tmp_path / "run"
+    assert main(["run", "--robot", "markov", "--households", "A", "--days", "8", "--data", str(data_root),
+                 "--out", str(out), "--quiet"]) == 0
+    res = read_results(out)
+    h = res["households"]["A"]
+    # every line done as-is has a reason; lines on objects that are not nodes are named as such
+    assert sum(h["missed_by_reason"].values()) == h["counts"]["done_as_is"] > 0
+    capsys.readouterr()
+    assert main(["explain", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "script lines done as-is" in printed and "not_attempted" in printed
+    # the view's plan is the day's script lines, one per outcome
+    head, days = res.ledger_records("A")
+    rec = days[6]
+    assert len(rec["plan"]) == len(rec["ledger"]["outcomes"]) and rec["plan"][0][2] is None
+    page = tmp_path / "day.html"
+    assert main(["view", str(out), "--day", "6", "--out", str(page)]) == 0
+    text = page.read_text()
+    assert "line done as-is" in text and "planned move done as-is" not in text
+    # compare's intervals use the effort ledger: every point estimate lies in its interval
+    cmp = compare([out])
+    for m, per in cmp.estimates[0].items():
+        for k, e in per.items():
+            assert e.lo - 1e-9 <= e.value <= e.hi + 1e-9, (m, k, e)

@@ -23,7 +23,7 @@ LOCS = {"kitchen": None, "table": "kitchen", "cupboard": "kitchen", "sink": "kit
         "counter2": "kitchen", "fridge": "kitchen"}
 OBJS = {"bowl": "cupboard", "spoon": "cupboard", "milk": "fridge"}
 DAY = [("08:00", "bowl", "table"), ("08:10", "milk", "counter2"), ("08:30", "bowl", "sink"), ("08:40", "milk", "fridge")]
-CFG = LoopConfig(warmup_days=2)
+CFG = LoopConfig(protocol="net", warmup_days=2)
 
 
 def hh(days=3) -> Household:

@@ -126,10 +126,12 @@ TABLE2_ROWS = {
 METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
 
 
-def expected_table2() -> dict[str, list[str]]:
+def expected_table2(rows_of: dict = TABLE2_ROWS, sample: bool = False) -> dict[str, list[str]]:
+    """README row -> its cells from results.csv (population sd: net protocol; sample sd: paper protocol)."""
     rows = list(csv.DictReader(RESULTS_CSV.open(encoding="utf-8")))
+    sd = statistics.stdev if sample else statistics.pstdev
     out = {}
-    for name, per_user in TABLE2_ROWS.items():
+    for name, per_user in rows_of.items():
         cells = []
         for (exp, robot), user in zip(per_user, ("scripted", "adaptive")):
             sel = [r for r in rows if r["experiment"] == exp and r["robot"] == robot and r["user"] == user
@@ -137,7 +139,7 @@ def expected_table2() -> dict[str, list[str]]:
             assert len(sel) == 3, (name, user, len(sel))
             for metric, digits in METRICS:
                 v = [float(r[metric]) for r in sel]
-                cells.append(f"{statistics.fmean(v):.{digits}f} ± {statistics.pstdev(v):.{digits}f}")
+                cells.append(f"{statistics.fmean(v):.{digits}f} ± {sd(v):.{digits}f}")
         out[name] = cells
     return out
 
@@ -154,31 +156,29 @@ def readme_tables() -> list[dict[str, list[str]]]:
     return tables
 
 
-def readme_table2() -> dict[str, list[str]]:
-    return readme_tables()[0]
+def test_readme_net_table2_equals_results_csv():
+    assert readme_tables()[1] == expected_table2()
 
 
-def test_readme_table2_equals_results_csv():
-    assert readme_table2() == expected_table2()
-
-
-# README row -> experiment and robot of the paper protocol's Table II (scripted user, sample sd)
-PAPER_ROWS = {"Oracle": ("paper_table2", "oracle"), "GAP (shipped)": ("paper_table2", "gap"),
-              "GAP (`preset=harness`)": ("paper_table2_gap_harness", "gap"),
-              "time-of-day Markov": ("paper_table2", "markov")}
+# README row -> experiment and robot of the paper protocol's Table II (scripted, adaptive user; sample sd), and
+# the reference harness's scripted cell (experiments/paper.py)
+PAPER_ROWS = {"Oracle": (("paper_table2", "oracle"),) * 2, "GAP (shipped)": (("paper_table2", "gap"),) * 2,
+              "GAP (`preset=harness`)": (("paper_table2_gap_harness", "gap"),) * 2,
+              "SLaTe-PRO": (("paper_table2", "slatepro"),) * 2,
+              "STREAK": (("paper_table2_streak", "streak"), ("paper_table2_streak_guarded", "streak")),
+              "NOPA": (("paper_table2", "nopa"),) * 2, "time-of-day Markov": (("paper_table2", "markov"),) * 2}
 
 
 def test_readme_paper_protocol_table_equals_results_csv():
-    rows = list(csv.DictReader(RESULTS_CSV.open(encoding="utf-8")))
-    table = readme_tables()[1]
-    assert set(table) == set(PAPER_ROWS)
-    for name, (exp, robot) in PAPER_ROWS.items():
-        sel = [r for r in rows if r["experiment"] == exp and r["robot"] == robot and r["user"] == "scripted"
-               and r["household"] != "mean"]
-        assert len(sel) == 3, (name, len(sel))
-        want = [f"{statistics.fmean(v):.{d}f} ± {statistics.stdev(v):.{d}f}"
-                for metric, d in METRICS for v in [[float(r[metric]) for r in sel]]]
-        assert table[name][:3] == want, name
+    from initiative.experiments.paper import REFERENCE_TABLE2
+
+    table = readme_tables()[0]  # the default protocol's table comes first
+    want = expected_table2(PAPER_ROWS, sample=True)
+    assert {k: v[:6] for k, v in table.items()} == want
+    for name, ((_exp, robot), _) in PAPER_ROWS.items():
+        ref = REFERENCE_TABLE2.get(robot, {}).get("scripted")
+        shown = " / ".join(f"{ref[k][0]:.{d}f}" for k, d in METRICS) if ref else "–"
+        assert table[name][6] == shown, name
 
 
 def test_readme_versions_are_the_reports():

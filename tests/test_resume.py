@@ -12,7 +12,7 @@ from initiative.cli import main
 from initiative.data import load_household
 
 SWEEP = {"name": "r", "robots": ["oracle"], "users": ["scripted"], "households": ["A"], "days": 3,
-         "loop": {"warmup_days": 1}}
+         "loop": {"warmup_days": 1, "protocol": "net"}}  # _mini copies the days only, not the script lines
 
 
 def _mini(data_root: Path, dst: Path) -> Path:

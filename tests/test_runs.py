@@ -8,10 +8,13 @@ import pytest
 
 from initiative.cli import main
 from initiative.experiments.runner import RunSpec, run
+from initiative.sim.loop import LoopConfig
+
+NET = LoopConfig(protocol="net")  # these check the net protocol's invariant; the paper protocol's: test_paper_protocol
 
 
 def test_do_nothing_is_zero_on_all_households(data_root):
-    res = run(RunSpec(robot="nothing", households="A,B,C", data=data_root), progress=False)
+    res = run(RunSpec(robot="nothing", households="A,B,C", data=data_root, loop=NET), progress=False)
     for key, h in res["households"].items():
         assert h["net_saved_pct"] == 0 and h["perturbed_pct"] == 0 and h["recall"] == 0, key
         c = h["counts"]
@@ -20,7 +23,7 @@ def test_do_nothing_is_zero_on_all_households(data_root):
 
 
 def test_oracle_on_household_a(data_root):
-    res = run(RunSpec(robot="oracle", households="A", data=data_root), progress=False)
+    res = run(RunSpec(robot="oracle", households="A", data=data_root, loop=NET), progress=False)
     h = res["households"]["A"]
     c = h["counts"]
     assert c["skipped"] + c["as_is"] + c["corrected"] == c["baseline"]
@@ -47,8 +50,9 @@ def test_cli_run_writes_stable_results(tmp_path, data_root, capsys):
         h = res["households"][key]
         for k in ("net_saved_pct", "perturbed_pct", "precision", "recall", "f1", "counts", "days"):
             assert k in h
-        assert set(h["counts"]) == {"baseline", "skipped", "as_is", "corrected", "undo", "robot_moves", "rejected",
-                                    "unresolved"}
+        # the paper protocol (the default): every outcome count of the reference's effort ledger
+        assert {"baseline", "skipped", "skipped_repeated", "corrected", "corrected_repeated", "done_as_is",
+                "no_need_to_move", "undo", "redirected", "robot_moves", "rejected", "unresolved"} <= set(h["counts"])
         assert len(h["days"]) == 75
     for k in ("net_saved_pct", "perturbed_pct", "f1", "precision", "recall"):
         assert set(res["summary"][k]) == {"mean", "std"}

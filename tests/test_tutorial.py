@@ -35,5 +35,5 @@ def test_tutorial_python_runs(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "| g0000" in out and "mean ± std" in out
     assert (tmp_path / "runs" / "markov" / "results.json").is_file()
-    assert (tmp_path / "runs" / "last-place" / "ledgers" / "g0000.jsonl.gz").is_file()
+    assert (tmp_path / "runs" / "yesterday" / "ledgers" / "g0000.jsonl.gz").is_file()
     assert (tmp_path / "markov-day5.html").stat().st_size > 1_000_000 and (tmp_path / "compare.png").is_file()

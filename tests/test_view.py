@@ -31,7 +31,7 @@ from initiative.sim.loop import LoopConfig
 def toy_results(robot: str = "oracle", n_days: int = 7, warmup: int = 5) -> dict:
     """What runner.run returns, for the periodic toy household (runner.run reads households from disk)."""
     h = periodic_household(n_days)
-    spec = RunSpec(robot=robot, households=[h.key], loop=LoopConfig(warmup_days=warmup))
+    spec = RunSpec(robot=robot, households=[h.key], loop=LoopConfig(protocol="net", warmup_days=warmup))
     res = run_household(spec, h)
     res["_household"] = h
     per = {h.key: res}

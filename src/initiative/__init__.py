@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 GYM_IDS = {"initiative/HomerPlus-v0": "initiative.env:make_homer_plus",

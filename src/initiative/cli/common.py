@@ -114,13 +114,15 @@ def add_loop_options(p: argparse.ArgumentParser) -> None:
     add_protocol_options(g)
 
 
-def add_protocol_options(p, default: str | None = "net") -> None:
-    """``--protocol`` and ``--shape`` (docs/protocols.md); ``default=None`` leaves them unset (reproduce: both)."""
-    from ..sim.loop import PROTOCOLS, SHAPES
+def add_protocol_options(p, default: str | None = None) -> None:
+    """``--protocol`` and ``--shape`` (docs/protocols.md); ``default=None`` leaves them unset, so LoopConfig's
+    default (paper) or a sweep file's ``loop.protocol`` applies."""
+    from ..sim.loop import DEFAULT_PROTOCOL, PROTOCOLS, SHAPES
 
     p.add_argument("--protocol", choices=PROTOCOLS, default=default,
-                   help="net: our net-move loop (default); paper: the authors' harness (fine script lines, its "
-                   "per-line outcomes and effort ledger, sample sd; docs/protocols.md)")
+                   help=f"default {DEFAULT_PROTOCOL}. paper: the authors' harness (the person's fine script lines, "
+                   "its per-line outcomes and effort ledger, sample sd; needs the household's script_lines.json); "
+                   "net: our net-move loop (every move claimable, population sd; docs/protocols.md)")
     p.add_argument("--shape", choices=SHAPES, default=None,
                    help="paper protocol only: retrain (default: 5 warm-up days, retrain every 5, no reset between "
                    "days) or act-reset (observe all but the last 10 days, train once, reset every day)")
@@ -130,7 +132,7 @@ def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
     """The LoopConfig fields of ``--protocol``/``--shape``; a shape without the paper protocol is a usage error."""
     protocol = getattr(args, "protocol", None)
     shape = getattr(args, "shape", None)
-    if shape is not None and protocol != "paper":
+    if shape is not None and protocol == "net":
         raise UsageError(f"--shape {shape}: needs --protocol paper (the net protocol has one shape)")
     out = {}
     if protocol is not None:

@@ -101,8 +101,10 @@ def load_script_lines(household: Household) -> dict[str, tuple[ScriptLine, ...]]
     """
     path = script_lines_path(household)
     if not path.exists():
-        raise DataError(path, None, "file not found: --protocol paper replays the person's fine script lines "
-                        "(`initiative data import` writes this file from the published converted_scripts_*)")
+        raise DataError(path, None, "file not found: the paper protocol (the default) replays the person's fine "
+                        "script lines; `initiative data fetch` / `data import` write this file for HOMER+ and "
+                        "`initiative data generate` for generated households (regenerate a household made before "
+                        "0.2), or pass --protocol net to run the net-move loop, which needs no script lines")
     try:
         doc = json.loads(path.read_text(encoding="utf-8-sig"))
     except (OSError, ValueError) as exc:

@@ -108,8 +108,9 @@ def _fmt(x: Any, nd: int = 1) -> str:
     return f"{x:.{nd}f}" if isinstance(x, float) else str(x)
 
 
-def _adaptation_figure(series_by_robot: Mapping[str, Mapping[int, float]], k: int, scenario: str,
-                       path: Path) -> None:
+def change_figure(series_by_robot: Mapping[str, Mapping[int, float]], k: int, xlabel: str, title: str,
+                  path: Path) -> None:
+    """Per-day net saved of each robot from 20 days before a change at day ``k`` (GAP without recency dashed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,9 +122,9 @@ def _adaptation_figure(series_by_robot: Mapping[str, Mapping[int, float]], k: in
         ax.plot(xs, [series[d] for d in series if d >= k - 20], label=name, lw=1.4,
                 ls="--" if name == NO_RECENCY else "-")
     ax.axvline(0, color="k", ls="--", lw=1)
-    ax.set_xlabel(f"days since the change ({scenario}, day {k})")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("net saved (%) per day")
-    ax.set_title(f"Adaptation: {scenario} (generated households, held-out seeds, scripted user)")
+    ax.set_title(title)
     ax.legend(fontsize=8, ncol=2)
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -169,7 +170,7 @@ def reproduce_scenarios(robots: Sequence[str], names: Mapping[str, str], n: int,
                         jobs: int, backend: str = "loky", ray_address: str | None = None, progress: bool = True,
                         log: Callable[[str], None] = print, ensure=None) -> dict[str, Any]:
     """Adaptation under change: per scenario, min(n, 5) held-out households; figures and markdown lines."""
-    from .generated import SHIFT_HOUSEHOLDS, _ensure
+    from .generated import GENERATED_LOOP, SHIFT_HOUSEHOLDS, _ensure
     from .sweep import SweepConfig, group_results, run_cells
 
     ensure = ensure or _ensure
@@ -184,10 +185,11 @@ def reproduce_scenarios(robots: Sequence[str], names: Mapping[str, str], n: int,
         folder = base / ("shift" if scen == "shift" else f"adapt_{scen}")  # the shift cells are generated.py's own
         root = folder / "data"
         keys = ensure(root, m, n_days, SCENARIO_SEEDS[scen], [spec.format(k=k)], log)
-        cfgs = [SweepConfig(name=scen, robots=list(learned), users=["scripted"], households=keys, days=days)]
+        cfgs = [SweepConfig(name=scen, robots=list(learned), users=["scripted"], households=keys, days=days,
+                            loop=dict(GENERATED_LOOP))]
         if "gap" in learned:
             cfgs.append(SweepConfig(name=scen, robots=["gap"], users=["scripted"], households=keys, days=days,
-                                    robot_options={"gamma": 1.0}))
+                                    robot_options={"gamma": 1.0}, loop=dict(GENERATED_LOOP)))
         cells = [c for cfg in cfgs for c in cfg.cells(str(root.resolve()))]
         log(f"adaptation ({scen}): {len(cells)} cells ({len(learned)} learned methods + GAP γ=1 x {m} households, "
             f"change at day {k})")
@@ -200,7 +202,8 @@ def reproduce_scenarios(robots: Sequence[str], names: Mapping[str, str], n: int,
             series[label] = per_day_net(r["households"])
         metrics = {name: adaptation_metrics(s, k) for name, s in series.items()}
         fig = out / "figures" / f"adaptation_{scen}.png"
-        _adaptation_figure(series, k, scen, fig)
+        change_figure(series, k, f"days since the change ({scen}, day {k})",
+                      f"Adaptation: {scen} (generated households, held-out seeds, scripted user)", fig)
         result["scenarios"][scen] = {"households": keys, "metrics": metrics}
         body = [[name, _fmt(v["pre"]), _fmt(v["drop"]), _fmt(v["days_to_recover"]), _fmt(v["lost"], 0)]
                 for name, v in metrics.items()]
@@ -217,7 +220,7 @@ def reproduce_variance(robots: Sequence[str], names: Mapping[str, str], n: int, 
                        jobs: int, backend: str = "loky", ray_address: str | None = None, progress: bool = True,
                        log: Callable[[str], None] = print, ensure=None, seeds: int = 4) -> dict[str, Any]:
     """Variance over the person: the adaptive user's seeded noise, ``seeds`` replicates on min(n, 5) households."""
-    from .generated import SHIFT_HOUSEHOLDS, _ensure
+    from .generated import GENERATED_LOOP, SHIFT_HOUSEHOLDS, _ensure
     from .sweep import SweepConfig, run_cells
 
     ensure = ensure or _ensure
@@ -230,7 +233,7 @@ def reproduce_variance(robots: Sequence[str], names: Mapping[str, str], n: int, 
     root = base / "variance" / "data"
     keys = ensure(root, m, n_days, VARIANCE_SEED, [], log)
     cfg = SweepConfig(name="variance", robots=list(learned), users=["adaptive"], households=keys, days=days,
-                      seeds=list(range(seeds)))
+                      seeds=list(range(seeds)), loop=dict(GENERATED_LOOP))
     cells = cfg.cells(str(root.resolve()))
     log(f"variance over the person: {len(cells)} cells ({len(learned)} methods x {m} households x {seeds} seeds)")
     recs = run_cells(cells, base / "variance", jobs=jobs, backend=backend, ray_address=ray_address,

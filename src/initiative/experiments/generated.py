@@ -30,6 +30,9 @@ SHIFT_SEED = 9500
 SHIFT_MINUTES = 120
 SHIFT_HOUSEHOLDS = 5
 CEILING = "routine-oracle"
+# The generated experiments run under the net protocol: its every move is claimable, so the routine ceiling
+# and the one-tick Oracle bound the same quantity (generated households have script lines, docs/generated.md)
+GENERATED_LOOP = {"protocol": "net"}
 
 
 def _ensure(root: Path, n: int, days: int, seed: int, scenarios: list[str], log) -> list[str]:
@@ -90,30 +93,13 @@ def _per_day(row: dict) -> dict[int, float]:
 
 
 def _shift_figure(rows: list[dict], names: dict[str, str], k: int, path: Path) -> None:
-    import matplotlib
+    from .adaptation import change_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4.2))
     order = {m: i for i, m in enumerate(names)}
-    for r in sorted(rows, key=lambda r: order.get(r["robot"], 99)):
-        if r["robot"] == "nothing":
-            continue
-        series = _per_day(r)
-        xs = [d - k for d in series if d >= k - 20]
-        ys = [series[d] for d in series if d >= k - 20]
-        ax.plot(xs, ys, label=names.get(r["robot"], r["robot"]), lw=1.4)
-    ax.axvline(0, color="k", ls="--", lw=1)
-    ax.set_xlabel(f"days since the routine shift (+{SHIFT_MINUTES} min, day {k})")
-    ax.set_ylabel("net saved (%) per day")
-    ax.set_title("Net saved around a routine shift (generated households, scripted user)")
-    ax.legend(fontsize=8, ncol=2)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    series = {names.get(r["robot"], r["robot"]): _per_day(r)
+              for r in sorted(rows, key=lambda r: order.get(r["robot"], 99)) if r["robot"] != "nothing"}
+    change_figure(series, k, f"days since the routine shift (+{SHIFT_MINUTES} min, day {k})",
+                  "Net saved around a routine shift (generated households, scripted user)", path)
 
 
 def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: int | None, out: Path, jobs: int,
@@ -126,7 +112,8 @@ def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: 
     keys = _ensure(gen_root, n, n_days, GENERALISATION_SEED, [], log)
     # the routine oracle (knows the person model, not the day's draws) is the ceiling "share of achievable" uses
     grobots = list(robots) + ([CEILING] if CEILING not in robots else [])
-    gcfg = SweepConfig(name="generalisation", robots=grobots, users=["scripted"], households=keys, days=days)
+    gcfg = SweepConfig(name="generalisation", robots=grobots, users=["scripted"], households=keys, days=days,
+                       loop=dict(GENERATED_LOOP))
     cells = gcfg.cells(str(gen_root.resolve()))
     log(f"generalisation: {len(cells)} cells ({len(grobots)} methods x {len(keys)} generated households)")
     recs = run_cells(cells, base / "generalisation", jobs=jobs, backend=backend, ray_address=ray_address,
@@ -137,7 +124,8 @@ def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: 
     k = max(10, (2 * n_days) // 3) if n_days >= 20 else n_days // 2
     shift_root = base / "shift" / "data"
     skeys = _ensure(shift_root, m, n_days, SHIFT_SEED, [f"shift:day={k},minutes={SHIFT_MINUTES}"], log)
-    scfg = SweepConfig(name="shift", robots=list(robots), users=["scripted"], households=skeys, days=days)
+    scfg = SweepConfig(name="shift", robots=list(robots), users=["scripted"], households=skeys, days=days,
+                       loop=dict(GENERATED_LOOP))
     scells = scfg.cells(str(shift_root.resolve()))
     log(f"routine shift: {len(scells)} cells ({len(robots)} methods x {m} households, shift at day {k})")
     srecs = run_cells(scells, base / "shift", jobs=jobs, backend=backend, ray_address=ray_address, progress=progress)

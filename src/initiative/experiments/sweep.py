@@ -43,6 +43,7 @@ from ..atomic import atomic_open, atomic_write, remove_stale_temps
 from ..data.errors import DataError
 from ..errors import UsageError
 from ..metrics import COUNT_KEYS, PAPER_COUNT_KEYS, HEADLINE, aggregate
+from ..sim.loop import DEFAULT_PROTOCOL
 
 CELL_FORMAT = 1
 
@@ -125,7 +126,9 @@ class SweepConfig:
         out = []
         for robot, user, ro, uo, seed, hh in itertools.product(self.robots, self.users, product(self.grid),
                                                                product(self.user_grid), self.seeds, self.households):
-            loop = {**self.loop, "seed": int(seed)}
+            # the protocol always explicit in the cell, so that a cell's id and its tables never depend on
+            # which default an installation had (paper since 0.2; docs/protocols.md)
+            loop = {"protocol": DEFAULT_PROTOCOL, **self.loop, "seed": int(seed)}
             cell = {
                 "robot": robot,
                 "user": user,

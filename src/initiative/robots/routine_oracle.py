@@ -30,7 +30,7 @@ import numpy as np
 from ..data.model import Move
 from ..errors import UsageError
 from ..options import config_from_options
-from ..sim.events import DayLog, Event, View
+from ..sim.events import Event, View
 from .base import BaseRobot, RobotContext
 
 NEVER = np.iinfo(np.int32).max
@@ -84,10 +84,8 @@ def household_model(source: str | Path):
                          f"(sha256 {index.get('library_sha256')}, this package has {lib.sha256}): regenerate them")
     scenarios = [parse_scenario(s) for s in index.get("scenarios", [])]
     key = meta["household"].removeprefix("Household")
-    model, played = build_model(lib, gen["seed"], gen["index"], index["days"], scenarios,
-                                total=index.get("households"), key=key)
-    if played[0] is None:  # pragma: no cover - build_model always plays
-        raise UsageError(f"routine-oracle: could not rebuild {folder}")
+    model, _played = build_model(lib, gen["seed"], gen["index"], index["days"], scenarios,
+                                 total=index.get("households"), key=key)
     return model
 
 
@@ -202,9 +200,6 @@ class RoutineOracle(BaseRobot):
         moves = [view.move(obj, d, "routine") for _p, obj, d in cands[: self.cap]]
         self.acted += len(moves)
         return moves
-
-    def end_of_day(self, log: DayLog) -> None:
-        pass
 
     def report(self) -> dict:
         return {"privileged": "person model of the generated household", "samples": self.cfg.samples,

@@ -47,6 +47,7 @@ from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove, ReactionContext, Use
 from .world import OVER_CAP, World
 
 PROTOCOLS = ("net", "paper")
+DEFAULT_PROTOCOL = "paper"  # what the paper describes and the authors' harness ran (docs/protocols.md)
 SHAPES = ("retrain", "act-reset")
 
 
@@ -60,8 +61,9 @@ class LoopConfig:
     window: int = 120  # the adaptive user's predictive window, minutes
     seed: int = 0
     # how the plan is read, steps resolved and scored, and whether the world carries over (DESIGN "Two
-    # protocols"): "net" (our net-move loop) or "paper" (the authors' harness, sim/protocols.py)
-    protocol: str = "net"
+    # protocols"): "paper" (the default: the authors' harness, sim/protocols.py; it needs the household's
+    # script_lines.json) or "net" (our net-move loop, which needs only the day records)
+    protocol: str = DEFAULT_PROTOCOL
     shape: str = "retrain"  # paper protocol only: "retrain" or "act-reset"
     act_days: int = 10  # paper act-reset: acting days at the end of the stream (the test split)
 
