@@ -24,7 +24,7 @@ and tables give the sample standard deviation across households, as the referenc
 from __future__ import annotations
 
 from collections import Counter
-from typing import Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -40,18 +40,31 @@ def _ratio(a: float, b: float) -> float:
     return float(a) / float(b) if b else 0.0
 
 
+def ledger_terms(c: Mapping[str, Any], paper: bool | None = None) -> dict[str, Any]:
+    """The terms every figure is a ratio of: ``base`` (the denominator), ``saved`` (net of undos), ``hard``
+    (perturbed moves), and ``tp``/``fp``/``fn``; under the net protocol or the paper protocol's effort ledger
+    (``paper=None``: whichever the counts are). Only sums and differences, so ``c`` may hold numpy arrays
+    (report/compare.py bootstraps with it)."""
+    if paper is None:
+        paper = L.P_AS_IS in c
+    if not paper:
+        return {"base": c["baseline"], "saved": c["skipped"] - c["undo"], "hard": c["corrected"],
+                "tp": c["skipped"], "fp": c["undo"] + c["corrected"], "fn": c["as_is"]}
+    savings = c[L.P_EARLY] + c[L.P_ACCEPTED] + c[L.P_SKIPPED] + c[L.P_SKIPPED_REP]
+    return {"base": sum(c[k] for k in L.SOLO_OUTCOMES), "saved": savings - c["redirected"] - c["undo"],
+            "hard": c[L.P_CORRECTED] + c[L.P_CORRECTED_REP] + c[L.P_CDC] + c["redirected"],
+            "tp": c[L.P_SKIPPED] + c[L.P_ACCEPTED], "fp": c[L.P_CORRECTED] + c[L.P_CDC] + c["undo"] + c["redirected"],
+            "fn": c[L.P_AS_IS]}
+
+
 def paper_figures(c: Mapping[str, int]) -> dict[str, float]:
     """The reference's effort-ledger figures from the paper protocol's counts."""
-    solo = sum(c[k] for k in L.SOLO_OUTCOMES)
-    savings = c[L.P_EARLY] + c[L.P_ACCEPTED] + c[L.P_SKIPPED] + c[L.P_SKIPPED_REP]
-    hard = c[L.P_CORRECTED] + c[L.P_CORRECTED_REP] + c[L.P_CDC] + c["redirected"]
-    tp = c[L.P_SKIPPED] + c[L.P_ACCEPTED]
-    fp = c[L.P_CORRECTED] + c[L.P_CDC] + c["undo"] + c["redirected"]
-    fn = c[L.P_AS_IS]
+    t = ledger_terms(c, paper=True)
+    tp, fp, fn = t["tp"], t["fp"], t["fn"]
     p, r = _ratio(tp, tp + fp), _ratio(tp, tp + fn)
     return {
-        "net_saved_pct": 100.0 * _ratio(savings - c["redirected"] - c["undo"], solo),
-        "perturbed_pct": 100.0 * _ratio(hard, solo),
+        "net_saved_pct": 100.0 * _ratio(t["saved"], t["base"]),
+        "perturbed_pct": 100.0 * _ratio(t["hard"], t["base"]),
         "precision": p,
         "recall": r,
         "f1": _ratio(2 * tp, 2 * tp + fp + fn),
@@ -61,23 +74,20 @@ def paper_figures(c: Mapping[str, int]) -> dict[str, float]:
 def effort_balance(counts: Mapping[str, int]) -> int:
     """Moves saved minus moves caused: ``baseline x (net saved % - perturbed %) / 100`` under either protocol
     (the Gymnasium env's reward is its change over a tick)."""
-    if L.P_AS_IS in counts:
-        c = counts
-        saved = c[L.P_EARLY] + c[L.P_ACCEPTED] + c[L.P_SKIPPED] + c[L.P_SKIPPED_REP] - c["redirected"] - c["undo"]
-        return saved - (c[L.P_CORRECTED] + c[L.P_CORRECTED_REP] + c[L.P_CDC] + c["redirected"])
-    return counts["skipped"] - counts["undo"] - counts["corrected"]
+    t = ledger_terms(counts)
+    return t["saved"] - t["hard"]
 
 
 def figures(counts: Mapping[str, int]) -> dict[str, float]:
     """The headline figures from raw counts (the paper protocol's counts get its ledger's figures)."""
     if L.P_AS_IS in counts:
         return paper_figures(counts)
-    base = counts["baseline"]
-    tp, fp, fn = counts["skipped"], counts["undo"] + counts["corrected"], counts["as_is"]
+    t = ledger_terms(counts, paper=False)
+    tp, fp, fn = t["tp"], t["fp"], t["fn"]
     p, r = _ratio(tp, tp + fp), _ratio(tp, tp + fn)
     return {
-        "net_saved_pct": 100.0 * _ratio(counts["skipped"] - counts["undo"], base),
-        "perturbed_pct": 100.0 * _ratio(counts["corrected"], base),
+        "net_saved_pct": 100.0 * _ratio(t["saved"], t["base"]),
+        "perturbed_pct": 100.0 * _ratio(t["hard"], t["base"]),
         "precision": p,
         "recall": r,
         "f1": _ratio(2 * p * r, p + r),

@@ -22,6 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import UsageError
+from ..metrics import ledger_terms
 from .results import Results, read_results
 
 METRICS = (("net_saved_pct", "Net saved (%) ↑", True), ("perturbed_pct", "Perturbed (%) ↓", True),
@@ -41,24 +42,19 @@ def pooled(c: np.ndarray, paper: bool = False) -> dict[str, np.ndarray]:
 
     The same ratios as metrics.figures, on arrays (a zero denominator gives 0, as there).
     """
-    x = {k: c[..., i].astype(float) for i, k in enumerate(COUNT_COLUMNS)}
+    t = ledger_terms({k: c[..., i].astype(float) for i, k in enumerate(COUNT_COLUMNS)}, paper=paper)
 
     def ratio(a, b):
         return np.divide(a, b, out=np.zeros_like(a, dtype=float), where=b != 0)
 
-    if paper:  # metrics.paper_figures
-        solo = (x["corrected"] + x["corrected_repeated"] + x["corrected_despite_correct"] + x["done_as_is"]
-                + x["done_early"] + x["accepted"] + x["skipped"] + x["skipped_repeated"])
-        savings = x["done_early"] + x["accepted"] + x["skipped"] + x["skipped_repeated"]
-        hard = x["corrected"] + x["corrected_repeated"] + x["corrected_despite_correct"] + x["redirected"]
-        tp = x["skipped"] + x["accepted"]
-        fp = x["corrected"] + x["corrected_despite_correct"] + x["undo"] + x["redirected"]
-        return {"net_saved_pct": 100.0 * ratio(savings - x["redirected"] - x["undo"], solo),
-                "perturbed_pct": 100.0 * ratio(hard, solo), "f1": ratio(2 * tp, 2 * tp + fp + x["done_as_is"])}
-    tp, fp, fn = x["skipped"], x["undo"] + x["corrected"], x["as_is"]
-    p, r = ratio(tp, tp + fp), ratio(tp, tp + fn)
-    return {"net_saved_pct": 100.0 * ratio(tp - x["undo"], x["baseline"]),
-            "perturbed_pct": 100.0 * ratio(x["corrected"], x["baseline"]), "f1": ratio(2 * p * r, p + r)}
+    tp, fp, fn = t["tp"], t["fp"], t["fn"]
+    if paper:
+        f1 = ratio(2 * tp, 2 * tp + fp + fn)
+    else:
+        p, r = ratio(tp, tp + fp), ratio(tp, tp + fn)
+        f1 = ratio(2 * p * r, p + r)
+    return {"net_saved_pct": 100.0 * ratio(t["saved"], t["base"]), "perturbed_pct": 100.0 * ratio(t["hard"], t["base"]),
+            "f1": f1}
 
 
 def is_paper(r: Results) -> bool:
