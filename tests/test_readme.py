@@ -181,6 +181,36 @@ def test_readme_paper_protocol_table_equals_results_csv():
         assert table[name][6] == shown, name
 
 
+def report_table(heading: str) -> dict[str, dict[str, str]]:
+    """The first markdown table after the report line that starts with ``heading``: method -> column -> cell."""
+    lines = REPORT.read_text(encoding="utf-8").splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith(heading)), None)
+    assert start is not None, f"docs/results/report.md has no {heading!r} (run `initiative reproduce --generated N`)"
+    rows = []
+    for line in lines[start + 1:]:
+        if line.startswith("|"):
+            rows.append([c.strip() for c in line.strip().strip("|").split("|")])
+        elif rows:
+            break
+    return {r[0]: dict(zip(rows[0], r)) for r in rows[2:]}
+
+
+def test_readme_beyond_the_paper_figures_are_the_reports():
+    head = " ".join(section("Headline results").split())
+    gen = report_table("**Generalisation**")
+    ceiling = re.search(r"`routine-oracle` ceiling saves ([\d.]+) %", head)
+    assert ceiling and gen["Routine oracle (privileged)"]["Net Saved (%) ↑"].split(" ± ")[0] == ceiling.group(1)
+    share = re.search(r"share of achievable GAP (\d+) %, Markov (\d+) %, SLaTe-PRO (\d+) %", head)
+    assert share, "the README quotes no share of achievable"
+    for name, quoted in zip(("GAP", "time-of-day Markov", "SLaTe-PRO"), share.groups()):
+        assert gen[name]["share of achievable"] == f"{quoted} %", name
+    shift = report_table("**shift** (")
+    days = re.search(r"routine shift: GAP (\w+), Markov (\w+), SLaTe-PRO (\w+)", head)
+    assert days, "the README quotes no days to recover"
+    for name, quoted in zip(("GAP", "time-of-day Markov", "SLaTe-PRO"), days.groups()):
+        assert shift[name]["days to recover (90 %)"] == quoted, name
+
+
 def test_readme_versions_are_the_reports():
     m = re.search(r"^- code version: (\S+); data version: (\S+)$", REPORT.read_text(encoding="utf-8"), re.M)
     assert m, "report.md header has no code/data version line"
