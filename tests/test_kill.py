@@ -123,11 +123,15 @@ def test_a_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
 def test_temp_files_of_dead_writers_are_removed(tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    stale = tmp_path / f".results.json.tmp{dead.pid}"
+    stale = tmp_path / f".results.json.initiative.tmp{dead.pid}"
     stale.write_text("half")
-    mine = tmp_path / f".summary.csv.tmp{os.getpid()}"
+    stage = tmp_path / f".ledgers.initiative.tmp{dead.pid}"  # a killed writer's staging folder
+    stage.mkdir()
+    (stage / "A.jsonl.gz").write_bytes(b"half")
+    mine = tmp_path / f".summary.csv.initiative.tmp{os.getpid()}"
     mine.write_text("being written")
-    old_cell = tmp_path / f"abcd.tmp{dead.pid}"  # the cell temp name before atomic writes
-    old_cell.write_text("{")
-    assert sorted(remove_stale_temps(tmp_path)) == sorted([stale, old_cell])
-    assert mine.exists()
+    users = [tmp_path / f".results.json.tmp{dead.pid}", tmp_path / f"abcd.tmp{dead.pid}"]  # not names we make
+    for p in users:
+        p.write_text("{")
+    assert sorted(remove_stale_temps(tmp_path)) == sorted([stale, stage])
+    assert mine.exists() and all(p.exists() for p in users)

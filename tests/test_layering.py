@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "initiative"
-LAYERS = [("", "errors", "atomic", "options", "yamlio", "__version__"), ("data",), ("llm",), ("sim",), ("metrics",),
+LAYERS = [("", "errors", "atomic", "options", "yamlio", "__version__", "_version"), ("data",), ("llm",), ("sim",), ("metrics",),
           ("robots",), ("env",), ("experiments", "report"), ("cli", "__main__", "api")]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
 SHARED_ROBOT_PARTS = {"base", "models", "predict", "graphnet", "registry", "__init__"}

@@ -145,6 +145,13 @@ def test_corrupt_ledger_file_is_one_line(toy_run, capsys):
     (toy_run / "ledgers" / "Periodic.jsonl.gz").write_bytes(b"not gzip")
     assert main(["view", str(toy_run)]) == 1
     err = capsys.readouterr().err
+    # results.json names its ledgers by hash (report/store.py): a changed file is not this run's
+    assert "ledgers/Periodic.jsonl.gz: missing, or not the ledger results.json names" in err and err.count("\n") == 1
+    doc = json.loads((toy_run / "results.json").read_text())
+    del doc["ledgers"]  # as results.json written before it named its ledgers: the file itself is read
+    (toy_run / "results.json").write_text(json.dumps(doc))
+    assert main(["view", str(toy_run)]) == 1
+    err = capsys.readouterr().err
     assert "ledgers/Periodic.jsonl.gz: not a readable gzip JSON-lines ledger" in err and err.count("\n") == 1
 
 

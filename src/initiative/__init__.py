@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-__version__ = "0.2.0"
+from ._version import __version__
 
 
 GYM_IDS = {"initiative/HomerPlus-v0": "initiative.env:make_homer_plus",
@@ -66,3 +66,5 @@ elif not any(isinstance(f, _RegisterOnGymImport) for f in sys.meta_path):
 
 # The Python API (docs/tutorial.md); light: the heavy modules load inside the functions.
 from .api import Results, load_results, run  # noqa: E402
+
+__all__ = ["GYM_IDS", "Results", "__version__", "load_results", "run"]

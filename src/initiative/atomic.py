@@ -1,10 +1,12 @@
 """Writes that never leave a half-written or empty result, and output directories checked before any work.
 
 Every result file goes through :func:`atomic_write`: the text goes to a temporary file in the
-same directory (``.NAME.tmpPID``), is flushed and fsynced, and then renamed over the target,
-so a kill or a full disk leaves either the previous file or the new one, never a mix. A
+same directory (``.NAME.initiative.tmpPID``), is flushed and fsynced, and then renamed over the
+target, so a kill or a full disk leaves either the previous file or the new one, never a mix. A
 process killed between the two steps leaves only its temporary file, which
-:func:`remove_stale_temps` deletes on the next run (only files of processes no longer alive).
+:func:`remove_stale_temps` deletes on the next run: only names of that shape (this project's suffix and
+the pid of the process that wrote it, a pid the system can have) whose process is no longer alive, so
+a user's ``export.tmp4000000`` or ``.notes.tmp12`` is never touched.
 """
 
 from __future__ import annotations
@@ -17,11 +19,28 @@ from typing import IO, Callable, Iterator
 
 from .errors import UsageError
 
-_TEMP = re.compile(r"^\.(?P<name>.+)\.tmp(?P<pid>\d+)$")
+TEMP_SUFFIX = ".initiative.tmp"
+_TEMP = re.compile(r"^\.(?P<name>.+)\.initiative\.tmp(?P<pid>[1-9]\d{0,9})$")
+PID_MAX = 2**22  # Linux's PID_MAX_LIMIT; no system gives a larger pid
 
 
 def temp_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp{os.getpid()}")
+    """This process's temporary name for ``path`` (a file, or a staging folder): ``.NAME.initiative.tmpPID``."""
+    path = Path(path)
+    return path.with_name(f".{path.name}{TEMP_SUFFIX}{os.getpid()}")
+
+
+def temp_pid(name: str) -> int | None:
+    """The writer's pid when ``name`` is a temporary name this project makes, else None."""
+    m = _TEMP.match(name)
+    if not m:
+        return None
+    pid = int(m["pid"])
+    return pid if pid <= PID_MAX else None
+
+
+def is_project_temp(name: str) -> bool:
+    return temp_pid(name) is not None
 
 
 @contextlib.contextmanager
@@ -83,23 +102,33 @@ def _alive(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except PermissionError:
-        return True
+    except (PermissionError, OverflowError, ValueError):
+        return True  # someone else's, or not a pid at all: never ours to remove
     return True
 
 
 def remove_stale_temps(directory: str | os.PathLike) -> list[Path]:
-    """Delete temporary files left in ``directory`` by killed writers (never those of a live process)."""
+    """Delete what killed writers of this project left in ``directory``: temporary files and staging folders
+    named by :func:`temp_path` whose process is gone (never a live process's, never a link, never a name of
+    another shape)."""
+    import shutil
+
     removed = []
     d = Path(directory)
     if not d.is_dir():
         return removed
     for p in d.iterdir():
-        m = _TEMP.match(p.name) or re.match(r"^(?P<name>.+)\.tmp(?P<pid>\d+)$", p.name)  # older cell temps
-        if m and p.is_file() and not _alive(int(m["pid"])):
-            with contextlib.suppress(OSError):
+        pid = temp_pid(p.name)
+        if pid is None or p.is_symlink() or _alive(pid):
+            continue
+        with contextlib.suppress(OSError):
+            if p.is_dir():
+                shutil.rmtree(p)
+            elif p.is_file():
                 p.unlink()
-                removed.append(p)
+            else:
+                continue
+            removed.append(p)
     return removed
 
 

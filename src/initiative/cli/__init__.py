@@ -7,7 +7,7 @@ import importlib
 import os
 import sys
 
-from .. import __version__
+from .._version import __version__
 from ..atomic import release_output_locks
 from ..errors import InitiativeError, UsageError
 

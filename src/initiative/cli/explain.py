@@ -25,16 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def load_results(path: str) -> tuple[Path, dict]:
-    p = Path(path)
-    f = p / "results.json" if p.is_dir() else p
-    if not f.is_file():
-        raise InitiativeError(f"{f}: no results.json here (run `initiative run ... --out {path}` first)")
-    try:
-        res = json.loads(f.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:  # ValueError: not JSON, or not UTF-8
-        raise InitiativeError(f"{f}: not a readable results file ({exc})") from None
-    if not isinstance(res, dict) or not isinstance(res.get("households"), dict):
-        raise InitiativeError(f"{f}: field 'households' missing; not a results.json of `initiative run`")
+    """results.json read and checked as untrusted input (report/store.py), then the fields explain reads."""
+    from ..report.store import RESULTS_NAME, load
+
+    res, folder = load(path)
+    f = folder / RESULTS_NAME if Path(path).is_dir() else Path(path)
     check_results(f, res)
     return f, res
 

@@ -15,7 +15,6 @@ without being asked to (see :mod:`initiative.llm.validity`); the file is written
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import platform
 import subprocess
@@ -25,17 +24,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .. import __version__
-from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps
+from .._version import __version__
 from ..data.model import Household
 from ..errors import UsageError
 from ..data.paths import load_households, parse_households, resolve_data_root
+from ..report.store import SCHEMA_VERSION as RESULTS_SCHEMA_VERSION
+from ..report.store import strip_private, write_results  # noqa: F401 - their old home; the store owns them
 from ..metrics import aggregate, day_record, spread_ddof, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_model, privileged_days, robot_factory
 from ..sim.loop import LoopConfig, run_stream
 from ..sim.users import USERS, make_user
 
-RESULTS_SCHEMA_VERSION = 1
 
 
 def code_version() -> str:
@@ -236,24 +235,3 @@ def run_validity(stats: dict | None, llm: Any, policy: dict) -> dict:
     except ImportError:  # pragma: no cover - the LLM layer is part of the package
         return {"valid": True, "invalid_reasons": []}
     return assess(stats, float(getattr(llm, "max_fallback", 0.01)), policy)
-
-
-def strip_private(results: dict) -> dict:
-    """A JSON-ready copy without the in-memory ledgers."""
-    out = dict(results)
-    out["households"] = {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
-                         for k, v in results["households"].items()}
-    return out
-
-
-def write_results(results: dict, out_dir: str | os.PathLike) -> Path:
-    """Write ``results.json`` atomically: a kill or a full disk keeps the previous file whole.
-
-    The per-move ledgers go first to ``ledgers/KEY.jsonl.gz`` (report/ledgers.py), for ``initiative view``.
-    """
-    from ..report.ledgers import write_ledgers
-
-    out = ensure_output_dir(out_dir)
-    remove_stale_temps(out)
-    write_ledgers(out, results)
-    return atomic_write(out / "results.json", json.dumps(strip_private(results), indent=1) + "\n")

@@ -1,6 +1,7 @@
 """The results of a closed-loop run as one object: what ``initiative.run`` returns and ``load_results`` reads.
 
-Light on purpose (json and pathlib only): the Python API imports it from ``import initiative`` time.
+Light on purpose (json and pathlib only): the Python API imports it from ``import initiative`` time. Writing,
+reading and checking the run folder is :mod:`initiative.report.store`'s; this is the object over it.
 """
 
 from __future__ import annotations
@@ -11,8 +12,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import InitiativeError
+from . import store
+from .store import resolve_day  # noqa: F401 - its old home
 
-HEADLINE = ("net_saved_pct", "perturbed_pct", "f1", "precision", "recall")
+
+def __getattr__(name: str) -> Any:
+    if name == "HEADLINE":  # defined once, in metrics (loaded only when asked: it imports numpy)
+        return store.HEADLINE
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class Results(dict):
@@ -45,8 +52,9 @@ class Results(dict):
 
     def metric(self, name: str, household: str | None = None) -> float:
         """One headline figure: a household's (pooled over its evaluated days) or the mean across households."""
-        if name not in HEADLINE:
-            raise InitiativeError(f"unknown metric {name!r}; one of {', '.join(HEADLINE)}")
+        headline = store.HEADLINE
+        if name not in headline:
+            raise InitiativeError(f"unknown metric {name!r}; one of {', '.join(headline)}")
         if household is None:
             return float(self.summary[name]["mean"])
         return float(self._household(household)[name])
@@ -63,9 +71,7 @@ class Results(dict):
 
     def to_dict(self) -> dict:
         """A JSON-ready copy: exactly what ``results.json`` holds (no in-memory ledgers)."""
-        from ..experiments.runner import strip_private
-
-        return json.loads(json.dumps(strip_private(self)))
+        return json.loads(json.dumps(store.strip_private(self)))
 
     def ledger(self, household: str, day: int | str):
         """The :class:`~initiative.sim.ledger.DayLedger` of one day (every move and its outcome), or None
@@ -82,9 +88,10 @@ class Results(dict):
     # -- writing -------------------------------------------------------------------------
     def save(self, out_dir: str | os.PathLike) -> Path:
         """Write ``results.json`` (and ``ledgers/`` when held in memory) to ``out_dir``; return results.json."""
-        from ..experiments.runner import write_results
-
-        path = write_results(self, out_dir)
+        path = store.write_results(self, out_dir)
+        owned = json.loads(path.read_text(encoding="utf-8")).get(store.LEDGERS_KEY)
+        if owned is not None:
+            self[store.LEDGERS_KEY] = owned  # the set this folder's results.json owns
         self.path = path.parent
         return path
 
@@ -109,13 +116,8 @@ class Results(dict):
     def ledger_records(self, key: str) -> tuple[dict, dict[int, dict]] | None:
         """``(header, {day index: day line})`` of report/ledgers.py, from memory or RUN_DIR/ledgers/; None if
         the run kept none."""
-        from .ledgers import in_memory, read_ledgers
-
-        h = self._household(key)
-        found = in_memory(h)
-        if found is None and self.path is not None:
-            found = read_ledgers(self.path, key)
-        return found
+        self._household(key)
+        return store.ledger_records(self, self.path, key)
 
     def __repr__(self) -> str:
         cfg = self.config
@@ -126,70 +128,13 @@ class Results(dict):
                 f", {figs}{where})")
 
 
-def resolve_day(res: Mapping, household: str, day: int | str | None) -> int:
-    """A day index of the household's stream from ``--day`` (an index like 5, or a name like train/005).
-
-    None: the household's first evaluated day. Unknown: an InitiativeError listing what exists.
-    """
-    days = res["households"][household].get("days", [])
-    if not days:
-        raise InitiativeError(f"household {household}: this run recorded no days")
-    if day is None:
-        first = next((d for d in days if d.get("evaluated")), days[0])
-        return int(first["day"])
-    text = str(day).strip()
-    for d in days:
-        if text == d.get("name") or (text.lstrip("-").isdigit() and int(text) == d.get("day")):
-            return int(d["day"])
-    lo, hi = days[0], days[-1]
-    raise InitiativeError(f"household {household} has no day {text!r} in this run (days {lo['day']}..{hi['day']}, "
-                          f"{lo.get('name')}..{hi.get('name')})")
-
-
 def read_results(path: str | os.PathLike) -> Results:
-    """Read a run's results.json (the file, or the run directory holding it) and check what readers use.
+    """Read a run's results.json (the file, or the run directory holding it), checked as untrusted input.
 
-    A missing file or a malformed field is an error naming the file and the field.
+    A missing file or a malformed field is an error naming the file and the field (store.validate).
     """
-    from ..data.errors import DataError  # here, not at the top: `import initiative` must stay light
-    p = Path(path)
-    f = p / "results.json" if p.is_dir() else p
-    if not f.is_file():
-        why = "no results.json here" if p.is_dir() else "no such file or directory"
-        raise InitiativeError(f"{p}: {why} (a run directory is what `initiative run --out DIR` writes)")
-    try:
-        res = json.loads(f.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise DataError(f, None, f"not a readable results file ({' '.join(str(exc).split())})") from None
-    if not isinstance(res, dict):
-        raise DataError(f, None, "must be a JSON object (the results of `initiative run`)")
-    cfg = res.get("config", {})
-    if not isinstance(cfg, dict):
-        raise DataError(f, "config", "must be an object")
-    if cfg.get("protocol") == "offline":
-        raise DataError(f, "config.protocol", "an offline evaluation's results (`initiative evaluate-offline`); "
-                        "this reads the results of `initiative run`")
-    hh = res.get("households")
-    if not isinstance(hh, dict) or not hh:
-        raise DataError(f, "households", "missing or empty; not a results.json of `initiative run`")
-    for k, h in hh.items():
-        if not isinstance(h, dict):
-            raise DataError(f, f"households.{k}", "must be an object")
-        for m in HEADLINE:
-            v = h.get(m)
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise DataError(f, f"households.{k}.{m}", f"must be a number, got {json.dumps(v)[:40]}")
-        days = h.get("days", [])
-        if not isinstance(days, list):
-            raise DataError(f, f"households.{k}.days", "must be a list of day records")
-        for i, d in enumerate(days):
-            if not isinstance(d, dict) or isinstance(d.get("day"), bool) or not isinstance(d.get("day"), int) \
-                    or not isinstance(d.get("counts"), dict):
-                raise DataError(f, f"households.{k}.days[{i}]", "must be an object with an integer 'day' and 'counts'")
-    summary = res.get("summary")
-    if not isinstance(summary, dict) or any(not isinstance(summary.get(m), dict) for m in HEADLINE):
-        raise DataError(f, "summary", "must hold mean and std of " + ", ".join(HEADLINE))
-    return Results(res, path=f.parent)
+    res, folder = store.load(path)
+    return Results(res, path=folder)
 
 
 def as_results(obj: Any) -> Results:

@@ -17,7 +17,19 @@ from typing import Any, Mapping
 from ..atomic import atomic_write
 from ..errors import InitiativeError
 from ..sim import ledger as L
-from .results import Results, as_results, resolve_day
+from . import store
+from .store import resolve_day
+
+
+def _run(obj: Any, path: str | os.PathLike | None = None) -> tuple[Mapping, Path | None]:
+    """A run as (its results, its folder): a Results or a results dict as given, a path read and checked.
+
+    (Not the Results class itself: the view is what Results.view calls, so it does not import it back.)
+    """
+    if isinstance(obj, Mapping):
+        where = path if path is not None else getattr(obj, "path", None)
+        return obj, Path(where) if where is not None else None
+    return store.load(obj)
 
 # (colour, marker, legend label, what it means) -- the colours follow experiments/figures.py's timeline
 OUTCOMES = {
@@ -165,7 +177,7 @@ def timeline_figure(head: Mapping, rec: Mapping, title: str):
         legend=dict(groupclick="toggleitem", font=dict(size=11)),
         xaxis=dict(title="time of day", range=[start - 10, end + 10], tickvals=ticks,
                    ticktext=[_hhmm(t) for t in ticks], showgrid=True, gridcolor="#e6e6e6", zeroline=False),
-        yaxis=dict(title="object", tickvals=list(range(len(rows))), ticktext=[names(o) for o in rows],
+        yaxis=dict(title="object", tickvals=list(range(len(rows))), ticktext=[html.escape(names(o)) for o in rows],
                    range=[len(rows) - 0.5, -0.6], showgrid=True, gridcolor="#f2f2f2", zeroline=False,
                    tickfont=dict(size=10)),
     )
@@ -188,16 +200,16 @@ def curve_figure(res: Mapping, household: str, day: int):
                  f"robot moves {d['counts'].get('robot_moves', 0)}" for d in days]
         x = [d["day"] for d in days]
         fig.add_trace(go.Scatter(x=x, y=[d["net_saved_pct"] for d in days], mode="lines+markers",
-                                 name=f"{key} net saved", text=texts, hovertemplate="%{text}<extra></extra>",
+                                 name=f"{html.escape(key)} net saved", text=texts, hovertemplate="%{text}<extra></extra>",
                                  line=dict(color=color), marker=dict(size=5), legendgroup=key))
         fig.add_trace(go.Scatter(x=x, y=[d["perturbed_pct"] for d in days], mode="lines",
-                                 name=f"{key} perturbed", text=texts, hovertemplate="%{text}<extra></extra>",
+                                 name=f"{html.escape(key)} perturbed", text=texts, hovertemplate="%{text}<extra></extra>",
                                  line=dict(color=color, dash="dot", width=1.2), legendgroup=key))
         if key == household:
             here = [d for d in h.get("days", []) if d["day"] == day]
             if here:
                 fig.add_trace(go.Scatter(x=[day], y=[here[0]["net_saved_pct"]], mode="markers",
-                                         name=f"shown: {key} day {day}", hoverinfo="skip",
+                                         name=f"shown: {html.escape(key)} day {day}", hoverinfo="skip",
                                          marker=dict(symbol="star", size=16, color=color,
                                                      line=dict(width=1, color="black"))))
             test = [d["day"] for d in h.get("days", []) if str(d.get("name", "")).startswith("test/")]
@@ -249,18 +261,20 @@ th:first-child,td:first-child{text-align:left} th{background:#f4f4f4} tr.mean td
 """
 
 
-def build_page(res: Results, household: str | None = None, day: int | str | None = None) -> tuple[str, str | None]:
+def build_page(res: Any, household: str | None = None, day: int | str | None = None,
+               path: str | os.PathLike | None = None) -> tuple[str, str | None]:
     """The HTML page, and a note when the run kept no per-move ledgers (None otherwise)."""
     import plotly.offline
 
-    keys = res.household_keys
+    res, path = _run(res, path)
+    keys = list(res["households"])
     key = keys[0] if household is None else str(household)
     if key not in res["households"]:
         raise InitiativeError(f"unknown household {key!r}; this run has {', '.join(keys)}")
     d = resolve_day(res, key, day)
     rec_summary = next(x for x in res["households"][key]["days"] if x["day"] == d)
-    cfg = res.config
-    found = res.ledger_records(key)
+    cfg = res.get("config") or {}
+    found = store.ledger_records(res, path, key)
     note = None
     parts = []
     name = rec_summary.get("name", "")
@@ -272,7 +286,7 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
              f"as-is {c.get('done_as_is' if paper else 'as_is', 0)}, corrected {c.get('corrected', 0)} of "
              f"{c.get('baseline', 0)} {planned}; undo {c.get('undo', 0)}; robot moves {c.get('robot_moves', 0)}")
     if found is None:
-        where = f"{res.path}/ledgers/{key}.jsonl.gz" if res.path else f"ledgers/{key}.jsonl.gz"
+        where = f"{path}/ledgers/{key}.jsonl.gz" if path else f"ledgers/{key}.jsonl.gz"
         note = (f"this run has no per-move ledgers ({where}): it was written before `initiative run` saved them, "
                 "so the page has no timeline; run it again to get one")
         parts.append(f'<h2>The day</h2><p class="note" id="no-ledger">{html.escape(title)}<br><br>No timeline: '
@@ -316,7 +330,7 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
             f"loop: {html.escape(loop)}; days: {html.escape(str(cfg.get('days') or 'all'))}",
             f"data {html.escape(str(res.get('data_version', '?')))} ({html.escape(str(cfg.get('data', '?')))}); "
             f"code {html.escape(str(res.get('code_version', '?')))}",
-            f"other days: <code>initiative view {html.escape(str(res.path or 'RUN_DIR'))} --household {html.escape(key)}"
+            f"other days: <code>initiative view {html.escape(str(path or 'RUN_DIR'))} --household {html.escape(key)}"
             f" --day D</code> (D: a day index, or a name such as {html.escape(str(name) or 'train/005')})"]
     page = [
         "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -330,21 +344,24 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
     return "\n".join(page), note
 
 
-def default_out(res: Results, household: str | None, day: int | str | None) -> Path:
-    key = res.household_keys[0] if household is None else str(household)
+def default_out(res: Any, household: str | None, day: int | str | None,
+                path: str | os.PathLike | None = None) -> Path:
+    res, path = _run(res, path)
+    keys = list(res["households"])
+    key = keys[0] if household is None else str(household)
     if key not in res["households"]:
-        raise InitiativeError(f"unknown household {key!r}; this run has {', '.join(res.household_keys)}")
+        raise InitiativeError(f"unknown household {key!r}; this run has {', '.join(keys)}")
     d = resolve_day(res, key, day)
-    base = res.path if res.path is not None else Path(".")
-    return base / f"view-{key}-day{d:03d}.html"
+    base = path if path is not None else Path(".")
+    return base / f"view-{store.check_key(key)}-day{d:03d}.html"
 
 
 def render(res: Any, out: str | os.PathLike | None = None, household: str | None = None,
            day: int | str | None = None) -> tuple[Path, str | None]:
     """Write the page (to ``out``, else RUN_DIR/view-KEY-dayDDD.html); return its path and the note, if any."""
-    res = as_results(res)
-    page, note = build_page(res, household, day)
-    out = Path(out) if out is not None else default_out(res, household, day)
+    res, path = _run(res)
+    page, note = build_page(res, household, day, path)
+    out = Path(out) if out is not None else default_out(res, household, day, path)
     if out.is_dir():
         raise InitiativeError(f"--out {out}: is a directory; give a file name such as {out / 'view.html'}")
     if not out.parent.is_dir():
