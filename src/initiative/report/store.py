@@ -44,7 +44,7 @@ import shutil
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps, temp_path
+from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps, temp_path, temp_pid
 from ..errors import InitiativeError
 
 SCHEMA_VERSION = 1  # of results.json (``schema_version``)
@@ -109,22 +109,35 @@ def _fsync_dir(d: Path) -> None:
             os.close(fd)
 
 
+def _fresh(out: Path, name: str) -> Path:
+    """This process's temporary name for ``name`` in ``out``, one no earlier (failed) call of it left there."""
+    for i in range(1000):
+        p = temp_path(out / f"{name}{i}")
+        if not (p.exists() or p.is_symlink()):
+            return p
+    raise InitiativeError(f"{out}: too many leftover {name} folders of this process")  # pragma: no cover
+
+
+def _own_leftovers(out: Path) -> list[Path]:
+    return [d for d in out.iterdir() if d.name.startswith(f".{LEDGER_DIR}") and temp_pid(d.name) == os.getpid()
+            and d.is_dir() and not d.is_symlink()]
+
+
 def write_results(results: Mapping, out_dir: str | os.PathLike) -> Path:
     """Write a run's ``results.json`` and its ledgers as one unit (see the module docstring); return results.json.
 
     The ledgers of households with in-memory ledgers (``_ledgers`` and ``_household``) are written; a run
-    folder's previous ledgers are replaced as a whole (none of another run's households is left).
+    folder's previous ledgers are replaced as a whole (none of another run's households is left). What a killed
+    writer left is removed only once the new results.json is in place (until then the old one may need it).
     """
     out = ensure_output_dir(out_dir)
-    remove_stale_temps(out)
     doc = strip_private(results)
     offline = isinstance(doc.get("config"), Mapping) and doc["config"].get("protocol") == "offline"
-    stage = temp_path(out / LEDGER_DIR)
-    aside = temp_path(out / f"{LEDGER_DIR}-old")
+    stage, aside = _fresh(out, f"{LEDGER_DIR}-new"), _fresh(out, f"{LEDGER_DIR}-old")
+    live = out / LEDGER_DIR
+    if live.is_symlink() or (live.exists() and not live.is_dir()):
+        raise InitiativeError(f"{live}: not a folder this project wrote; move it away and run again")
     owned: dict[str, str] = {}
-    for d in (stage, aside):  # this process's own, from an earlier call that failed half-way
-        if d.is_dir() and not d.is_symlink():
-            shutil.rmtree(d)
     stage.mkdir()
     try:
         for key, h in results.get("households", {}).items():
@@ -135,15 +148,10 @@ def write_results(results: Mapping, out_dir: str | os.PathLike) -> Path:
             _write_synced(stage / f"{check_key(key)}.jsonl.gz", data)
             owned[key] = hashlib.sha256(data).hexdigest()
         _fsync_dir(stage)
-        live = out / LEDGER_DIR
-        if live.is_dir() and not live.is_symlink():
+        if live.is_dir():
             os.rename(live, aside)  # kept until the new results.json is in place
-        elif live.is_symlink() or live.exists():
-            raise InitiativeError(f"{live}: not a folder this project wrote; move it away and run again")
         if owned:
             os.rename(stage, live)
-        else:
-            stage.rmdir()
         _fsync_dir(out)
         if not offline:
             doc[LEDGERS_KEY] = owned
@@ -151,9 +159,14 @@ def write_results(results: Mapping, out_dir: str | os.PathLike) -> Path:
     except BaseException:
         with contextlib.suppress(OSError):
             shutil.rmtree(stage)
+        with contextlib.suppress(OSError):
+            if aside.is_dir() and not (live.exists() or live.is_symlink()):
+                os.rename(aside, live)  # an error, not a kill: put the old ledgers back where they were
         raise
-    with contextlib.suppress(OSError):
-        shutil.rmtree(aside)
+    for d in _own_leftovers(out):  # the set-aside ledgers and what earlier failed calls of this process left
+        with contextlib.suppress(OSError):
+            shutil.rmtree(d)
+    remove_stale_temps(out)
     return path
 
 
@@ -225,10 +238,10 @@ def check_key(key: object, where: object = "results.json", field: str = "househo
     from ..data.errors import DataError
 
     ok = (isinstance(key, str) and 0 < len(key) <= 128 and not key.startswith(".") and key.isprintable()
-          and not any(c in key for c in "/\\:") and Path(key).name == key)
+          and not any(c in key for c in "/\\") and Path(key).name == key)
     if not ok:
-        raise DataError(where, field, f"household key {json.dumps(key)[:60]} is not a name (letters, digits, "
-                        "'_' or '-'; no path separator, no leading '.')")
+        raise DataError(where, field, f"household key {json.dumps(key)[:60]} is not a name (at most 128 "
+                        "printable characters, no path separator, no leading '.')")
     return key
 
 

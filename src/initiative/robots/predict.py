@@ -24,7 +24,9 @@ relocated within ``horizon`` ticks with confidence above ``threshold`` is moved 
 from __future__ import annotations
 
 import hashlib
+import math
 import os
+import zipfile
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -208,8 +210,12 @@ def check_training_ranges(cfg: Any, robot: str, at_least_one: Sequence[str], non
         for name in names:
             if getattr(cfg, name) < low:
                 raise UsageError(f"{robot} option {name}={getattr(cfg, name)!r}: must be >= {low}")
-    if not cfg.lr > 0:
-        raise UsageError(f"{robot} option lr={cfg.lr!r}: must be > 0")
+    if not (isinstance(cfg.lr, (int, float)) and math.isfinite(cfg.lr) and cfg.lr > 0):
+        raise UsageError(f"{robot} option lr={cfg.lr!r}: must be a finite number > 0")
+    save = getattr(cfg, "save", "")
+    refuse = writable_checkpoint_target(Path(save)) if save else None
+    if refuse:  # up front, not at the first retrain: a user's file at save= is never overwritten
+        raise UsageError(f"robot {robot!r}: save={save}: {refuse}; choose a new file name")
 
 
 @dataclass
@@ -229,6 +235,89 @@ class CheckpointFieldError(ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f"{field}: {message}")
         self.field, self.message = field, message
+
+
+def writable_checkpoint_target(path: Path) -> str | None:
+    """Why ``save=`` must not write ``path`` (None: a new file, or a checkpoint this project wrote)."""
+    if path.is_symlink():
+        return "is a symbolic link (its target is not this project's to replace)"
+    if not path.exists():
+        return None
+    if not path.is_file():
+        return "exists and is not a regular file (a folder, a device, a pipe ...)"
+    return None if is_project_checkpoint(path) else "exists and is not a checkpoint this project wrote"
+
+
+def is_project_checkpoint(path: Path) -> bool:
+    """A torch zip (CRC intact) whose state is a dict of CHECKPOINT_FORMAT naming a robot: what save= writes."""
+    import torch
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            if z.testzip() is not None:
+                return False
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # noqa: BLE001 - anything unreadable is not ours
+        return False
+    return isinstance(state, dict) and state.get("format") == CHECKPOINT_FORMAT and isinstance(state.get("robot"), str) \
+        and "model" in state
+
+
+def check_checkpoint_archive(path: Path, robot: str) -> None:
+    """The zip torch.save writes, every member's CRC checked (torch.load does not: a flipped bit loads)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, NotImplementedError) as e:
+        raise DataError(path, None, f"not a {robot} checkpoint (not an intact torch zip: {e})") from None
+    if bad is not None:
+        raise DataError(path, None, f"corrupt: member {bad} fails its CRC check (the file changed after it was "
+                        "written)")
+
+
+def check_checkpoint_values(path: Path, state: Mapping[str, Any], net: Any = None) -> None:
+    """Every float in the state finite; the net's tensors of the dtypes (and shapes) the robot's net has, or
+    floating point when it has none yet; a stored learning rate finite and >= 0 (0: none recorded)."""
+    import torch
+
+    expected = net.state_dict() if net is not None and hasattr(net, "state_dict") else None
+    stack: list[tuple[Any, str, int]] = [(state.get("model"), "model", 0)]
+    while stack:
+        v, field, depth = stack.pop()
+        if field == "model.training":  # the training log (its val_nll may be inf with no validation days)
+            continue
+        if depth > 32:
+            raise DataError(path, field, "nested too deeply")
+        if isinstance(v, torch.Tensor):
+            if v.is_floating_point() and v.numel() and not bool(torch.isfinite(v).all()):
+                raise DataError(path, field, "holds NaN or infinite values (a diverged or damaged model)")
+        elif isinstance(v, float):
+            if not math.isfinite(v):
+                raise DataError(path, field, f"must be finite, got {v}")
+        elif isinstance(v, Mapping):
+            stack.extend((x, f"{field}.{k}", depth + 1) for k, x in v.items())
+        elif isinstance(v, (list, tuple)):
+            stack.extend((x, f"{field}[{i}]", depth + 1) for i, x in enumerate(v))
+    model = state.get("model")
+    weights = model.get("net") if isinstance(model, Mapping) else None
+    if isinstance(weights, Mapping):
+        for k, t in weights.items():
+            if not isinstance(t, torch.Tensor):
+                raise DataError(path, f"model.net.{k}", f"must be a tensor, got {type(t).__name__}")
+            want = expected.get(k) if expected is not None else None
+            if want is not None and (t.dtype != want.dtype or t.shape != want.shape):
+                raise DataError(path, f"model.net.{k}", f"is {str(t.dtype).replace('torch.', '')} "
+                                f"{list(t.shape)}; this robot's net has {str(want.dtype).replace('torch.', '')} "
+                                f"{list(want.shape)}")
+            if want is None and not t.is_floating_point() and not k.endswith("num_batches_tracked"):
+                raise DataError(path, f"model.net.{k}", f"must be floating point weights, got "
+                                f"{str(t.dtype).replace('torch.', '')}")
+    lr = model.get("lr") if isinstance(model, Mapping) else None
+    if lr is not None and (isinstance(lr, bool) or not isinstance(lr, (int, float)) or not math.isfinite(lr) or lr < 0):
+        raise DataError(path, "model.lr", f"must be a finite learning rate >= 0, got {lr!r}")
+    for k, v in (state.get("architecture") or {}).items():
+        if isinstance(v, float) and not math.isfinite(v):
+            raise DataError(path, f"architecture.{k}", f"must be finite, got {v}")
 
 
 def traces_fingerprint(traces: Sequence["DayTrace"]) -> str:
@@ -288,10 +377,17 @@ class PredictiveRobot(BaseRobot):
         raise NotImplementedError
 
     def save_checkpoint(self, path: str | Path) -> None:
-        """Write the trained model atomically (temporary file + rename): a killed run never leaves half a file."""
+        """Write the trained model atomically (temporary file + rename): a killed run never leaves half a file.
+
+        Only a new file, or a checkpoint this project wrote (its zip holds a state of CHECKPOINT_FORMAT), is
+        written: a user's other file, a link, a device or a folder at ``path`` is refused with one line.
+        """
         import torch
 
         path = Path(path)
+        refuse = writable_checkpoint_target(path)
+        if refuse:
+            raise UsageError(f"robot {self.name!r}: save={path}: {refuse}; choose a new file name")
         cfg = self.act_cfg
         state = {"format": CHECKPOINT_FORMAT, "robot": self.name, "household": self.household.key,
                  "nodes": [int(n) for n in self.household.nodes], "objects": [int(o) for o in self.objects],
@@ -314,6 +410,7 @@ class PredictiveRobot(BaseRobot):
             raise UsageError(f"robot {self.name!r}: checkpoint={path}: is a directory, not a checkpoint file")
         if not path.is_file():
             raise UsageError(f"robot {self.name!r}: checkpoint={path}: no such file")
+        check_checkpoint_archive(path, self.name)
         try:
             state = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as e:  # noqa: BLE001 - any unpickling failure means "not a checkpoint"
@@ -341,6 +438,7 @@ class PredictiveRobot(BaseRobot):
             if saved != getattr(self.act_cfg, k):
                 raise UsageError(f"robot {self.name!r}: checkpoint={path} has {k}={saved!r}, this robot "
                                  f"{k}={getattr(self.act_cfg, k)!r} (pass --robot-opt {k}={saved})")
+        check_checkpoint_values(path, state, getattr(self, "net", None))
         try:
             self.load_checkpoint_state(state["model"])
         except CheckpointFieldError as e:
