@@ -27,8 +27,12 @@ PAPER = LoopConfig(warmup_days=0, protocol="paper")
 
 
 def paper_household(tmp_path, line_days, net_days=None):
-    """A toy household whose script_lines.json holds ``line_days``: [[(minutes, obj, dst), ...], ...]."""
-    h = toy_household(LOCS, OBJS, net_days or [[] for _ in line_days])
+    """A toy household whose script_lines.json holds ``line_days``: [[(minutes, obj, dst), ...], ...].
+
+    Without ``net_days`` the day records are the lines' net change per tick (graph objects only), so that the
+    plan passes load_script_lines' cross-check against the day records.
+    """
+    h = toy_household(LOCS, OBJS, net_days or [net_of(lines) for lines in line_days])
     ids = lambda x: x if isinstance(x, int) else node_id(h, x)  # noqa: E731
     days = {}
     for day, lines in zip(h.days, line_days):
@@ -36,6 +40,24 @@ def paper_household(tmp_path, line_days, net_days=None):
     doc = {"format": FORMAT, "format_version": 1, "household": h.name, "source": {}, "fields": FIELDS, "days": days}
     (tmp_path / "script_lines.json").write_text(json.dumps(doc))
     return dataclasses.replace(h, path=str(tmp_path))
+
+
+def net_of(lines, dt=10, day_start=360):
+    """The day record a line list implies: each object's position at every tick it changed (lines at t run at
+    the first tick >= t; a line at the day's first tick shows at the next one)."""
+    state = {o: loc for o, loc in OBJS.items()}
+    at_tick: dict[int, dict] = {}
+    for t, obj, dst in lines:
+        if isinstance(obj, str):
+            tick = max(day_start + dt, day_start + -(-(t - day_start) // dt) * dt)
+            at_tick.setdefault(tick, {})[obj] = dst
+    net = []
+    for tick in sorted(at_tick):
+        for obj, dst in at_tick[tick].items():
+            if state[obj] != dst:
+                net.append((tick, obj, dst))
+                state[obj] = dst
+    return net
 
 
 # one day exercising every scripted outcome; t in minutes (a line at t runs at the first tick >= t)
@@ -169,7 +191,7 @@ def test_missing_or_bad_script_lines_are_clear_errors(tmp_path):
     doc = json.loads((tmp_path / "script_lines.json").read_text())
     doc["days"]["train/000"][0][3] = 4242
     (tmp_path / "script_lines.json").write_text(json.dumps(doc))
-    with pytest.raises(DataError, match=r"days\.train/000\[0\].*not another node"):
+    with pytest.raises(DataError, match=r"days\.train/000\[0\]\.to.*not a node"):
         load_script_lines(h)
 
 
