@@ -46,7 +46,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--households", dest="households_count", metavar="N", help=argparse.SUPPRESS)  # old --count
     g.add_argument("--days", type=int, default=75, metavar="N", help="days per household (default 75, as HOMER+)")
     g.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the run (default 0)")
-    g.add_argument("--out", required=True, metavar="DIR", help="output data root")
+    g.add_argument("--out", required=True, metavar="DIR", help="output data root (new, empty, or written by an "
+                   "earlier `data generate`)")
+    g.add_argument("--add", action="store_true", help="add the generated households to a root that holds other "
+                   "households (HOMER+) or other files; a default run there then averages all of them")
     add_jobs_option(g)
     g.add_argument("--scenario", action="append", metavar="NAME[:KEY=VALUE,...]",
                    help="a change in the routine, repeatable: shift:day=K,minutes=M[,activities=a|b], "
@@ -121,7 +124,7 @@ def _generate(args: argparse.Namespace) -> int:
     jobs = resolve_jobs(args.jobs)
     t0 = time.perf_counter()
     keys = generate(args.out, households=count, days=args.days, seed=args.seed, jobs=jobs,
-                    scenarios=args.scenario or (), library=args.library,
+                    scenarios=args.scenario or (), library=args.library, add=args.add,
                     progress=lambda xs: tqdm(xs, total=count, desc="generate", unit="household",
                                              leave=False, disable=True if args.quiet else None))
     wall = time.perf_counter() - t0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 import re
 from typing import Any, Mapping, Sequence
@@ -100,7 +101,10 @@ def household_dirs(root: Path) -> dict[str, Path]:
     found: dict[str, Path] = {}
     if root.is_dir():
         for p in sorted(root.iterdir()):
-            if p.is_dir() and p.name.lower().startswith("household") and (p / "meta.json").exists():
+            meta = p / "meta.json"
+            if p.is_dir() and p.name.lower().startswith("household") and meta.is_symlink() and not meta.exists():
+                raise DataError(meta, None, f"a symbolic link to {os.readlink(meta)}, which does not exist")
+            if p.is_dir() and p.name.lower().startswith("household") and meta.exists():
                 key = p.name[len("household"):]
                 if not key:  # it could be selected by no --households value
                     raise DataError(p, None, "a household folder needs its key in its name, e.g. householdA")

@@ -7,8 +7,10 @@ It never deletes what it did not write. The target is checked before any downloa
 missing, empty, or an earlier download of ours, recognised by the marker file ``.initiative-fetch``
 (or the ``SOURCE.txt`` that versions before the marker wrote) and holding nothing a download does
 not write; anything else is an error naming it. The new download is built in a temporary folder
-beside the target (``.NAME.fetch-*``) and renamed into place; only then is the earlier download,
-moved aside into that temporary folder, removed with it.
+beside the target (``.NAME.fetch-PID-*``), verified completely (household keys, every day file, the script
+lines) and only then renamed into place; only then is the earlier download, moved aside into that temporary
+folder, removed with it. The command holds the root's lock and first cleans a killed fetch's leftovers
+(``data.root``). Download and extraction are capped (:data:`MAX_DOWNLOAD_BYTES`, :data:`MAX_EXTRACTED_BYTES`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import tarfile
 import tempfile
 import urllib.error
@@ -30,6 +33,7 @@ from .errors import DataError
 from .importer import SOURCE_COMMIT, SOURCE_URL, import_tree
 from .model import Household
 from .paths import default_data_dir
+from .root import clean_leftovers, fetch_prefix, lock_data_root, verify_root
 
 DEFAULT_URL = f"{SOURCE_URL}/archive/{SOURCE_COMMIT}.zip"
 ENV_URL = "INITIATIVE_DATA_URL"
@@ -37,6 +41,11 @@ ENV_URL = "INITIATIVE_DATA_URL"
 MARKER = ".initiative-fetch"  # written into every download: the proof that a folder is ours to replace
 LEGACY_MARKER = "SOURCE.txt"  # what downloads wrote before the marker existed ("url: ...\nsha256: ...\n")
 _OURS = {MARKER, LEGACY_MARKER, "LICENSE"}  # plus household*/ folders: everything a download writes
+
+# Caps, checked before and while writing: the published archive is ~1.3 GB and its wanted members ~2 GB
+# extracted; ten times either is not this data set, and a crafted archive must not fill the disk first.
+MAX_DOWNLOAD_BYTES = 16 * 1024**3
+MAX_EXTRACTED_BYTES = 24 * 1024**3
 
 # Only these members are needed; the archive also holds large raw routines we never read.
 _WANTED = ("processed_seqLM_coarse/", "converted_scripts_train/", "converted_scripts_test/", "LICENSE")
@@ -66,36 +75,107 @@ def download(url: str, dest: Path, timeout: float = 60.0) -> str:
             f"cannot reach the server ({reason}). No network? Download the archive on a machine that has one, "
             "then run `initiative data import ARCHIVE_OR_DIR OUT` here, or point --data / INITIATIVE_DATA at a copy.",
         ) from None
-    total = int(resp.headers.get("Content-Length") or 0) or None
+    try:
+        total = int(resp.headers.get("Content-Length") or 0) or None
+    except ValueError:
+        total = None
+    if total is not None and total > MAX_DOWNLOAD_BYTES:
+        resp.close()
+        raise DataError(url, None, f"the server announces {total} bytes, more than the {MAX_DOWNLOAD_BYTES} an "
+                        "archive of this data set may have; nothing was written")
+    got = 0
     with resp, open(dest, "wb") as f, tqdm(total=total, unit="B", unit_scale=True, desc="download", leave=False, disable=None) as bar:
         while True:
             chunk = resp.read(1 << 20)
             if not chunk:
                 break
+            got += len(chunk)
+            if got > MAX_DOWNLOAD_BYTES:
+                raise DataError(url, None, f"the download passed {MAX_DOWNLOAD_BYTES} bytes, more than an archive "
+                                "of this data set may have; stopped, and nothing was kept")
             f.write(chunk)
             h.update(chunk)
             bar.update(len(chunk))
     return h.hexdigest()
 
 
+def _inside(dest: Path, name: str) -> bool:
+    """Whether member ``name`` lands inside ``dest`` (a path test, not a string prefix: ``/x/src2`` is not in
+    ``/x/src``)."""
+    target = (dest / name).resolve()
+    return target == dest or dest in target.parents
+
+
+def _copy_capped(src, dst_path: Path, budget: list[int], archive: Path, name: str) -> None:
+    """Copy one member, counting its bytes against the extraction budget as they are written."""
+    dst_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(dst_path, "wb") as out:
+        while True:
+            chunk = src.read(1 << 20)
+            if not chunk:
+                break
+            budget[0] -= len(chunk)
+            if budget[0] < 0:
+                raise DataError(archive, name, f"extracts to more than {MAX_EXTRACTED_BYTES} bytes, more than this "
+                                "data set has; stopped, and nothing was kept")
+            out.write(chunk)
+
+
 def extract(archive: Path, dest: Path) -> None:
-    """Extract the members the importer needs from a .zip or .tar(.gz) archive."""
+    """Extract the members the importer needs from a .zip or .tar(.gz) archive.
+
+    Every member is checked before anything is written: it must land inside ``dest``, be a regular file (tar),
+    and the declared sizes must fit :data:`MAX_EXTRACTED_BYTES`; the bytes written are counted too, so an archive
+    whose headers lie stops at the cap, not at a full disk.
+    """
+    dest.mkdir(parents=True, exist_ok=True)
     dest = dest.resolve()
+    budget = [MAX_EXTRACTED_BYTES]
     if zipfile.is_zipfile(archive):
-        with zipfile.ZipFile(archive) as z:
-            for m in z.namelist():
-                if _wanted(m):
-                    target = (dest / m).resolve()
-                    if not str(target).startswith(str(dest)):
-                        raise DataError(archive, m, "unsafe path in archive")
-                    z.extract(m, dest)
+        try:
+            with zipfile.ZipFile(archive) as z:
+                infos = [i for i in z.infolist() if _wanted(i.filename)]
+                for i in infos:
+                    if not _inside(dest, i.filename) or Path(i.filename).is_absolute():
+                        raise DataError(archive, i.filename, "unsafe path in archive (it would land outside the "
+                                        "extraction folder); nothing was extracted")
+                declared = sum(i.file_size for i in infos)
+                if declared > MAX_EXTRACTED_BYTES:
+                    raise DataError(archive, None, f"its members declare {declared} bytes, more than the "
+                                    f"{MAX_EXTRACTED_BYTES} this data set may extract to; nothing was extracted")
+                for i in infos:
+                    with z.open(i) as src:
+                        _copy_capped(src, dest / i.filename, budget, archive, i.filename)
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError) as exc:
+            raise DataError(archive, None, f"damaged zip archive ({exc})") from None
         return
     try:
-        with tarfile.open(archive) as t:
-            members = [m for m in t.getmembers() if m.isfile() and _wanted(m.name)]
-            t.extractall(dest, members=members, filter="data")
+        t = tarfile.open(archive)
     except tarfile.TarError as exc:
         raise DataError(archive, None, f"not a zip or tar archive ({exc})") from None
+    try:
+        with t:
+            members = [m for m in t.getmembers() if _wanted(m.name)]
+            for m in members:
+                if not _inside(dest, m.name) or Path(m.name).is_absolute():
+                    raise DataError(archive, m.name, "unsafe path in archive (it would land outside the extraction "
+                                    "folder); nothing was extracted")
+                if m.issym() or m.islnk() or m.isdev():
+                    raise DataError(archive, m.name, "a link or device in the archive, where the data set has "
+                                    "regular files; nothing was extracted")
+            members = [m for m in members if m.isfile()]
+            declared = sum(m.size for m in members)
+            if declared > MAX_EXTRACTED_BYTES:
+                raise DataError(archive, None, f"its members declare {declared} bytes, more than the "
+                                f"{MAX_EXTRACTED_BYTES} this data set may extract to; nothing was extracted")
+            for m in members:
+                src = t.extractfile(m)
+                if src is None:
+                    continue
+                with src:
+                    _copy_capped(src, dest / m.name, budget, archive, m.name)
+    except tarfile.TarError as exc:
+        raise DataError(archive, None, f"damaged tar archive ({exc})") from None
 
 
 def _swap_in(staged: Path, out: Path, tmpd: Path) -> None:
@@ -167,32 +247,36 @@ def fetch(url: str | None = None, out: Path | None = None, sha256: str | None = 
     url = url or os.environ.get(ENV_URL) or DEFAULT_URL
     _check_url(url, option)
     out = Path(out) if out else default_data_dir()
-    check_target(out)  # before any download: a target we may not replace costs nothing
-    kept = out.parent / f"{out.name}_archive"
-    if keep_archive and (kept.exists() or kept.is_symlink()):
-        raise DataError(kept, None, "exists; nothing was changed (the archive is kept only where nothing is)")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise DataError(out, None, f"cannot create its parent folder ({exc.strerror or exc})") from None
-    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.fetch-") as tmp:
-        tmpd = Path(tmp)
-        archive = tmpd / "archive"
-        digest = download(url, archive)
-        if sha256 and digest != sha256.lower():
-            raise DataError(url, "sha256", f"archive checksum {digest} does not match the expected {sha256}")
-        extract(archive, tmpd / "src")
-        staged = tmpd / "homer_plus"
-        households = import_tree(tmpd / "src", staged, progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False, disable=None))
-        for hh in households:  # verification: the loader re-reads and replays every written day
-            if not hh.days:
-                raise DataError(staged, hh.name, "imported no days")
-        (staged / LEGACY_MARKER).write_text(f"url: {url}\nsha256: {digest}\n")
-        (staged / MARKER).write_text(json.dumps({"written_by": "initiative data fetch", "url": url,
-                                                 "sha256": digest}, indent=1) + "\n")
-        if keep_archive:
-            shutil.copy(archive, kept)
-        _swap_in(staged, out, tmpd)
+    with lock_data_root(out, "data fetch --out"):
+        for line in clean_leftovers(out):  # a fetch or import killed earlier: its own leftovers only
+            print(f"initiative: {line} (left by a killed `initiative data` command)", file=sys.stderr)
+        check_target(out)  # before any download: a target we may not replace costs nothing
+        kept = out.parent / f"{out.name}_archive"
+        if keep_archive and (kept.exists() or kept.is_symlink()):
+            raise DataError(kept, None, "exists; nothing was changed (the archive is kept only where nothing is)")
+        with tempfile.TemporaryDirectory(dir=out.parent, prefix=fetch_prefix(out)) as tmp:
+            tmpd = Path(tmp)
+            archive = tmpd / "archive"
+            digest = download(url, archive)
+            if sha256 and digest != sha256.lower():
+                raise DataError(url, "sha256", f"archive checksum {digest} does not match the expected {sha256}")
+            extract(archive, tmpd / "src")
+            staged = tmpd / "homer_plus"
+            import_tree(tmpd / "src", staged, progress=lambda xs: tqdm(xs, desc="import", unit="day", leave=False,
+                                                                       disable=None))
+            # verification before the swap: keys, every day file and the script lines re-read as a run reads them;
+            # a bad download stops here and the earlier cache stays as it was
+            verify_root(staged, require_all_days=False)
+            (staged / LEGACY_MARKER).write_text(f"url: {url}\nsha256: {digest}\n")
+            (staged / MARKER).write_text(json.dumps({"written_by": "initiative data fetch", "url": url,
+                                                     "sha256": digest}, indent=1) + "\n")
+            if keep_archive:
+                shutil.copy(archive, kept)
+            _swap_in(staged, out, tmpd)
     from .paths import load_households, parse_households
 
     return load_households(parse_households(None, out), out)

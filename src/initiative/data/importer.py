@@ -347,12 +347,19 @@ def _write_script_lines(src: Path, out: Path, name: str, files: list[tuple[str, 
 def import_tree(src: Path, out: Path, progress: Callable[[Iterable], Iterable] | None = None) -> list[Household]:
     """Import every ``HouseholdX`` found under ``src`` into ``out/householdX``.
 
-    All households are converted into a temporary folder inside ``out`` first and renamed into place
-    only when every one of them loaded cleanly: a bad input leaves ``out`` as it was.
+    All households are converted into a temporary folder inside ``out`` first, verified there (keys non-empty
+    and distinct ignoring case, also from the root's other households; every day file and the script lines
+    re-read as a run reads them) and renamed into place only when every one of them passed: a bad input leaves
+    ``out`` as it was. The command holds the root's lock (``data.root``) and first cleans what a killed import
+    left there (an earlier household moved aside is put back).
     """
     import dataclasses
     import os
     import shutil
+    import sys
+
+    from .compact import household_dirs
+    from .root import check_keys, clean_leftovers, lock_data_root, verify_root
 
     sources = find_household_sources(Path(src))
     if not sources:
@@ -362,26 +369,42 @@ def import_tree(src: Path, out: Path, progress: Callable[[Iterable], Iterable] |
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # a file there, or a place nobody can write
         raise UsageError(f"output directory {out}: cannot create it ({exc.strerror or exc})") from None
-    for key in sources:  # before any work: never write over a folder that is not compact data of ours
-        _check_replaceable(out / f"household{key}")
-    stage = out / f".import.tmp{os.getpid()}"
-    shutil.rmtree(stage, ignore_errors=True)
-    try:
-        staged = [import_household(hdir, stage / f"household{key}", progress=progress) for key, hdir in sources.items()]
-        lic = next((p for p in [Path(src) / "LICENSE", *Path(src).glob("*/LICENSE")] if p.exists()), None)
-        if lic is not None:
-            (stage / "LICENSE").write_bytes(lic.read_bytes())
-        result = []
-        for h in staged:  # every household converted and loaded: now swap them in
-            final = out / Path(h.path).name
-            old = out / f".{final.name}.old{os.getpid()}"
-            if final.exists():
-                os.replace(final, old)
-            os.replace(h.path, final)
-            shutil.rmtree(old, ignore_errors=True)
-            result.append(dataclasses.replace(h, path=str(final)))
-        if (stage / "LICENSE").exists():
-            os.replace(stage / "LICENSE", out / "LICENSE")
-    finally:
+    with lock_data_root(out, "data import"):
+        for line in clean_leftovers(out):
+            print(f"initiative: {line} in {out} (left by a killed `initiative data` command)", file=sys.stderr)
+        existing = [k for k in _existing_keys(out) if k not in sources]
+        check_keys(out, list(sources), existing, where=Path(src))  # before any work: "Household", "A" and "a"
+        for key in sources:  # before any work: never write over a folder that is not compact data of ours
+            _check_replaceable(out / f"household{key}")
+        stage = out / f".import.tmp{os.getpid()}"
         shutil.rmtree(stage, ignore_errors=True)
+        try:
+            staged = [import_household(hdir, stage / f"household{key}", progress=progress)
+                      for key, hdir in sources.items()]
+            verify_root(stage, require_all_days=False)
+            lic = next((p for p in [Path(src) / "LICENSE", *Path(src).glob("*/LICENSE")] if p.exists()), None)
+            if lic is not None:
+                (stage / "LICENSE").write_bytes(lic.read_bytes())
+            result = []
+            for h in staged:  # every household converted and verified: now swap them in
+                final = out / Path(h.path).name
+                old = out / f".{final.name}.old{os.getpid()}"
+                if final.exists():
+                    os.replace(final, old)
+                os.replace(h.path, final)
+                shutil.rmtree(old, ignore_errors=True)
+                result.append(dataclasses.replace(h, path=str(final)))
+            if (stage / "LICENSE").exists():
+                os.replace(stage / "LICENSE", out / "LICENSE")
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+        household_dirs(out)  # the root as a run will see it (a twin appearing meanwhile is named now)
     return result
+
+
+def _existing_keys(out: Path) -> list[str]:
+    """Keys of the households already in ``out`` (by folder name, whatever their content)."""
+    if not out.is_dir():
+        return []
+    return [p.name[len("household"):] for p in out.iterdir()
+            if p.is_dir() and p.name.lower().startswith("household") and (p / "meta.json").exists()]

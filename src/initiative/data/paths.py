@@ -86,7 +86,10 @@ def _as_root(path: Path) -> Path | None:
     for cand in (path, path / "homer_plus"):
         if household_dirs(cand):
             return cand
-    if (path / "meta.json").exists():
+    meta = path / "meta.json"
+    if meta.is_symlink() and not meta.exists():  # not "no households here": the household is there, its file is not
+        raise DataError(meta, None, f"a symbolic link to {os.readlink(meta)}, which does not exist")
+    if meta.exists():
         return path.parent
     return None
 

@@ -137,11 +137,13 @@ def _meta_day_names(household: Household) -> set[str] | None:
         return None  # load_household read it a moment ago; a file changed since is not this check's business
 
 
-def load_script_lines(household: Household) -> dict[str, tuple[ScriptLine, ...]]:
+def load_script_lines(household: Household, require_all_days: bool = True) -> dict[str, tuple[ScriptLine, ...]]:
     """Every day's script lines, checked against the household (its days, its nodes and its day records).
 
     A missing or corrupt file is a clear error naming the file, the day and the field, before any robot runs:
     the paper protocol cannot run without the person's fine plan, and a wrong plan would score a wrong day.
+    ``require_all_days=False`` (an import whose published scripts cover only some days) checks the days the
+    file has and returns only those.
     """
     path = script_lines_path(household)
     if not path.exists():
@@ -171,15 +173,16 @@ def load_script_lines(household: Household) -> dict[str, tuple[ScriptLine, ...]]
         if name not in known:
             raise DataError(path, f"days.{name}", "not a day of the household (meta.json lists no such day)")
     for name in sorted(known):
-        if name not in days:
+        if name not in days and require_all_days:
             raise DataError(path, f"days.{name}", "missing: every day of the household needs its script lines")
     classes: dict[int, tuple[str, str]] = {}  # an object that is not a node: its class, and where it was named
     out: dict[str, tuple[ScriptLine, ...]] = {}
-    for name in sorted(known):
+    for name in sorted(known & set(days)):
         out[name] = _check_day(path, household, name, days[name], classes)
     for day in household.days:
-        _cross_check(path, household, day, out[day.name])
-    return {day.name: out[day.name] for day in household.days}
+        if day.name in out:
+            _cross_check(path, household, day, out[day.name])
+    return {day.name: out[day.name] for day in household.days if day.name in out}
 
 
 def _check_day(path: Path, household: Household, name: str, rows: Any,

@@ -183,6 +183,11 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     root = resolve_data_root(spec.data, allow_embedded=True).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
+    if spec.loop.protocol == "paper":  # every household's plan checked before any robot runs, not after A's run
+        from ..data.script_lines import load_script_lines
+
+        for h in households:
+            load_script_lines(h)
     for h in households:
         for note in h.notes:
             print(f"initiative: note: accepted {note}", file=sys.stderr)

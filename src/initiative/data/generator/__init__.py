@@ -20,6 +20,7 @@ from ...atomic import ensure_output_dir
 from ...errors import UsageError
 from ..compact import load_household
 from ..errors import DataError
+from ..root import clean_leftovers, lock_data_root
 from .household import Generated, generate_household, household_key, household_seed
 from .library import Library, default_library_path, load_library
 from .scenarios import SCENARIOS, Scenario, parse_scenario
@@ -113,10 +114,13 @@ def _work(args: tuple) -> tuple[str, int]:
 
 def generate(out: str | os.PathLike, households: int, days: int = 75, seed: int = 0, jobs: int = 1,
              scenarios: Sequence[str | Scenario] = (), library: str | os.PathLike | None = None,
-             progress: Callable[[Iterable], Iterable] | None = None) -> list[str]:
+             progress: Callable[[Iterable], Iterable] | None = None, add: bool = False) -> list[str]:
     """Generate ``households`` households of ``days`` days into ``out``; return their keys.
 
     Memory stays bounded: each worker holds one household at a time and writes it before the next.
+    ``out`` must be new, empty or a root this generator wrote (its ``generated.json``): adding generated
+    households to HOMER+ or to any other folder changes what a default run averages, so it needs ``add=True``
+    (``--add``). The root's lock is held throughout (``data.root``): two generators into one root stop the second.
     """
     if households < 1:
         raise UsageError(f"--households must be >= 1, got {households}")
@@ -131,8 +135,42 @@ def generate(out: str | os.PathLike, households: int, days: int = 75, seed: int 
         if s.get("day") is not None and s.get("day") >= days:
             raise UsageError(f"--scenario {s}: day {s.get('day')} is past the last day ({days - 1})")
     root = ensure_output_dir(out, "--out")  # a file or an unwritable place there: one usage line, not a traceback
-    for i in range(households):  # before any work: a folder we may not replace stops the run at once
-        check_replaceable(root / f"household{household_key(i, households)}")
+    with lock_data_root(root, "data generate --out"):
+        clean_leftovers(root)
+        for i in range(households):  # before any work: a folder we may not replace stops the run at once
+            check_replaceable(root / f"household{household_key(i, households)}")
+        if not add:
+            check_generated_root(root)
+        return _generate_locked(root, lib, households, days, seed, jobs, parsed, progress)
+
+
+def check_generated_root(root: Path) -> None:
+    """A root may receive generated households without ``--add`` only when empty or written by this generator."""
+    entries = sorted(p.name for p in root.iterdir())
+    if not entries:
+        return
+    foreign = []
+    for p in sorted(root.iterdir()):
+        if p.is_dir() and p.name.lower().startswith("household") and (p / "meta.json").exists():
+            try:
+                ours = "generator" in json.loads((p / "meta.json").read_text())
+            except (OSError, ValueError, TypeError):
+                ours = False
+            if not ours:
+                foreign.append(p.name)
+    if foreign:
+        raise UsageError(f"--out {root}: holds households that `initiative data generate` did not write "
+                         f"({', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}, e.g. HOMER+); generated "
+                         "households there would join every default run's average. Choose another --out, or pass "
+                         "--add to add them anyway")
+    if GENERATED_INDEX not in entries:
+        raise UsageError(f"--out {root}: is not empty and was not written by `initiative data generate` (no "
+                         f"{GENERATED_INDEX}; first entry: {entries[0]}). Choose a new or empty --out, or pass --add "
+                         "to add generated households to it")
+
+
+def _generate_locked(root: Path, lib, households: int, days: int, seed: int, jobs: int, parsed: list,
+                     progress: Callable[[Iterable], Iterable] | None) -> list[str]:
     tasks = [(str(root), lib.path, seed, i, days, tuple(parsed), households) for i in range(households)]
     keys: list[str] = []
     if jobs == 1:

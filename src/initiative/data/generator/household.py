@@ -164,22 +164,6 @@ REUSE_PRIOR = 1.0  # where the search starts and the volume is measured: the med
 SHARE_SLOPE = 0.045  # first-move share per unit of the reuse habit: a first guess that measurements then refine
 
 
-def set_reuse_habit(person: Person, kappa: float) -> None:
-    """One scalar for how much of a person's day is the same few objects again: -2 .. 2.
-
-    From -1 to 1 it is how many washed dishes the person puts away rather than leaves on the rack by the sink
-    (all of them at -1, half at 0, none at 1); below -1 they also take the copy they already used again (the
-    washed mug) instead of the next one off the shelf; above 1 their stray moves (the book left on the stairs)
-    are more and more of things the routine did not touch that day. Each changes how often an object moves
-    again in a day, and so the share of moves that are an object's first of the day.
-    """
-    kappa = max(REUSE_RANGE[0], min(REUSE_RANGE[1], kappa))
-    person.reuse = kappa
-    person.put_away = max(0.0, min(1.0, 0.5 - 0.5 * kappa))
-    person.rotate = max(0.0, min(1.0, 2.0 + kappa))
-    person.stray_fresh = max(0.0, min(1.0, kappa - 1.0))
-
-
 def share_slope(trials: Sequence[tuple[float, float]], fallback: float = SHARE_SLOPE) -> float:
     """The share's change per unit of reuse habit between the last two trials on one random stream."""
     if len(trials) >= 2:
@@ -196,17 +180,22 @@ def next_reuse_habit(kappa: float, share: float, target: float, slope: float) ->
 
 
 def set_reuse_habit(person: Person, kappa: float) -> None:
-    """One scalar for how much of a person's day is the same few objects again: -1 .. 2.
+    """One scalar for how much of a person's day is the same few objects again: -2 .. 2 (REUSE_RANGE).
 
     Below 0 the person takes the copy they already used again (the washed mug) instead of the next one off the
-    shelf; from 0 to 1 their stray moves (the book left on the stairs) are more and more of things the routine
-    did not touch that day; above 1 they also leave washed dishes on the rack by the sink instead of putting
-    them away. Each changes how often an object moves again in a day, and so the share of moves that are an
-    object's first of the day.
+    shelf (always from -1 down); from 0 to 1 their stray moves (the book left on the stairs) are more and more of
+    things the routine did not touch that day; above 1 they also leave washed dishes on the rack by the sink
+    instead of putting them away. Each changes how often an object moves again in a day, and so the share of
+    moves that are an object's first of the day.
+
+    This is the rule the generator has run since the calibration (an earlier rule, put-away first, was left
+    defined above it and never ran); keeping it keeps every generated household, and the embedded fingerprint,
+    as they were. ``rotate`` is clipped at 0 below -1, where it was negative: it is only compared with a
+    uniform draw in [0, 1), so the draws and the output are the same.
     """
     kappa = max(REUSE_RANGE[0], min(REUSE_RANGE[1], kappa))
     person.reuse = kappa
-    person.rotate = min(1.0, 1.0 + kappa)
+    person.rotate = max(0.0, min(1.0, 1.0 + kappa))
     person.stray_fresh = max(0.0, min(1.0, kappa))
     person.put_away = min(1.0, 2.0 - kappa)
 
