@@ -9,7 +9,7 @@ import pytest
 
 from initiative.data.errors import DataError
 from initiative.data.script_lines import FIELDS, FORMAT, load_script_lines
-from initiative.data.toy import minutes, node_id, toy_household
+from initiative.data.toy import node_id, toy_household
 from initiative.errors import UsageError
 from initiative.metrics import figures, summarize
 from initiative.robots.base import RobotContext

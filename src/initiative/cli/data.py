@@ -6,7 +6,6 @@ import argparse
 import os
 from pathlib import Path
 
-from ..data.compact import household_dirs, load_household
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..errors import UsageError
 from .common import add_data_option, add_jobs_option, deprecated, resolve_jobs

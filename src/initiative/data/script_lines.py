@@ -96,8 +96,8 @@ def script_lines_path(household: Household) -> Path:
 
 
 MAX_FILE_BYTES = _compact.MAX_FILE_BYTES  # the day files' cap (HOMER+'s largest script_lines.json is ~0.5 MB)
-# A HOMER+ day has at most a few hundred TELEPORT lines and a generated one a few thousand; a day with more than
-# this is not a person's day, and its replay would cost time and memory before any robot runs.
+# A HOMER+ day has at most 119 TELEPORT lines (A; B 103, C 91) and a generated one about as many; a day with
+# this many is not a person's day, and its replay would cost time and memory before any robot runs.
 MAX_LINES_PER_DAY = 100_000
 
 
