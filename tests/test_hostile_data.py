@@ -495,3 +495,42 @@ def test_generate_refuses_a_folder_it_did_not_create_without_add(tmp_path, capsy
     fresh = tmp_path / "fresh"
     assert main(["data", "generate", "--count", "1", "--days", "2", "--out", str(fresh), "--quiet"]) == 0
     assert main(["data", "generate", "--count", "1", "--days", "2", "--out", str(fresh), "--quiet"]) == 0  # its own
+
+
+def test_a_corrupt_plan_stops_a_sweep_before_any_cell_runs(tmp_path, capsys):
+    import yaml
+
+    root = tmp_path / "g"
+    generate(root, households=2, days=6, seed=5)
+    doc = json.loads((root / "householdg0001" / "script_lines.json").read_text())
+    doc["days"]["train/999"] = []
+    (root / "householdg0001" / "script_lines.json").write_text(json.dumps(doc))
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump({"name": "s", "robots": ["oracle"], "users": ["scripted"],
+                                                     "households": ["all"], "days": 6}))
+    out = tmp_path / "out"
+    assert main(["sweep", str(tmp_path / "s.yaml"), "--data", str(root), "--out", str(out), "--quiet"]) == 1
+    assert "householdg0001/script_lines.json: days.train/999: not a day" in one_error_line(capsys)
+    assert not list(out.glob("cells/*.json"))
+
+
+def test_three_generators_at_once_never_mix_seeds(tmp_path):
+    """Three `data generate --count 3 --seed S --out G` started together: each either writes the whole root or
+    stops with the lock's one line; the households and generated.json always name one seed."""
+    root = tmp_path / "G"
+    env = {**os.environ, "PYTHONPATH": SRC}
+    procs = [subprocess.Popen([sys.executable, "-m", "initiative", "data", "generate", "--count", "3", "--days", "30",
+                               "--seed", str(s), "--out", str(root), "--quiet"], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for s in (1, 2, 3)]
+    results = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    for p in procs:
+        p.stdout.close()
+        p.stderr.close()
+    assert any(rc == 0 for rc, _ in results), results
+    for rc, err in results:
+        assert rc in (0, 2) and "Traceback" not in err, err
+        if rc == 2:
+            assert err.count("\n") == 1 and "another `initiative data` command" in err, err
+    index = json.loads((root / "generated.json").read_text())
+    seeds = {json.loads((root / f"household{k}" / "meta.json").read_text())["source"]["seed"]
+             for k in index["keys"]}
+    assert seeds == {index["seed"]}, (seeds, index)

@@ -57,6 +57,11 @@ def main(args: argparse.Namespace) -> int:
     # households: all = every household of the data (e.g. 200 generated ones)
     keys = parse_households(None if cfg.households == ["all"] else cfg.households, root)
     households = load_households(keys, root)
+    if LoopConfig(**cfg.loop).protocol == "paper":  # each household's plan, before any worker starts
+        from ..data.script_lines import load_script_lines
+
+        for h in households:
+            load_script_lines(h)
     for h in households:
         if cfg.days is None and LoopConfig(**cfg.loop).warmup_for(len(h.days)) >= len(h.days):
             raise UsageError(f"{args.config}: loop.warmup_days leaves none of the {len(h.days)} days of household "
