@@ -312,13 +312,13 @@ def test_import_refuses_households_that_would_make_the_root_unusable(tmp_path, s
     out = tmp_path / "out"
     if existing:
         import_tree(sample_dir, out)
-    before = snapshot(out) if out.exists() else {}
+    before = snapshot(out) if out.exists() else None
     src = tmp_path / "src"
     shutil.copytree(sample_dir / "HouseholdA", src / incoming)
     assert main(["data", "import", str(src), str(out)]) == 1
     err = one_error_line(capsys)
     assert ("key in its name" if not existing else "the same household key as householdA") in err
-    assert (snapshot(out) if out.exists() else {}) == before
+    assert (snapshot(out) if out.exists() else None) == before  # not even an empty OUT is created
     if out.exists():
         household_dirs(out)  # the root is still usable
 

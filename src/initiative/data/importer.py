@@ -365,6 +365,7 @@ def import_tree(src: Path, out: Path, progress: Callable[[Iterable], Iterable] |
     if not sources:
         raise DataError(src, None, "no HouseholdX/processed_seqLM_coarse/common_data.json found here")
     out = Path(out)
+    check_keys(out, list(sources), [k for k in _existing_keys(out) if k not in sources], where=Path(src))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # a file there, or a place nobody can write
@@ -372,7 +373,7 @@ def import_tree(src: Path, out: Path, progress: Callable[[Iterable], Iterable] |
     with lock_data_root(out, "data import"):
         for line in clean_leftovers(out):
             print(f"initiative: {line} in {out} (left by a killed `initiative data` command)", file=sys.stderr)
-        existing = [k for k in _existing_keys(out) if k not in sources]
+        existing = [k for k in _existing_keys(out) if k not in sources]  # again, now that no other writer can add
         check_keys(out, list(sources), existing, where=Path(src))  # before any work: "Household", "A" and "a"
         for key in sources:  # before any work: never write over a folder that is not compact data of ours
             _check_replaceable(out / f"household{key}")
