@@ -42,8 +42,9 @@ MARKER = ".initiative-fetch"  # written into every download: the proof that a fo
 LEGACY_MARKER = "SOURCE.txt"  # what downloads wrote before the marker existed ("url: ...\nsha256: ...\n")
 _OURS = {MARKER, LEGACY_MARKER, "LICENSE"}  # plus household*/ folders: everything a download writes
 
-# Caps, checked before and while writing: the published archive is ~1.3 GB and its wanted members ~2 GB
-# extracted; ten times either is not this data set, and a crafted archive must not fill the disk first.
+# Caps, checked before and while writing: a whole fetch's staging folder (archive and extracted members) is
+# about 1.2 GB (issue 35); more than ten times that is not this data set, and a crafted archive must not fill the
+# disk first.
 MAX_DOWNLOAD_BYTES = 16 * 1024**3
 MAX_EXTRACTED_BYTES = 24 * 1024**3
 
