@@ -172,7 +172,7 @@ def add_llm_options(p: argparse.ArgumentParser) -> None:
     environment ($OPENAI_API_KEY), so it never lands in shell history, process lists or results."""
     g = p.add_argument_group("LLM (for --user llm, --robot plain-llm and LLM-based methods)")
     g.add_argument("--llm-model", metavar="NAME", help="chat model (default $INITIATIVE_LLM_MODEL, else gpt-4o-mini)")
-    g.add_argument("--llm-base-url", metavar="URL",
+    g.add_argument("--llm-base-url", metavar="URL", type=_base_url,
                    help="OpenAI-compatible endpoint, e.g. http://localhost:11434/v1 for Ollama "
                    "(default $OPENAI_BASE_URL, else OpenAI when $OPENAI_API_KEY is set)")
     g.add_argument("--llm-cache", metavar="DIR",
@@ -188,6 +188,16 @@ def add_llm_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--llm-max-tokens", type=int, metavar="N",
                    help="output-token cap of every chat request (default $INITIATIVE_LLM_MAX_TOKENS, else per "
                    "purpose: 300 for the simulated person's decision, 1500 for Plain LLM, 6000 for GAP's curator)")
+
+
+def _base_url(text: str) -> str:
+    """``--llm-base-url`` checked when the command line is parsed: an http(s) URL with a host."""
+    from ..llm.client import check_base_url
+
+    try:
+        return check_base_url(text, "")
+    except UsageError as exc:
+        raise argparse.ArgumentTypeError(str(exc).lstrip(" :")) from None
 
 
 def llm_settings(args: argparse.Namespace) -> dict[str, Any]:

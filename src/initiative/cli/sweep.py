@@ -11,7 +11,8 @@ from ..atomic import atomic_write, lock_output_dir, remove_stale_temps
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..errors import UsageError
 from ..experiments.runner import code_version, public_llm_settings
-from ..experiments.sweep import SweepConfig, group_results, run_cells, write_summary
+from ..experiments.sweep import (MAX_CELLS, SweepConfig, check_cell_count, check_keep_days, group_results,
+                                 run_cells, write_summary)
 from ..robots import robot_factory
 from ..sim.loop import LoopConfig
 from ..sim.users import USERS, make_user
@@ -35,6 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ray-address", metavar="ADDR", help="address of an existing Ray cluster (e.g. auto or ray://host:10001); "
                    "without it Ray starts locally")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a grid of more than {MAX_CELLS} cells (without it such a sweep stops before any work)")
     add_data_option(p)
     add_protocol_options(p, default=None)  # overrides the YAML's loop.protocol / loop.shape
     add_llm_options(p)
@@ -51,6 +54,8 @@ def main(args: argparse.Namespace) -> int:
         cfg.loop = {**cfg.loop, **protocol_settings(args)}
         LoopConfig(**cfg.loop)  # a bad combination fails here
     cfg.llm = {**llm_settings(args), **cfg.llm}
+    if cfg.households != ["all"]:
+        check_cell_count(cfg, getattr(args, "yes", False), args.config)  # a 2M-cell grid is refused before any work
     out = lock_output_dir(args.out or f"sweeps/{cfg.name}")  # one writer at a time
     root = resolve_data_root(args.data, allow_embedded=True).resolve()
     # Validate the data here, before any worker starts, and learn the versions a reused cell must match.
@@ -67,6 +72,8 @@ def main(args: argparse.Namespace) -> int:
         if user not in USERS:
             make_user(user)
     cfg.households = keys
+    check_cell_count(cfg, getattr(args, "yes", False), args.config)  # again with the households "all" stands for
+    check_keep_days(cfg, {h.key: min(cfg.days or len(h.days), len(h.days)) for h in households}, args.config)
     cells = cfg.cells(str(root))
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temps(out)

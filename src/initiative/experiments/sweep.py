@@ -28,7 +28,9 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass, field, fields
@@ -95,6 +97,11 @@ class SweepConfig:
             loop = LoopConfig(**(d.get("loop") or {}))
         except UsageError as exc:
             raise UsageError(f"{source}: {exc}") from None
+        base_url = (d.get("llm") or {}).get("base_url")
+        if base_url is not None:  # a bad URL is refused here, not after the workers start (or 61 s of "unreachable")
+            from ..llm.client import check_base_url
+
+            check_base_url(base_url, f"{source}: llm.base_url")
         if d.get("days") is not None and loop.warmup_days >= d["days"]:
             raise UsageError(f"{source}: loop.warmup_days={loop.warmup_days} leaves none of days={d['days']} "
                              "evaluated (warm-up days must be fewer than days)")
@@ -104,6 +111,9 @@ class SweepConfig:
     def from_file(cls, path: str | os.PathLike) -> "SweepConfig":
         p = Path(path)
         try:
+            size = p.stat().st_size
+            if p.is_file() and size > yamlio.MAX_BYTES:  # refused before it is read (a 300 MB "config")
+                raise UsageError(f"{p}: {size} bytes, more than the {yamlio.MAX_BYTES} a sweep file may have")
             data = yamlio.load(p.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise UsageError(f"{p}: file not found") from None
@@ -113,9 +123,13 @@ class SweepConfig:
             raise UsageError(f"{p}: not UTF-8 text (byte {exc.start})") from None
         except OSError as exc:
             raise UsageError(f"{p}: cannot read ({exc.strerror or exc})") from None
+        except yamlio.TooLargeError as exc:
+            raise UsageError(f"{p}: refused before building it: {exc}") from None
         except yaml.YAMLError as exc:
             raise UsageError(f"{p}: not valid YAML ({exc})") from None
-        return cls.from_dict(data or {}, str(p))
+        if data is None:  # an empty file (or only comments) is a mistake, not a request for the default sweep
+            raise UsageError(f"{p}: empty sweep file (give at least robots: [...]; see configs/)")
+        return cls.from_dict(data, str(p))
 
     def cells(self, data_root: str) -> list[dict]:
         """Every cell of the grid, in a stable order."""
@@ -170,14 +184,50 @@ def _check_types(d: dict, source: str) -> None:
             fail(key, "a mapping")
         if d.get(key) is None and key in d:
             d[key] = {}
-    if "name" in d and (not isinstance(d["name"], str) or not d["name"].strip() or "/" in d["name"]):
-        fail("name", "a non-empty name without '/'")
+    if "name" in d and not _safe_name(d["name"]):
+        fail("name", "a folder name (letters, digits and . _ + = -, not '.' or '..', no path separator)")
     days = d.get("days")
     if days is not None and (not isinstance(days, int) or isinstance(days, bool) or days < 1):
         fail("days", "null or an integer >= 1")
     if "keep_days" in d and (not isinstance(d["keep_days"], list) or not all(
             isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in d["keep_days"])):
         fail("keep_days", "a list of day indices >= 0")
+
+
+def _safe_name(name: Any) -> bool:
+    """A sweep name is the default folder ``sweeps/NAME``: one path component that stays inside ``sweeps/``."""
+    return (isinstance(name, str) and name not in (".", "..") and len(name) <= 200
+            and re.fullmatch(r"[A-Za-z0-9_.+=-]+", name) is not None)
+
+
+# A sweep with more cells than this asks for --yes before any work (2M cells once took 2.4 GB before an error);
+# the largest grid shipped in configs/ has a few hundred.
+MAX_CELLS = 10_000
+
+
+def cell_count(cfg: "SweepConfig") -> int:
+    """How many cells ``cfg.cells`` would make, counted without making them."""
+    n = len(cfg.robots) * len(cfg.users) * len(cfg.seeds) * len(cfg.households)
+    for grid in (cfg.grid, cfg.user_grid):
+        for vals in grid.values():
+            n *= len(vals)
+    return n
+
+
+def check_cell_count(cfg: "SweepConfig", yes: bool, source: str, limit: int = MAX_CELLS) -> int:
+    """The grid's size; over ``limit`` a UsageError unless ``yes`` (``--yes``) says it is meant."""
+    n = cell_count(cfg)
+    if n > limit and not yes:
+        raise UsageError(f"{source}: the grid has {n} cells, more than {limit}; pass --yes if you mean it")
+    return n
+
+
+def check_keep_days(cfg: "SweepConfig", days_of: dict[str, int], source: str) -> None:
+    """Every ``keep_days`` index is a day of every household's stream (``days_of``: key -> days run)."""
+    for key, n in days_of.items():
+        out = sorted(x for x in cfg.keep_days if x >= n)
+        if out:
+            raise UsageError(f"{source}: keep_days {out[:3]}: household {key} has days 0..{n - 1} in this sweep")
 
 
 def public_cell(cell: dict) -> dict:
@@ -198,8 +248,27 @@ def cell_id(cell: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def run_cell(cell: dict, out_dir: str) -> dict:
-    """Run one cell in this process and write its file; the unit of work of every backend."""
+def _parent_gone(parent: int | None) -> bool:
+    """Whether the sweep process ``parent`` that handed out this cell has died (a SIGKILL'd sweep's loky workers
+    must not go on writing cells into a folder whose lock nobody holds). ``None``: not checked (Ray)."""
+    if parent is None or parent in (os.getpid(), os.getppid()):
+        return False
+    try:
+        os.kill(parent, 0)
+    except ProcessLookupError:
+        return True
+    except (PermissionError, OverflowError):
+        return False
+    return os.getppid() == 1  # reparented to init: our parent is gone even if its pid was reused
+
+
+def run_cell(cell: dict, out_dir: str, parent: int | None = None) -> dict:
+    """Run one cell in this process and write its file; the unit of work of every backend.
+
+    ``parent`` is the sweep's pid: when it has died (killed) the cell is neither started nor written.
+    """
+    if _parent_gone(parent):
+        return {"id": cell["id"], "wall_seconds": 0.0, "abandoned": True}
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
         import torch
@@ -235,6 +304,8 @@ def run_cell(cell: dict, out_dir: str) -> dict:
     if llm is not None and hasattr(llm, "stats"):
         record["llm"] = llm.stats()
     record.update(run_validity(record.get("llm"), llm, policy))  # valid / invalid_reasons / llm_fallbacks per cell
+    if _parent_gone(parent):  # the sweep was killed while this cell ran: its folder is no longer ours to write
+        return {"id": cell["id"], "wall_seconds": record["wall_seconds"], "abandoned": True}
     path = Path(out_dir) / "cells" / f"{cell['id']}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, json.dumps(record) + "\n")  # a killed worker never leaves a half-written cell
@@ -257,10 +328,15 @@ def finished_cells(out_dir: str | os.PathLike, data_versions: dict[str, str] | N
     found = {}
     for p in sorted((Path(out_dir) / "cells").glob("*.json")):
         try:
-            rec = json.loads(p.read_text(encoding="utf-8"))
-            problem = _cell_problem(rec, p.stem)
+            if not p.is_file():  # a folder (or a fifo) named like a cell: never read, never replaced
+                problem = None, "not a regular file"
+            else:
+                rec = json.loads(p.read_text(encoding="utf-8"))
+                problem = _cell_problem(rec, p.stem)
         except (OSError, ValueError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
             problem = None, f"not a readable JSON cell file ({type(exc).__name__})"
+        except RecursionError:  # JSON nested too deeply for the decoder
+            problem = None, "not a readable JSON cell file (nested too deeply)"
         if problem is not None:
             if bad is not None:
                 bad[p.stem] = str(DataError(p, *problem))
@@ -285,6 +361,13 @@ _CELL_FIELDS = {"robot": _NAME, "user": _NAME, "household": _NAME, "seed": _INT,
 _RESULT_FIELDS = {**{k: _NUMBER for k in HEADLINE}, "counts": _MAPPING, "evaluated_days": _INT,
                   "days": (list, "a list"), "by_tag": _MAPPING, "user": _MAPPING}
 _OPTIONAL_RESULT_FIELDS = {"robot_move_fates": _MAPPING, "missed_by_reason": _MAPPING, "ledgers": _MAPPING}
+
+
+def _finite(x: float) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer of 400 digits
+        return False
 
 
 def _cell_problem(rec: Any, cid: str) -> tuple[str | None, str] | None:
@@ -312,12 +395,32 @@ def _cell_problem(rec: Any, cid: str) -> tuple[str | None, str] | None:
         return "cell.id", f"expected {cid!r} (the file's name), got {cell.get('id')!r}"
     optional_cell = {"days": _INT} if cell.get("days") is not None else {}
     optional_top = {"wall_seconds": _NUMBER} if rec.get("wall_seconds") is not None else {}
-    return (check(cell, "cell.", _CELL_FIELDS) or check(cell, "cell.", optional_cell)
-            or check(res, "result.", _RESULT_FIELDS) or check(res, "result.", _OPTIONAL_RESULT_FIELDS, True)
-            or check(res["counts"], "result.counts.", {k: _INT for k in (
-                PAPER_COUNT_KEYS if (cell.get("loop") or {}).get("protocol") == "paper" else COUNT_KEYS)})
-            or check(res["user"], "result.user.", {"queries": _INT, "decisions": _MAPPING})
-            or check(rec, "", optional_top))
+    count_keys = PAPER_COUNT_KEYS if (cell.get("loop") or {}).get("protocol") == "paper" else COUNT_KEYS
+    problem = (check(cell, "cell.", _CELL_FIELDS) or check(cell, "cell.", optional_cell)
+               or check(res, "result.", _RESULT_FIELDS) or check(res, "result.", _OPTIONAL_RESULT_FIELDS, True)
+               or check(res["counts"], "result.counts.", {k: _INT for k in count_keys})
+               or check(res["user"], "result.user.", {"queries": _INT, "decisions": _MAPPING})
+               or check(rec, "", optional_top))
+    if problem:
+        return problem
+    # the content is the cell it claims to be: a cell relabelled to another robot or household is not reused
+    try:
+        recomputed = cell_id(cell)
+    except (TypeError, ValueError, RecursionError):
+        recomputed = None
+    if recomputed != cid:
+        return "cell", f"its content is not cell {cid} (the id recomputed from it is {recomputed}): edited or foreign"
+    for key in HEADLINE:  # NaN or Infinity would print as "nan ± nan" in the summaries
+        if not _finite(res[key]):
+            return f"result.{key}", f"must be a finite number, got {res[key]!r}"
+    for prefix, obj, keys in (("result.counts.", res["counts"], count_keys), ("result.", res, ("evaluated_days",)),
+                              ("result.user.", res["user"], ("queries",))):
+        for key in keys:
+            if obj[key] < 0:
+                return prefix + key, f"must be >= 0, got {obj[key]}"
+    if rec.get("wall_seconds") is not None and not (_finite(rec["wall_seconds"]) and rec["wall_seconds"] >= 0):
+        return "wall_seconds", f"must be a finite number >= 0, got {rec['wall_seconds']!r}"
+    return None
 
 
 def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, backend: str = "loky",
@@ -347,6 +450,9 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
         log(f"recomputing {len(stale)} cell(s) computed with other data or code, e.g. {stale[0]}")
     say = log or (lambda line: print(f"sweep: {line}", file=sys.stderr))
     for cid in sorted(wanted & set(bad)):  # never silently: each malformed cell file is named before it is recomputed
+        where = out / "cells" / f"{cid}.json"
+        if where.exists() and not where.is_file():  # a folder in the cell's place is not ours to replace
+            raise UsageError(f"{where}: is not a regular file, so cell {cid} cannot be written there; move it away")
         say(f"recomputing a cell file that is not a well-formed finished cell: {bad[cid]}")
     todo = [c for c in cells if c["id"] not in done]
     if todo:
@@ -363,7 +469,8 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
             raise UsageError(f"unknown backend {backend!r} (choose loky or ray)")
         with backend_ctx, tqdm(total=len(todo), desc="cells", unit="cell", disable=None if progress else True) as bar:
             par = joblib.Parallel(n_jobs=n_jobs, return_as=return_as)
-            for info in par(joblib.delayed(run_cell)(c, str(out)) for c in todo):
+            parent = None if backend == "ray" else os.getpid()  # Ray workers may run on other hosts
+            for info in par(joblib.delayed(run_cell)(c, str(out), parent) for c in todo):
                 bar.update(1)
                 if on_done:
                     on_done(info)

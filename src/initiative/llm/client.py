@@ -121,6 +121,26 @@ class _Transport(Exception):
         self.retryable = retryable
 
 
+def check_base_url(url: object, source: str = "--llm-base-url") -> str:
+    """An endpoint URL the SDK can use: http or https with a host (a ``file:`` URL once took 61 s to fail as
+    "unreachable", ``http://[::1`` a traceback); UsageError naming ``source`` otherwise."""
+    if not isinstance(url, str) or not url.strip():
+        raise UsageError(f"{source}: must be an http(s) URL, got {url!r}")
+    if any(ord(c) < 32 or c.isspace() for c in url):
+        raise UsageError(f"{source} {url!r}: a URL has no spaces or control characters")
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 - raises ValueError on a port that is not a number in range
+    except ValueError as exc:
+        raise UsageError(f"{source} {url!r}: not a URL ({exc})") from None
+    if parts.scheme.lower() not in ("http", "https"):
+        raise UsageError(f"{source} {url!r}: only http:// and https:// endpoints are supported"
+                         + (f", not {parts.scheme}:" if parts.scheme else ""))
+    if not parts.hostname:
+        raise UsageError(f"{source} {url!r}: no host")
+    return url
+
+
 def public_endpoint(base_url: str | None) -> str:
     """The endpoint as it may be written to results: no user:password part, no query string."""
     if not base_url:
@@ -694,6 +714,8 @@ def client_from_settings(settings: Mapping[str, Any] | None = None) -> LLMClient
     env = os.environ
     model = s.get("model") or env.get(ENV_MODEL) or DEFAULT_MODEL
     base_url = s.get("base_url") or env.get("OPENAI_BASE_URL") or None
+    if base_url is not None:
+        check_base_url(base_url, "LLM base_url" if s.get("base_url") else "$OPENAI_BASE_URL")
     api_key = s.get("api_key") or env.get("OPENAI_API_KEY") or None
     cache_dir = s.get("cache_dir") or env.get(ENV_CACHE) or None
     cache_only = bool(s.get("cache_only")) or _truthy(env.get(ENV_CACHE_ONLY))

@@ -98,7 +98,15 @@ def _takes_one_argument(factory: object) -> bool:
 
 
 def make_robot(name: str, ctx: RobotContext) -> Robot:
-    robot = robot_factory(name)(ctx)
+    factory = robot_factory(name)
+    if canonical(name) in ROBOTS:
+        robot = factory(ctx)
+    else:  # a module:factory the user named (``os:system``, ``builtins:len``): a TypeError is theirs, one line
+        try:
+            robot = factory(ctx)
+        except TypeError as exc:
+            raise UsageError(f"--robot {name}: calling it with a RobotContext failed ({exc}); a robot factory "
+                             "takes one RobotContext and returns a robot") from None
     if not isinstance(robot, Robot):
         raise UsageError(f"--robot {name}: the factory returned {type(robot).__name__}, not a robot "
                          "(it needs start_day, act, observe and end_of_day)")
