@@ -154,10 +154,15 @@ def test_the_plain_llm_robot_counts_too(opt, rc, valid, monkeypatch, capsys, tmp
         assert res is None and n == 1 and "predict_relocations: no valid answer" in errors[0]
         return
     entry = res["llm_fallbacks"]["by_purpose"]["predict_relocations"]
-    assert (entry["role"], entry["fallbacks"], entry["queries"], entry["accepted"]) == ("robot", n, n, bool(opt))
-    assert res["valid"] is valid and res["households"]["A"]["robot_report"]["llm_failures"] == n == 108  # one per tick: the paper protocol (the default) stops at 14:30
+    q = 108  # one per tick: the paper protocol (the default) stops at 14:30
+    assert (entry["role"], entry["fallbacks"], entry["queries"], entry["accepted"]) == ("robot", q, q, bool(opt))
+    assert res["valid"] is valid and res["households"]["A"]["robot_report"]["llm_failures"] == q
     if not valid:
-        assert f"the LLM robot (predict_relocations) fell back on {n} of {n} queries" in errors[0]
+        assert f"the LLM robot (predict_relocations) fell back on {q} of {q} queries" in errors[0]
+        # 2 failed queries are more than 1 % of the 108 the run makes: no later query is sent (issue 35, item 12)
+        assert n == 2 and entry["reasons"] == {"bad_response": 2, "gave_up": q - 2}
+    else:  # an asked-for fallback: every query is sent, as before
+        assert n == q
 
 
 def test_a_run_without_an_llm_is_valid(data_root, capsys, tmp_path):

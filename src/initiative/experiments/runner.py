@@ -127,10 +127,13 @@ def make_llm_client(settings: dict[str, Any]) -> Any:
 
 
 def run_household(spec: RunSpec, household: Household, progress: Callable[[Iterable], Iterable] | None = None,
-                  on_day: Callable | None = None, llm: Any = None, llm_policy_out: dict | None = None) -> dict:
+                  on_day: Callable | None = None, llm: Any = None, llm_policy_out: dict | None = None,
+                  horizon_ticks: int | None = None) -> dict:
     """Run one household's stream and return its section of ``results.json``.
 
     ``llm_policy_out``, when given, receives the robot's and the user's ``llm_policy()`` (for the validity check).
+    ``horizon_ticks``: the acting ticks of the whole run ``llm`` serves (default: this household's), which
+    bounds the LLM roles' queries (:func:`bound_llm_queries`).
     """
     if spec.days is not None:
         household = household.subset(range(min(spec.days, len(household.days))))
@@ -152,6 +155,9 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     if llm is not None and spec.user in ("llm", "llm-paper"):
         user_opts.setdefault("client", llm)
     user = make_user(spec.user, **user_opts)
+    if llm is not None:
+        bound_llm_queries(llm, llm_policy(robot, user), spec.loop,
+                          acting_ticks(household, spec.loop) if horizon_ticks is None else horizon_ticks)
     t0 = time.perf_counter()
     ledgers = run_stream(household, robot, user, spec.loop, progress=progress, on_day=on_day)
     wall = time.perf_counter() - t0
@@ -191,12 +197,14 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     per: dict[str, dict] = {}
     policy: dict = {}
     total = sum(min(spec.days or len(h.days), len(h.days)) for h in households)
+    ticks = sum(acting_ticks(h, spec.loop, spec.days) for h in households)  # one client serves every household
     with tqdm(total=total, desc=f"{canonical(spec.robot)} / {spec.user}", unit="day",
               disable=None if progress else True,
               dynamic_ncols=True) as bar:
         for h in households:
             bar.set_postfix_str(f"household {h.key}")
-            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm, llm_policy_out=policy)
+            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm, llm_policy_out=policy,
+                                       horizon_ticks=ticks)
             per[h.key]["_household"] = h  # dropped before writing; names the nodes in ledgers/ (report/ledgers.py)
     results = {
         "schema_version": RESULTS_SCHEMA_VERSION,
@@ -216,6 +224,32 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
         results["llm"] = llm.stats()
     results.update(run_validity(results.get("llm"), llm, policy))
     return results
+
+
+def acting_ticks(household: Household, loop: LoopConfig, days: int | None = None) -> int:
+    """Ticks at which the robot acts in the household's stream (its first ``days`` days) under ``loop``."""
+    n = len(household.days) if days is None else min(days, len(household.days))
+    per_day = (len(range(household.day_start, household.day_end, household.dt)) if loop.protocol == "paper"
+               else len(household.ticks))  # as sim.loop.DaySim
+    return per_day * sum(1 for act, _retrain, _reset in loop.schedule(n) if act)
+
+
+def bound_llm_queries(llm: Any, policy: dict, loop: LoopConfig, ticks: int) -> None:
+    """Tell the client the most queries each LLM role makes in a run of ``ticks`` acting ticks, so that it stops
+    calling a failing endpoint once the fallback share can no longer come back under ``--llm-max-fallback``
+    (:meth:`LLMClient.bound_queries`). Roles whose fallback was asked for, or whose queries are not bounded
+    (GAP's curator, the LLM user under the paper protocol, which has no per-tick move cap), are left alone."""
+    bound = getattr(llm, "bound_queries", None)
+    if not callable(bound):
+        return
+    for purpose, decl in policy.items():
+        if decl.get("accepted"):
+            continue
+        per_tick = decl.get("per_tick")
+        if per_tick is None and decl.get("per_move"):
+            per_tick = loop.harness_cap
+        if isinstance(per_tick, int) and not isinstance(per_tick, bool) and per_tick >= 0:
+            bound(purpose, per_tick * ticks)
 
 
 def llm_policy(*parts: Any) -> dict:

@@ -217,6 +217,8 @@ class LLMClient:
         self._total: Counter = _counter()
         self._by_purpose: dict[str, Counter] = {}
         self._errors: Counter = _counter()
+        self._horizon: dict[str, int] = {}  # purpose -> the most queries the run makes for it (bound_queries)
+        self._given_up: dict[str, int] = {}  # purpose -> its failures when calling stopped
 
     def __repr__(self) -> str:  # never shows the key
         return (f"LLMClient(model={self.model!r}, endpoint={self.endpoint!r}, cache={self.cache_dir!r}, "
@@ -328,10 +330,39 @@ class LLMClient:
             **total,
             "errors": errors,
             "failure_reasons": dict(sorted(reasons.items())),
+            "gave_up": self.given_up(),
             "cache_corrupt": self.cache.corrupt if self.cache else 0,
             "cache_write_errors": self.cache.write_errors if self.cache else 0,
             "by_purpose": by_purpose,
         }
+
+    # -- the fallback limit -------------------------------------------------------------------
+    def bound_queries(self, purpose: str, max_queries: int) -> None:
+        """Declare the most queries the run will make for ``purpose`` (e.g. Plain LLM: one per acting tick).
+
+        With a bound, the client stops calling the endpoint for that purpose once its failed queries exceed
+        ``max_fallback`` of the bound: the run's fallback share can then no longer come back under
+        ``--llm-max-fallback``, so the run is invalid whatever later calls answer, and each later query of
+        that purpose that the cache cannot answer fails at once (reason ``gave_up``, counted as a fallback)
+        instead of costing ``max_retries + 1`` failing calls. Without a bound nothing changes.
+        """
+        if isinstance(max_queries, bool) or not isinstance(max_queries, int) or max_queries < 0:
+            raise UsageError(f"LLM query bound for {purpose!r} must be an integer >= 0, got {max_queries!r}")
+        with self._lock:
+            self._horizon[purpose] = max_queries
+        self._check_give_up(purpose)
+
+    def _check_give_up(self, purpose: str) -> None:
+        with self._lock:
+            bound = self._horizon.get(purpose)
+            failures = int(self._by_purpose.get(purpose, _counter())["failures"])
+            if bound is not None and purpose not in self._given_up and failures > self.max_fallback * bound:
+                self._given_up[purpose] = failures
+
+    def given_up(self) -> dict[str, int]:
+        """Purpose -> its failed queries when the client stopped calling for it (see :meth:`bound_queries`)."""
+        with self._lock:
+            return dict(self._given_up)
 
     # -- the retry loop shared by chat and embeddings ---------------------------------------
     def max_tokens_for(self, purpose: str) -> int:
@@ -413,6 +444,7 @@ class LLMClient:
                 continue
             return result
         self._fail(purpose, last_kind)
+        self._check_give_up(purpose)
         if all_down:
             self._consecutive_unreachable += 1
             if self._consecutive_unreachable >= self.max_consecutive_failures:
@@ -523,6 +555,11 @@ class LLMClient:
         if not self.can_call:
             self._fail(purpose, "cache_miss")
             raise self._miss_error(purpose, key, "chat", problem)
+        if purpose in self._given_up:
+            self._fail(purpose, "gave_up")
+            raise LLMError(f"{purpose}: not sent: {self._given_up[purpose]} queries had already failed, more than "
+                           f"--llm-max-fallback {self.max_fallback:g} of the {self._horizon[purpose]} this run makes, "
+                           "so the run is invalid whatever the endpoint answers now", reason="gave_up")
 
         state: dict[str, Any] = {}
 

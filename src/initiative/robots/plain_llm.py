@@ -173,7 +173,8 @@ class PlainLLMRobot(BaseRobot):
 
     def llm_policy(self) -> dict:
         """Its schema's role and whether its fallback was asked for (read by the run's validity check)."""
-        return {self.schema["name"]: {"role": "robot", "accepted": self.fallback_explicit}}
+        # per_tick: one query at every acting tick, so the run's queries are bounded (LLMClient.bound_queries)
+        return {self.schema["name"]: {"role": "robot", "accepted": self.fallback_explicit, "per_tick": 1}}
 
     def report(self) -> dict[str, Any]:
         q = self.stats["queries"]

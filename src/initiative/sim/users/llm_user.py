@@ -214,7 +214,8 @@ class LLMUser:
 
     def llm_policy(self) -> dict:
         """Its schema's role and whether its fallback was asked for (read by the run's validity check)."""
-        return {self.schema["name"]: {"role": "user", "accepted": self.fallback_explicit}}
+        # per_move: one query per robot move the loop applies (bounded where the loop caps moves per tick)
+        return {self.schema["name"]: {"role": "user", "accepted": self.fallback_explicit, "per_move": True}}
 
 
 def make(client: Any = None, **options: Any) -> LLMUser:
