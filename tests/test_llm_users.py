@@ -146,7 +146,8 @@ def test_llm_user_falls_back_to_the_rules_and_counts_it(srv, tmp_path):
     assert led.decisions[REDIRECT] == 1 and led.decisions["source:fallback"] == 1
     assert user.report()["fallbacks"] == 1 and user.report()["fallbacks_by_error"] == {"http_500": 1}
     assert user.report()["fallback_explicit"] is False  # the default: its fallbacks count against the run
-    assert user.llm_policy() == {"human_decision_observe_redirect": {"role": "user", "accepted": False}}
+    assert user.llm_policy() == {"human_decision_observe_redirect": {"role": "user", "accepted": False,
+                                                                   "per_move": True}}
     assert make_user("llm", client=object(), fallback="rule").llm_policy()[
         "human_decision_observe_redirect"]["accepted"] is True
     srv.script.extend([{"status": 500}] * 2)
