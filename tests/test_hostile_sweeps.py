@@ -325,3 +325,41 @@ def test_worker_of_a_killed_sweep_writes_no_cell(tmp_path, data_root):
 def test_check_cell_count_is_a_usage_error():
     with pytest.raises(UsageError, match="--yes"):
         check_cell_count(SweepConfig.from_dict({**SWEEP, "seeds": list(range(MAX_CELLS + 1))}), False, "s.yaml")
+
+
+@pytest.mark.slow
+def test_sigkilled_sweep_leaves_no_worker_writing_cells(tmp_path, data_root):
+    """The issue's probe: SIGKILL a 2-worker sweep after its first cell; its loky workers write nothing more."""
+    import signal
+
+    cfg = {"name": "k", "robots": ["markov"], "users": ["scripted"], "households": ["A", "B", "C"],
+           "seeds": [0, 1, 2, 3], "days": 8, "loop": {"warmup_days": 2}}
+    f = _write(tmp_path / "k.yaml", cfg)
+    cells = tmp_path / "out" / "cells"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src"), "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "initiative", "sweep", str(f), "--data", str(data_root), "--out",
+                             str(tmp_path / "out"), "--jobs", "2", "--quiet"], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    workers: list[int] = []
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not (cells.is_dir() and any(cells.glob("*.json"))):
+            time.sleep(0.2)
+        assert any(cells.glob("*.json")), "no cell within 120 s"
+        out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)], capture_output=True, text=True).stdout
+        workers = [int(x) for x in out.split()]
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        before = {p.name for p in cells.glob("*.json")}
+        time.sleep(20)  # the issue saw orphans writing for 13 s
+        assert {p.name for p in cells.glob("*.json")} == before
+        assert len(before) < 12
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        for pid in workers:  # the orphans this test made (they would idle out after loky's timeout)
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
