@@ -209,6 +209,13 @@ def test_yaml_over_the_size_cap_is_refused_before_it_is_read(tmp_path, capsys):
         yamlio.load("a: 1\n" * (yamlio.MAX_BYTES // 5 + 1))
 
 
+def test_sweep_file_that_is_a_fifo_is_refused_without_reading_it(tmp_path, capsys):
+    f = tmp_path / "fifo.yaml"
+    os.mkfifo(f)  # reading it would block for ever
+    code, _, err = cli(["sweep", str(f), "--out", str(tmp_path / "o")], capsys)
+    assert_one_clear_line(code, err, (str(f), "not a regular file"), 2)
+
+
 def test_grid_larger_than_the_limit_asks_for_yes(tmp_path, capsys, data_root):
     cfg = {**SWEEP, "grid": {"a": list(range(2000)), "b": list(range(1000))}}
     f = _write(tmp_path / "grid.yaml", cfg)

@@ -112,6 +112,8 @@ class SweepConfig:
         p = Path(path)
         try:
             size = p.stat().st_size
+            if not p.is_file() and not p.is_dir():  # a fifo or a device would block or never end
+                raise UsageError(f"{p}: not a regular file, not a sweep file")
             if p.is_file() and size > yamlio.MAX_BYTES:  # refused before it is read (a 300 MB "config")
                 raise UsageError(f"{p}: {size} bytes, more than the {yamlio.MAX_BYTES} a sweep file may have")
             data = yamlio.load(p.read_text(encoding="utf-8"))
