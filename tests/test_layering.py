@@ -122,3 +122,64 @@ def test_the_check_catches_a_method_importing_another(tmp_path):
     (root / "robots" / "simple.py").write_text("")
     (root / "robots" / "gap" / "routine.py").write_text("from ..simple import TimeOfDayChain\n")
     assert any("another method" in v for v in violations(root))
+
+
+def import_graph(root: Path = SRC) -> dict[str, set[str]]:
+    """Module -> the package's modules it imports (a ``from x import y`` names module y when it is one)."""
+    mods = {module_name(p, root): p for p in root.rglob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for mod, path in mods.items():
+        out = set()
+        for target, _line in imports(path, root):
+            parts = target.split(".")
+            while parts and ".".join(parts) not in mods:
+                parts.pop()
+            if parts and ".".join(parts) != mod:
+                out.add(".".join(parts))
+        graph[mod] = out
+    return graph
+
+
+def reaches(graph: dict[str, set[str]], start: str, goal: str) -> list[str] | None:
+    """An import path from ``start`` to ``goal`` (None when there is none)."""
+    seen, stack = {start}, [[start]]
+    while stack:
+        path = stack.pop()
+        for nxt in sorted(graph.get(path[-1], ())):
+            if nxt == goal:
+                return path + [nxt]
+            if nxt not in seen:
+                seen.add(nxt)
+                stack.append(path + [nxt])
+    return None
+
+
+def loop_protocol_circles(root: Path = SRC) -> list[str]:
+    """The protocols never reach the loop, which imports them (sim/protocols/__init__.py: the person talks to
+    the loop through ``Host``)."""
+    graph = import_graph(root)
+    loop = f"{root.name}.sim.loop"
+    bad = []
+    for mod in sorted(graph):
+        if mod.startswith(f"{root.name}.sim.protocols"):
+            path = reaches(graph, mod, loop)
+            if path is not None:
+                bad.append(" -> ".join(path))
+    return bad
+
+
+def test_no_import_circle_between_the_loop_and_the_protocols():
+    assert loop_protocol_circles() == []
+    assert "initiative.sim.protocols" in import_graph()["initiative.sim.loop"]
+
+
+def test_the_circle_check_catches_a_protocol_importing_the_loop(tmp_path):
+    root = tmp_path / "initiative"
+    (root / "sim" / "protocols").mkdir(parents=True)
+    for f in ("__init__.py", "sim/__init__.py"):
+        (root / f).write_text("")
+    (root / "sim" / "loop.py").write_text("from .protocols import get_protocol\n")
+    (root / "sim" / "protocols" / "__init__.py").write_text("from .paper import X\n")
+    (root / "sim" / "protocols" / "paper.py").write_text("def f():\n    from ..loop import DaySim\n")
+    assert loop_protocol_circles(root) == ["initiative.sim.protocols -> initiative.sim.protocols.paper -> "
+                                           "initiative.sim.loop", "initiative.sim.protocols.paper -> initiative.sim.loop"]

@@ -32,6 +32,7 @@ from .data.model import Household, Move
 from .metrics import effort_balance
 from .sim.events import ROBOT
 from .sim.loop import DaySim, LoopConfig
+from .sim.protocols import get_protocol
 from .sim.users import make_user
 from .sim.world import World
 
@@ -55,13 +56,9 @@ class ProactiveHomeEnv(gym.Env):
         self.node_ids = list(household.nodes)
         self.index = {nid: i for i, nid in enumerate(self.node_ids)}
         n = len(self.node_ids)
-        self.ticks = list(household.ticks)
-        self._lines = None
-        if self.cfg.protocol == "paper":  # the person replays the fine script lines (docs/protocols.md)
-            from .data.script_lines import load_script_lines, off_graph_initial
-
-            self._lines = load_script_lines(household)
-            self.ticks = list(range(household.day_start, household.day_end, household.dt))
+        proto = get_protocol(self.cfg.protocol)  # its ticks, and what it prepares once (the paper protocol's script lines)
+        self.ticks = list(proto.ticks(household))
+        self._prepared = proto.prepare(household)
         event = spaces.Dict({"obj": spaces.Discrete(n), "src": spaces.Discrete(n), "dst": spaces.Discrete(n),
                              "actor": spaces.Discrete(2)})  # actor 0 = user, 1 = robot
         self.observation_space = spaces.Dict({
@@ -72,8 +69,7 @@ class ProactiveHomeEnv(gym.Env):
         })
         self.action_space = spaces.Sequence(spaces.Tuple((spaces.Discrete(n), spaces.Discrete(n))), stack=False)
         self._world = World(household)
-        if self._lines is not None:
-            self._world.set_off_graph_initial(off_graph_initial(household, self._lines))
+        self._prepared.apply(self._world)
         self._sim: DaySim | None = None
         self._k = 0
 
@@ -96,7 +92,7 @@ class ProactiveHomeEnv(gym.Env):
         self._world.reset()
         self._sim = DaySim(self.household, day, None, self.user, self.cfg, self._world, evaluated=True,
                            rng=np.random.default_rng(self.np_random.integers(2**63)),
-                           lines=self._lines[day.name] if self._lines is not None else None)
+                           lines=self._prepared.day_input(day))
         self._sim.begin()
         self._k = 0
         return self._obs(()), {}

@@ -8,7 +8,7 @@ Figures of a household are pooled over its evaluated days (counts summed, then t
 ratios taken); a table reports mean and standard deviation across households (population
 standard deviation, numpy's default). A ratio whose denominator is zero is reported as 0.
 
-Under the paper protocol (sim/protocols.py) the figures are the reference's effort ledger
+Under the paper protocol (sim/protocols/paper.py) the figures are the reference's effort ledger
 (``scripts/effort_ledger.py`` in ``Maithili/GAP``), over per-line outcomes:
 
 - solo = corrected + corrected_repeated + corrected_despite_correct + done_as_is + done_early
@@ -29,11 +29,11 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .sim import ledger as L
+from .sim.protocols import get_protocol, protocol_of
+from .sim.protocols.net import COUNT_KEYS
+from .sim.protocols.paper import PAPER_COUNT_KEYS  # noqa: F401  (re-exported: the paper count keys)
 
 HEADLINE = ("net_saved_pct", "perturbed_pct", "f1", "precision", "recall")
-COUNT_KEYS = ("baseline", "skipped", "as_is", "corrected", "undo", "robot_moves", "rejected", "unresolved")
-PAPER_COUNT_KEYS = (*L.PAPER_OUTCOMES, "baseline", "lines", "not_run", "undo", "redirected", "unseen", "robot_moves",
-                    "rejected", "unresolved", "human_cycle_skipped")
 
 
 def _ratio(a: float, b: float) -> float:
@@ -102,8 +102,7 @@ def day_record(led: L.DayLedger) -> dict:
 def summarize(ledgers: Iterable[L.DayLedger], evaluated_only: bool = True) -> dict:
     """Pooled figures of one household run, with the break-downs a reader needs to trust them."""
     ledgers = list(ledgers)
-    paper = any(led.protocol == "paper" for led in ledgers)
-    keys = PAPER_COUNT_KEYS if paper else COUNT_KEYS
+    keys = protocol_of(ledgers[0]).count_keys if ledgers else COUNT_KEYS
     counts: Counter = Counter({k: 0 for k in keys})
     reasons: Counter = Counter()
     decisions: Counter = Counter()
@@ -167,8 +166,9 @@ def aggregate(per_household: Mapping[str, Mapping], keys: Sequence[str] = HEADLI
 
 
 def spread_ddof(protocol: str) -> int:
-    """The ddof of a protocol's tables: sample sd under the paper protocol, population sd under the net one."""
-    return 1 if protocol == "paper" else 0
+    """The ddof of a protocol's tables (its rule: sample sd under the paper protocol, population sd under the
+    net one)."""
+    return get_protocol(protocol).ddof
 
 
 def fmt_pm(mean: float, std: float, pct: bool) -> str:

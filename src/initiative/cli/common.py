@@ -21,6 +21,7 @@ from .. import yamlio
 
 from ..errors import UsageError
 from ..sim.loop import LoopConfig
+from ..sim.protocols import DEFAULT_PROTOCOL, PROTOCOLS, get_protocol
 
 
 def deprecated(old: str, new: str) -> None:
@@ -117,9 +118,9 @@ def add_loop_options(p: argparse.ArgumentParser) -> None:
 def add_protocol_options(p, default: str | None = None) -> None:
     """``--protocol`` and ``--shape`` (docs/protocols.md); ``default=None`` leaves them unset, so LoopConfig's
     default (paper) or a sweep file's ``loop.protocol`` applies."""
-    from ..sim.loop import DEFAULT_PROTOCOL, PROTOCOLS, SHAPES
+    from ..sim.loop import SHAPES
 
-    p.add_argument("--protocol", choices=PROTOCOLS, default=default,
+    p.add_argument("--protocol", choices=list(PROTOCOLS), default=default,
                    help=f"default {DEFAULT_PROTOCOL}. paper: the authors' harness (the person's fine script lines, "
                    "its per-line outcomes and effort ledger, sample sd; needs the household's script_lines.json); "
                    "net: our net-move loop (every move claimable, population sd; docs/protocols.md)")
@@ -132,8 +133,10 @@ def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
     """The LoopConfig fields of ``--protocol``/``--shape``; a shape without the paper protocol is a usage error."""
     protocol = getattr(args, "protocol", None)
     shape = getattr(args, "shape", None)
-    if shape is not None and protocol == "net":
-        raise UsageError(f"--shape {shape}: needs --protocol paper (the net protocol has one shape)")
+    if shape is not None and protocol is not None and shape not in get_protocol(protocol).shapes:
+        having = [name for name, p in PROTOCOLS.items() if shape in p.shapes]
+        raise UsageError(f"--shape {shape}: needs --protocol {' or '.join(having)} (the {protocol} protocol has "
+                         f"{'one shape' if len(get_protocol(protocol).shapes) == 1 else 'other shapes'})")
     out = {}
     if protocol is not None:
         out["protocol"] = protocol

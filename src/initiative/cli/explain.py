@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..data.errors import DataError
 from ..errors import InitiativeError  # not a usage error: exit 1
+from ..sim.protocols import protocol_of
 
 REASON_FIELDS = ("missed_by_reason", "missed_first_of_day_by_reason")
 
@@ -125,7 +126,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = res.get("config", {})
     print(f"{f}: robot={cfg.get('robot')} user={cfg.get('user')}  "
           + "  ".join(f"{k}: recall {h.get('recall', 0):.3f}" for k, h in hh.items()))
-    unit = "script lines" if res.get("protocol", cfg.get("protocol")) == "paper" else "planned moves"
+    unit = protocol_of(res).unit_name
     print(f"{unit} done as-is, by why the robot missed them: count (of which an object's first move of the "
           "day) and share of the household's as-is moves")
     print(miss_table(res))

@@ -9,6 +9,7 @@ from ..atomic import lock_output_dir
 from ..robots import canonical
 from ..experiments.runner import RunSpec, run, write_results
 from ..experiments.tables import run_table
+from ..sim.protocols import protocol_of
 from .common import (EXIT_INVALID, add_data_option, add_households_option, add_llm_options, add_loop_options,
                      add_run_out_options, check_run_out, llm_settings, loop_config, new_run_dir, parse_kv,
                      robot_options, run_dir_name)
@@ -62,17 +63,17 @@ def main(args: argparse.Namespace) -> int:
     from ..llm.validity import accepted_note
 
     note = accepted_note(results.get("llm_fallbacks"))
-    proto = results.get("protocol", "net") + (f" shape={results['shape']}" if results.get("shape") else "")
+    protocol = protocol_of(results)
+    proto = protocol.name + (f" shape={results['shape']}" if results.get("shape") else "")
     print(f"robot={cfg['robot']}  user={cfg['user']}  protocol={proto}  evaluated days per household={n_eval}  "
           f"wall={results['wall_seconds']:.1f}s" + (f"  [{note}]" if note else "")
           + ("" if results.get("valid", True) else "  [INVALID: see below]"))
     print(run_table(results))
-    if results.get("protocol") == "paper":  # every outcome count behind the effort ledger (docs/protocols.md)
+    if protocol.effort_ledger:  # every outcome count behind the effort ledger (docs/protocols.md)
         for k, h in results["households"].items():
             c = h["counts"]
-            print(f"{k}: " + ", ".join(f"{n} {c[n]}" for n in ("skipped", "skipped_repeated", "corrected",
-                  "corrected_repeated", "corrected_despite_correct", "done_as_is", "done_early", "accepted",
-                  "no_need_to_move", "undo", "redirected", "unseen")) + f"; solo {c['baseline']}")
+            print(f"{k}: " + ", ".join(f"{n} {c[n]}" for n in (*protocol.outcome_kinds, "undo", "redirected",
+                                                                "unseen")) + f"; solo {c['baseline']}")
     if cfg["user"] != "scripted":
         parts = []
         for k, h in results["households"].items():

@@ -19,6 +19,10 @@ from typing import Any, Callable
 from ..atomic import atomic_open, atomic_write, ensure_output_dir, lock_output_dir, remove_stale_temps
 from ..errors import UsageError
 from ..sim.loop import LoopConfig
+from ..sim.protocols.net import NET as _NET
+from ..sim.protocols.paper import PAPER as _PAPER
+
+NET, PAPER = _NET.name, _PAPER.name  # the report's two parts: our loop's tables, the authors' harness's
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import HEADLINE, aggregate, figures
 from ..robots import ROBOTS
@@ -86,10 +90,12 @@ class Plan:
             self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
         self.sweeps: dict[str, SweepConfig] = {}
         self.cthresh_default: float | None = None
-        if opts.protocol not in ("net", "paper", "both"):
-            raise UsageError(f"--protocol {opts.protocol!r}: must be net, paper or both")
-        self.net = opts.protocol in ("net", "both")
-        self.paper = opts.protocol in ("paper", "both")
+        # the report has one part per protocol it runs (PROTOCOLS' keys name them); "both": every part
+        self.protocols = {"both": (NET, PAPER)}.get(opts.protocol, (opts.protocol,))
+        if any(p not in (NET, PAPER) for p in self.protocols):
+            raise UsageError(f"--protocol {opts.protocol!r}: must be {NET}, {PAPER} or both")
+        self.net = NET in self.protocols
+        self.paper = PAPER in self.protocols
         if self.paper:
             self._paper_sweeps(opts, households)
         if not self.net:
@@ -132,14 +138,14 @@ class Plan:
             self.skipped.append("c_thresh sweep, GAP split, accepted-only ablation: the `gap` robot is not installed")
         for name, cfg in self.sweeps.items():  # the net tables say so (paper is the loop's default)
             if not name.startswith("paper_"):
-                cfg.loop = {"protocol": "net", **cfg.loop}
+                cfg.loop = {"protocol": NET, **cfg.loop}
 
     def _paper_sweeps(self, opts: ReproduceOptions, households: list[str]) -> None:
         """The paper protocol's experiments (docs/protocols.md), beside the reference harness's own figures."""
         base = dict(households=households, days=opts.days, llm=opts.llm)
         robots = [m for m in PAPER_METHODS if m in ROBOTS]
         users = [u for u in ("scripted", "adaptive") if u in USERS]
-        paper_loop = {"protocol": "paper"}
+        paper_loop = {"protocol": PAPER}
         full = not (opts.paper_core or opts.quick)
         if full:
             # STREAK meets a reacting user with the footnote safeguards, as the reference's LLM-user cell does
@@ -177,7 +183,7 @@ class Plan:
             self.skipped.append("paper protocol, GAP with the reference's knobs (`--robot-opt preset=harness`): "
                                 "this installation's GAP has no such preset")
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
-                                                     loop={"protocol": "paper", "shape": "act-reset"}, **base)
+                                                     loop={"protocol": PAPER, "shape": "act-reset"}, **base)
         if "gap" in robots and full:
             from ..robots.gap.config import GapConfig
 
@@ -836,7 +842,7 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
             body.append([METHOD_NAMES.get(m, m), *[_fmt(s[k]["mean"], s[k]["std"], k != "f1") for k in keys],
                          " / ".join(_pm(ref[k], k != "f1") for k in keys) if ref else "–"])
         rep["act_reset"] = t
-        cfg = LoopConfig(protocol="paper", shape="act-reset")
+        cfg = LoopConfig(protocol=PAPER, shape="act-reset")
         warm = cfg.warmup_for(plan.n_days)
         md += [f"### Distribution shift at test time only (act-reset: observe {warm} days, train once, act on the "
                f"last {plan.n_days - warm} days, reset every day; scripted user)", "",
@@ -930,7 +936,7 @@ def _write_report(rep: dict, out: Path) -> None:
             f"- closed-loop cells computed by code version(s): {', '.join(rep['cell_code_versions'])}"
             + (" — MIXED: cells were reused from earlier code; delete OUT/cells to recompute"
                if len(rep["cell_code_versions"]) > 1 else ""),
-            f"- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
+            "- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
             "unless stated", ""]
     bad = (rep.get("validity") or {}).get("invalid_cells")
     if bad:  # an LLM role fell back beyond --llm-max-fallback: those figures measure the fallback, not the LLM

@@ -33,6 +33,7 @@ from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import aggregate, day_record, spread_ddof, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_model, privileged_days, robot_factory
 from ..sim.loop import LoopConfig, run_stream
+from ..sim.protocols import get_protocol
 from ..sim.users import USERS, make_user
 
 RESULTS_SCHEMA_VERSION = 1
@@ -158,7 +159,7 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     res = summarize(ledgers)
     res["days"] = [day_record(led) for led in ledgers]
     res["data_version"] = household.data_version
-    if spec.loop.protocol == "paper":  # the person's fine plan is part of the data this result depends on
+    if get_protocol(spec.loop.protocol).needs_plan_file:  # the person's fine plan is part of the data this result depends on
         from ..data.script_lines import script_lines_path
 
         res["script_lines_sha256"] = hashlib.sha256(script_lines_path(household).read_bytes()).hexdigest()
@@ -204,7 +205,7 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
         "code_version": code_version(),
         "data_version": combined_data_version(households),
         "protocol": spec.loop.protocol,
-        "shape": spec.loop.shape if spec.loop.protocol == "paper" else None,
+        "shape": spec.loop.shape if get_protocol(spec.loop.protocol).has_shapes else None,
         "households": per,
         # the paper protocol's tables give the sample sd across households, as the reference's do
         "summary": aggregate(per, ddof=spread_ddof(spec.loop.protocol)),

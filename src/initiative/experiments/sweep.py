@@ -42,8 +42,8 @@ from .. import yamlio
 from ..atomic import atomic_open, atomic_write, remove_stale_temps
 from ..data.errors import DataError
 from ..errors import UsageError
-from ..metrics import COUNT_KEYS, PAPER_COUNT_KEYS, HEADLINE, aggregate
-from ..sim.loop import DEFAULT_PROTOCOL
+from ..metrics import HEADLINE, aggregate, spread_ddof
+from ..sim.protocols import DEFAULT_PROTOCOL, protocol_of
 
 CELL_FORMAT = 1
 
@@ -315,7 +315,7 @@ def _cell_problem(rec: Any, cid: str) -> tuple[str | None, str] | None:
     return (check(cell, "cell.", _CELL_FIELDS) or check(cell, "cell.", optional_cell)
             or check(res, "result.", _RESULT_FIELDS) or check(res, "result.", _OPTIONAL_RESULT_FIELDS, True)
             or check(res["counts"], "result.counts.", {k: _INT for k in (
-                PAPER_COUNT_KEYS if (cell.get("loop") or {}).get("protocol") == "paper" else COUNT_KEYS)})
+                protocol_of(cell).count_keys)})
             or check(res["user"], "result.user.", {"queries": _INT, "decisions": _MAPPING})
             or check(rec, "", optional_top))
 
@@ -403,7 +403,7 @@ def group_results(records: Iterable[dict]) -> list[dict]:
     for g in groups.values():
         g["households"] = dict(sorted(g["households"].items()))
         # the paper protocol's tables give the sample sd, as the reference's do (docs/protocols.md)
-        g["summary"] = aggregate(g["households"], HEADLINE, ddof=1 if (g["loop"] or {}).get("protocol") == "paper" else 0)
+        g["summary"] = aggregate(g["households"], HEADLINE, ddof=spread_ddof(protocol_of(g).name))
         rows.append(g)
     return rows
 

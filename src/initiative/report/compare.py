@@ -23,6 +23,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..metrics import ledger_terms
+from ..sim.protocols import protocol_of
 from .results import Results, read_results
 
 METRICS = (("net_saved_pct", "Net saved (%) ↑", True), ("perturbed_pct", "Perturbed (%) ↓", True),
@@ -138,7 +139,8 @@ def differences(labels: Sequence[str], runs: Sequence[Results]) -> list[str]:
     describe("households", [r.household_keys for r in runs], lambda v: ",".join(v))
     if out:
         out[-1] += " (each run's mean is over its own households; a difference's, over those both have)"
-    describe("protocol", [r.config.get("protocol", "net") for r in runs])
+    # the protocol is the run's top-level field (a closed-loop config has none; an offline one says "offline")
+    describe("protocol", [protocol_of(r).name for r in runs])
     common = set.intersection(*[set(r.household_keys) for r in runs])
     for key in sorted(common, key=runs[0].household_keys.index):
         describe(f"evaluated days of household {key}", [day_counts(r["households"][key])[0] for r in runs],

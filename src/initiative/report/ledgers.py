@@ -24,6 +24,7 @@ from typing import Any, Iterable, Mapping
 
 from ..atomic import atomic_write
 from ..data.errors import DataError
+from ..sim.protocols import protocol_of
 
 LEDGER_DIR = "ledgers"
 LEDGER_FORMAT = 1
@@ -49,7 +50,7 @@ def compact_day(led: Any, household: Any, lines: Mapping[str, Any] | None = None
     """One day's line: the plan the ledger's outcomes index into (the net moves, or under the paper protocol
     the day's script lines) and the ledger itself."""
     day = next(d for d in household.days if d.index == led.day)
-    if getattr(led, "protocol", "net") == "paper":
+    if protocol_of(led).needs_plan_file:
         if lines is None:
             raise ValueError("a paper-protocol ledger needs the household's script lines")
         plan = [[ln.t, ln.obj, None, ln.dst] for ln in lines[day.name]]
@@ -60,7 +61,7 @@ def compact_day(led: Any, household: Any, lines: Mapping[str, Any] | None = None
 
 def _script_lines(household: Any, ledgers: list) -> Mapping[str, Any] | None:
     """The household's script lines when a ledger is the paper protocol's (its outcomes index into them)."""
-    if not any(getattr(led, "protocol", "net") == "paper" for led in ledgers):
+    if not any(protocol_of(led).needs_plan_file for led in ledgers):
         return None
     from ..data.script_lines import load_script_lines
 

@@ -17,6 +17,7 @@ from typing import Any, Mapping
 from ..atomic import atomic_write
 from ..errors import InitiativeError
 from ..sim import ledger as L
+from ..sim.protocols import protocol_of
 from .results import Results, as_results, resolve_day
 
 # (colour, marker, legend label, what it means) -- the colours follow experiments/figures.py's timeline
@@ -25,7 +26,7 @@ OUTCOMES = {
     L.AS_IS: ("#9a9a9a", "circle-open", "planned move done as-is", "the person did it as recorded (not anticipated)"),
     L.CORRECTED: ("#ff7f0e", "x", "planned move corrected", "the person fetched the object from where the robot "
                   "had put it (a perturbed action)"),
-    # the paper protocol's per-line tags (sim/protocols.py); its "skipped" and "corrected" are the ones above
+    # the paper protocol's per-line tags (sim/protocols/paper.py); its "skipped" and "corrected" are the ones above
     L.P_SKIPPED_REP: ("#98df8a", "circle", "line skipped (repeated)", "a later line of this tick that the same "
                       "robot move answered (saved)"),
     L.P_CORRECTED_REP: ("#ffbb78", "x", "line corrected (repeated)", "a later line of this tick after a robot move "
@@ -97,7 +98,7 @@ def timeline_figure(head: Mapping, rec: Mapping, title: str):
         frm = f"{html.escape(names(src))} " if src is not None else ""  # a script line records no source
         return f"<b>{html.escape(names(obj))}</b>: {frm}→ {html.escape(names(dst))}"
 
-    kinds = L.PAPER_OUTCOMES if led.get("protocol") == "paper" else L.OUTCOMES  # the legend: this protocol's
+    kinds = protocol_of(led).outcome_kinds  # the legend: this protocol's
     for outcome, (color, symbol, label, meaning) in OUTCOMES.items():
         if outcome not in kinds:
             continue
@@ -298,7 +299,7 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
     parts.append('<h2>Over the run</h2>' + curve.to_html(full_html=False, include_plotlyjs=False, div_id="curve",
                                                          config={"displaylogo": False, "responsive": True}))
     parts.append('<h2>The run</h2>' + table_html(res))
-    if res.get("protocol") == "paper":
+    if protocol_of(res).effort_ledger:
         parts.append('<p class="how">Pooled over each household\'s evaluated days, with the authors\' effort '
                      "ledger: net saved = (skipped + skipped repeated + done early + accepted − redirected − undo) "
                      "/ solo, perturbed = (every corrected count + redirected) / solo; solo leaves out lines with no "
@@ -311,7 +312,7 @@ def build_page(res: Results, household: str | None = None, day: int | str | None
     opts = ", ".join(f"{k}={v}" for k, v in (cfg.get("robot_options") or {}).items())
     loop = ", ".join(f"{k}={v}" for k, v in (cfg.get("loop") or {}).items())
     meta = [f"robot <b>{html.escape(str(robot))}</b>{' (' + html.escape(opts) + ')' if opts else ''}, user "
-            f"<b>{html.escape(str(user))}</b>, protocol {html.escape(str(res.get('protocol') or (cfg.get('loop') or {}).get('protocol', 'net')))}, households "
+            f"<b>{html.escape(str(user))}</b>, protocol {html.escape(protocol_of(res).name)}, households "
             f"{html.escape(', '.join(keys))}",
             f"loop: {html.escape(loop)}; days: {html.escape(str(cfg.get('days') or 'all'))}",
             f"data {html.escape(str(res.get('data_version', '?')))} ({html.escape(str(cfg.get('data', '?')))}); "

@@ -20,6 +20,7 @@ from typing import Mapping, Sequence
 from ..data.model import Move
 from ..errors import UsageError
 from ..sim.events import View
+from ..sim.protocols import get_protocol, tick_cap
 from .base import BaseRobot, RobotContext, refuse_options
 
 
@@ -31,8 +32,8 @@ class OracleRobot(BaseRobot):
         if ctx.privileged_days is None:
             raise UsageError("the oracle needs the baseline plan (privileged_days); the experiment runner provides it")
         self._days = {d.index: d for d in ctx.privileged_days}
-        self.paper = bool(ctx.loop and ctx.loop.protocol == "paper")
-        self.cap = None if self.paper else (ctx.loop.max_moves_per_tick if ctx.loop else 8)
+        self.paper = bool(ctx.loop and get_protocol(ctx.loop.protocol).oracle_free_tick)  # the reference's Oracle
+        self.cap = tick_cap(ctx.loop)
         self._by_t: dict[int, list[Move]] = {}
 
     def start_day(self, day: int, arrangement: Mapping[int, int | None]) -> None:
@@ -51,7 +52,7 @@ class OracleRobot(BaseRobot):
         upcoming = self._by_t.get(t + self.household.dt, ())
         if self.paper:
             return [view.move(m.obj, m.dst) for m in upcoming if view.arrangement[m.obj] != m.dst]
-        return [view.move(m.obj, m.dst) for m in upcoming[: self.cap]]
+        return [view.move(m.obj, m.dst) for m in upcoming[: self.cap]]  # a cap of None cuts nothing
 
 
 def make(ctx: RobotContext) -> OracleRobot:

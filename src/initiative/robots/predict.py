@@ -37,6 +37,7 @@ from ..data.model import HouseholdInfo, Move
 from ..errors import UsageError
 from ..options import config_from_options
 from ..sim.events import DayLog, Event, View
+from ..sim.protocols import tick_cap
 from .base import BaseRobot, RobotContext
 
 
@@ -183,7 +184,7 @@ class ActConfig:
 
     threshold: float = 0.5  # act on predicted relocations whose confidence exceeds this
     horizon: int = 6  # the predictive window, in ticks (6 = 60 min, SLaTe-PRO's lookahead_steps)
-    max_moves: int = 0  # per tick; 0 = the loop's cap (8)
+    max_moves: int | None = None  # per tick, at most the loop's cap; None: the loop's (sim.protocols.tick_cap)
     guard_children: bool = False  # never place X onto a node that has been seen inside/on X
     hold: bool = False  # leave objects the robot placed alone until the person moves them
     train_window: int = 75  # retrain on the newest this many days (0: all): a flat cost per day over a long
@@ -196,8 +197,9 @@ def check_act_config(cfg: ActConfig, robot: str) -> None:
         raise UsageError(f"robot {robot!r} option threshold={cfg.threshold!r}: must be a confidence in [0, 1]")
     if not 1 <= cfg.horizon <= 1440:  # no day has more ticks than minutes: a longer window is a typo, not a plan
         raise UsageError(f"robot {robot!r} option horizon={cfg.horizon!r}: must be 1..1440 ticks (at most a day)")
-    if cfg.max_moves < 0:
-        raise UsageError(f"robot {robot!r} option max_moves={cfg.max_moves!r}: must be >= 0 (0 = the loop's cap)")
+    if cfg.max_moves is not None and cfg.max_moves < 1:
+        raise UsageError(f"robot {robot!r} option max_moves={cfg.max_moves!r}: must be >= 1 (leave it unset for the "
+                         "loop's cap)")
     if cfg.train_window < 0:
         raise UsageError(f"robot {robot!r} option train_window={cfg.train_window!r}: must be >= 0 (0 = all days)")
 
@@ -436,7 +438,7 @@ class PredictiveRobot(BaseRobot):
         cands = [p for p in roll.relocations(cfg.horizon) if p.confidence > cfg.threshold]
         cands.sort(key=lambda p: (-p.confidence, p.step, p.obj))
         # the loop's cap; none under the paper protocol, where these baselines emit every candidate
-        cap = cfg.max_moves or (self.ctx.loop.harness_cap if self.ctx.loop else 8)
+        cap = tick_cap(self.ctx.loop, cfg.max_moves)
         moves = []
         for p in cands:
             if cap is not None and len(moves) >= cap:

@@ -31,6 +31,7 @@ from ..data.model import Move
 from ..errors import UsageError
 from ..options import config_from_options
 from ..sim.events import Event, View
+from ..sim.protocols import tick_cap
 from .base import BaseRobot, RobotContext
 
 NEVER = np.iinfo(np.int32).max
@@ -98,7 +99,7 @@ class RoutineOracle(BaseRobot):
             raise UsageError("routine-oracle needs the generated household's folder (privileged_source); the "
                              "experiment runner provides it")
         self.cfg = cfg
-        self.cap = ctx.loop.max_moves_per_tick if ctx.loop else 8
+        self.cap = tick_cap(ctx.loop, own=True)
         model = household_model(ctx.privileged_source)
         rng = random.Random(f"routine-oracle/{ctx.seed}")
         self._draws = [model.sample(random.Random(rng.getrandbits(64))) for _ in range(cfg.samples)]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import asdict, dataclass, field
+from typing import Callable
 
 # Planned-move outcomes
 SKIPPED = "skipped"
@@ -16,7 +17,7 @@ AS_IS = "as_is"
 CORRECTED = "corrected"
 OUTCOMES = (SKIPPED, AS_IS, CORRECTED)
 
-# Per-line outcomes of the paper protocol (the reference harness's tags, sim/protocols.py)
+# Per-line outcomes of the paper protocol (the reference harness's tags, sim/protocols/paper.py)
 P_SKIPPED = "skipped"
 P_SKIPPED_REP = "skipped_repeated"
 P_CORRECTED = "corrected"
@@ -110,8 +111,12 @@ class DayLedger:
     extra: dict = field(default_factory=dict)  # protocol counters (paper: human_cycle_skipped, ...)
 
     def counts(self) -> dict[str, int]:
-        if self.protocol == "paper":
-            return self.paper_counts()
+        """The ledger's counts, by its protocol's rule (sim/protocols/ registers each in COUNT_RULES)."""
+        rule = COUNT_RULES.get(self.protocol)
+        return rule(self) if rule is not None else self.net_counts()
+
+    def net_counts(self) -> dict[str, int]:
+        """The net protocol's counts (per planned move)."""
         oc = Counter(self.outcomes)
         kinds = Counter(e.kind for e in self.entries)
         return {
@@ -159,3 +164,8 @@ class DayLedger:
         d["decisions"] = Counter(d.get("decisions", {}))
         d["misses"] = [tuple(m) for m in d.get("misses", [])]
         return cls(**d)
+
+
+# protocol name -> how a ledger of that protocol counts (filled by sim/protocols/, which owns the rule; the
+# ledger cannot import the protocols, which import it)
+COUNT_RULES: dict[str, Callable[[DayLedger], dict[str, int]]] = {}

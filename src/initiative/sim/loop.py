@@ -3,7 +3,7 @@
 There is one loop and two protocols (``LoopConfig.protocol``; docs/protocols.md): the protocol is
 the person's part (``DaySim.person``: how the plan is read, how a step is resolved and tagged), the
 scoring (metrics.py) and the schedule (``LoopConfig.schedule``: acting days, retraining, whether the
-world is reset). Below is the *net* protocol; the *paper* protocol is sim/protocols.py.
+world is reset). Each protocol is one object in sim/protocols/ (net.py, paper.py); below is the net one.
 
 For each day (every day starts from the household's initial arrangement)::
 
@@ -31,24 +31,23 @@ the node in the way where the object was. It counts as an extra user move (with 
 
 from __future__ import annotations
 
-from collections import defaultdict
 from dataclasses import asdict, dataclass
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
 from ..data.model import Day, Household, Move
-from ..errors import InvariantError, UsageError
+from ..errors import UsageError
 from . import ledger as L
-from .events import ROBOT, USER, DayLog, Event, View
-from .misses import explain_day, first_of_day_indices
+from .events import ROBOT, DayLog, Event, View
+from .protocols import DEFAULT_MAX_MOVES, DEFAULT_PROTOCOL, PROTOCOLS, Prepared, get_protocol
+from .protocols.net import check_invariants
 from .robot import Robot
-from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove, ReactionContext, User
+from .users.base import PlannedMove, ReactionContext, User
 from .world import OVER_CAP, World
 
-PROTOCOLS = ("net", "paper")
-DEFAULT_PROTOCOL = "paper"  # what the paper describes and the authors' harness ran (docs/protocols.md)
-SHAPES = ("retrain", "act-reset")
+# every schedule shape some protocol has, the default first (LoopConfig.shape)
+SHAPES = tuple(dict.fromkeys(s for p in PROTOCOLS.values() for s in p.shapes))
 
 
 @dataclass(frozen=True)
@@ -57,14 +56,14 @@ class LoopConfig:
 
     warmup_days: int = 5  # the robot observes but does not act on the first days
     n_retrain: int = 5  # log.retrain_due on every n-th day
-    max_moves_per_tick: int = 8
+    max_moves_per_tick: int = DEFAULT_MAX_MOVES
     window: int = 120  # the adaptive user's predictive window, minutes
     seed: int = 0
     # how the plan is read, steps resolved and scored, and whether the world carries over (DESIGN "Two
-    # protocols"): "paper" (the default: the authors' harness, sim/protocols.py; it needs the household's
+    # protocols"; sim/protocols/): "paper" (the default: the authors' harness; it needs the household's
     # script_lines.json) or "net" (our net-move loop, which needs only the day records)
     protocol: str = DEFAULT_PROTOCOL
-    shape: str = "retrain"  # paper protocol only: "retrain" or "act-reset"
+    shape: str = "retrain"  # a shape of the protocol's (the paper protocol: "retrain" or "act-reset")
     act_days: int = 10  # paper act-reset: acting days at the end of the stream (the test split)
 
     # smallest valid value of each setting: fewer retrain days than 1 would never train
@@ -81,178 +80,45 @@ class LoopConfig:
             raise UsageError(f"loop setting protocol={self.protocol!r}: must be one of {', '.join(PROTOCOLS)}")
         if self.shape not in SHAPES:
             raise UsageError(f"loop setting shape={self.shape!r}: must be one of {', '.join(SHAPES)}")
-        if self.protocol == "net" and self.shape != "retrain":
-            raise UsageError(f"loop setting shape={self.shape!r} needs protocol=paper (the net protocol has one shape)")
+        proto = get_protocol(self.protocol)
+        if self.shape not in proto.shapes:
+            having = [name for name, p in PROTOCOLS.items() if self.shape in p.shapes]
+            raise UsageError(f"loop setting shape={self.shape!r} needs protocol={' or '.join(having)} (the "
+                             f"{proto.name} protocol has {'one shape' if len(proto.shapes) == 1 else 'the shapes ' + ', '.join(proto.shapes)})")
 
     @property
     def harness_cap(self) -> int | None:
-        """The loop's per-tick cap on robot moves: none under the paper protocol (each robot keeps its own)."""
-        return self.max_moves_per_tick if self.protocol == "net" else None
+        """The loop's per-tick cap on robot moves (the protocol's rule; None: each robot keeps its own)."""
+        return get_protocol(self.protocol).harness_cap(self)
 
     def warmup_for(self, n_days: int) -> int:
-        """Days observed without acting, for a stream of ``n_days`` (act-reset: all but the acting days)."""
-        if self.protocol == "paper" and self.shape == "act-reset":
-            return max(n_days - self.act_days, 0)
-        return self.warmup_days
+        """Days observed without acting, for a stream of ``n_days`` (the protocol's rule)."""
+        return get_protocol(self.protocol).warmup_for(self, n_days)
 
     def schedule(self, n_days: int) -> list[tuple[bool, bool, bool]]:
-        """Per day of the stream: (act, retrain_due, reset the world at its start)."""
-        if self.protocol == "net":
-            return [(pos >= self.warmup_days, (pos + 1) % self.n_retrain == 0, True) for pos in range(n_days)]
-        warm = self.warmup_for(n_days)
-        if self.shape == "act-reset":  # one training, after the last observed day; the world reset every day
-            return [(pos >= warm, pos == warm - 1, True) for pos in range(n_days)]
-        # retrain: the reference trains after days warm-1, warm-1+n, ... while a scored day follows; the world
-        # carries over from one day to the next (only the first day starts from the initial arrangement)
-        return [(pos >= warm, warm <= pos + 1 < n_days and (pos + 1 - warm) % self.n_retrain == 0, pos == 0)
-                for pos in range(n_days)]
+        """Per day of the stream: (act, retrain_due, reset the world at its start), by the protocol's shape."""
+        return get_protocol(self.protocol).schedule(self, n_days)
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-class NetPerson:
-    """The net-move protocol's person: the plan is the day's net moves, resolved one move per object per tick."""
-
-    def __init__(self, sim: "DaySim"):
-        self.sim = sim
-        self.plan = sim.day.moves
-        self.by_t: dict[int, list[int]] = defaultdict(list)
-        self.pending: dict[int, list[int]] = defaultdict(list)  # obj -> plan indices, in order
-        for i, m in enumerate(self.plan):
-            self.by_t[m.t].append(i)
-            self.pending[m.obj].append(i)
-        self.ptr: dict[int, int] = defaultdict(int)
-        self.last_robot: dict[int, L.RobotMoveRecord] = {}  # obj -> robot move still "holding" it
-
-    def new_ledger(self, household: Household, day: Day, evaluated: bool) -> L.DayLedger:
-        return L.DayLedger(household.key, day.index, day.name, evaluated, len(self.plan),
-                           outcomes=[None] * len(self.plan))
-
-    def next_pending(self, obj: int) -> int | None:
-        lst = self.pending.get(obj)
-        if not lst:
-            return None
-        k = self.ptr[obj]
-        while k < len(lst) and self.sim.ledger.outcomes[lst[k]] is not None:
-            k += 1
-        self.ptr[obj] = k
-        return lst[k] if k < len(lst) else None
-
-    def _settle_robot(self, obj: int, fate: str) -> int | None:
-        rec = self.last_robot.pop(obj, None)
-        if rec is None:
-            return None
-        rec.fate = fate
-        return rec.seq
-
-    def _user_move(self, t: int, kind: str, obj: int, dst: int, **kw) -> None:
-        """Apply a user move, first unblocking when ``dst`` lies inside ``obj``."""
-        world = self.sim.world
-        block = world.blocking_child(obj, dst)
-        if block is not None:
-            here = world.parent(obj)
-            self._settle_robot(block, L.CAUSED_CORRECTION)
-            was = world.apply(block, here)
-            self.sim._entry(t, USER, L.USER_UNBLOCK, block, was, here)
-        src = world.apply(obj, dst)
-        self.sim._entry(t, USER, kind, obj, src, dst, **kw)
-
-    def robot_failed(self, t: int, move: Move, reason: str) -> None:
-        pass
-
-    def robot_moved(self, t: int, move: Move, rec: L.RobotMoveRecord) -> None:
-        prev = self.last_robot.get(move.obj)
-        if prev is not None:
-            prev.fate = L.SUPERSEDED
-        self.last_robot[move.obj] = rec
-        if self.sim.user.adaptive:
-            self.react(t, move, rec)
-
-    def react(self, t: int, move: Move, rec: L.RobotMoveRecord) -> None:
-        sim, led = self.sim, self.sim.ledger
-        horizon = t + sim.cfg.window
-        nxt = self.next_pending(move.obj)
-        nxt_pm = PlannedMove(nxt, self.plan[nxt]) if nxt is not None and self.plan[nxt].t <= horizon else None
-        if nxt_pm is not None and nxt_pm.move.dst == move.dst:
-            led.unqueried_matches += 1
-            return
-        upcoming = [PlannedMove(i, self.plan[i]) for tt in range(t, horizon + 1, sim.h.dt)
-                    for i in self.by_t.get(tt, ()) if led.outcomes[i] is None]
-        reaction = sim.ask_user(t, move, rec, nxt_pm, upcoming)
-        decision = reaction.decision
-        if decision == REDIRECT and nxt_pm is None:
-            # Nothing planned for this object within the window: nowhere to redirect to.
-            led.decisions["redirect_without_plan"] += 1
-            decision = ALLOW
-        sim.count_decision(reaction, decision, rec)
-        if decision == UNDO:
-            self._settle_robot(move.obj, L.UNDONE)
-            self._user_move(t, L.USER_UNDO, move.obj, move.src, robot_seq=rec.seq)
-        elif decision == REDIRECT:
-            assert nxt_pm is not None
-            self._settle_robot(move.obj, L.REDIRECTED)
-            led.outcomes[nxt_pm.index] = L.CORRECTED
-            self._user_move(t, L.USER_REDIRECT, move.obj, nxt_pm.move.dst, plan_index=nxt_pm.index, robot_seq=rec.seq)
-
-    def user_turn(self, t: int) -> None:
-        sim, led = self.sim, self.sim.ledger
-        for i in self.by_t.get(t, ()):
-            if led.outcomes[i] is not None:  # consumed by a redirect
-                continue
-            p = self.plan[i]
-            here = sim.world.parent(p.obj)
-            if here == p.dst:
-                led.outcomes[i] = L.SKIPPED
-                rs = self._settle_robot(p.obj, L.HELPFUL)
-                sim._entry(t, USER, L.PLAN_SKIPPED, p.obj, here, here, plan_index=i, robot_seq=rs)
-                continue
-            if here == p.src:
-                led.outcomes[i] = L.AS_IS
-                rs = self._settle_robot(p.obj, L.NEUTRAL)
-                kind = L.USER_AS_IS
-            else:
-                led.outcomes[i] = L.CORRECTED
-                rs = self._settle_robot(p.obj, L.CAUSED_CORRECTION)
-                kind = L.USER_CORRECTED
-            self._user_move(t, kind, p.obj, p.dst, plan_index=i, robot_seq=rs)
-
-    def end_tick(self, t: int) -> None:
-        pass
-
-    def finish(self) -> None:
-        led = self.sim.ledger
-        if led.evaluated:
-            reasons = explain_day(led, self.plan, self.sim.h.day_start, self.sim.robot)
-            first = first_of_day_indices(self.plan)
-            led.misses = [(i, reasons[i], i in first) for i in sorted(reasons)]
-
-    def check(self) -> None:
-        check_invariants(self.sim.ledger)
-
-
 class DaySim:
     """State of one simulated day; kept in one object so the tick loop stays flat.
 
-    The protocol's part (how the plan is read and a person's step resolved and tagged) is ``self.person``:
-    :class:`NetPerson` or the paper protocol's :class:`~initiative.sim.protocols.PaperPerson`.
+    The protocol's part (how the plan is read and a person's step resolved and tagged) is ``self.person``,
+    made by the protocol object (sim/protocols/); the person calls back only the public methods below
+    (``record``, ``ask_user``, ``count_decision``: the protocols' ``Host``). ``lines`` is the person's plan
+    input for the day when the protocol has one (the paper protocol's script lines; ``Protocol.prepare``).
     """
 
     def __init__(self, household: Household, day: Day, robot: "Robot | None", user: User, cfg: LoopConfig,
                  world: World, evaluated: bool, rng: np.random.Generator, lines: Sequence | None = None):
         self.h, self.day, self.robot, self.user, self.cfg = household, day, robot, user, cfg
         self.world, self.rng = world, rng
-        if cfg.protocol == "paper":
-            from .protocols import PaperPerson
-
-            if lines is None:
-                raise UsageError(f"household {household.key} day {day.name}: the paper protocol needs the day's "
-                                 "script lines (data.script_lines.load_script_lines)")
-            self.person = PaperPerson(self, lines)
-            self.ticks = range(household.day_start, household.day_end, household.dt)  # the reference stops at 1430
-        else:
-            self.person = NetPerson(self)
-            self.ticks = household.ticks
+        self.protocol = get_protocol(cfg.protocol)
+        self.person = self.protocol.make_person(self, lines)
+        self.ticks = self.protocol.ticks(household)
         self.plan = self.person.plan
         self.ledger = self.person.new_ledger(household, day, evaluated)
         self.events: list[Event] = []
@@ -260,7 +126,8 @@ class DaySim:
         self.seq = 0
 
     # -- bookkeeping ---------------------------------------------------------------------
-    def _entry(self, t: int, actor: str, kind: str, obj: int, src: int, dst: int, **kw) -> L.LedgerEntry:
+    def record(self, t: int, actor: str, kind: str, obj: int, src: int, dst: int, **kw) -> L.LedgerEntry:
+        """A ledger entry; when something moved, also an event of the tick."""
         e = L.LedgerEntry(self.seq, t, actor, kind, obj, src, dst, **kw)
         self.seq += 1
         self.ledger.entries.append(e)
@@ -304,7 +171,7 @@ class DaySim:
                 self.person.robot_failed(t, m, reason)
                 continue
             self.world.apply(m.obj, m.dst)
-            e = self._entry(t, ROBOT, L.ROBOT_MOVE, m.obj, m.src, m.dst, tag=m.tag)
+            e = self.record(t, ROBOT, L.ROBOT_MOVE, m.obj, m.src, m.dst, tag=m.tag)
             rec = L.RobotMoveRecord(e.seq, t, m.obj, m.src, m.dst, m.tag)
             self.ledger.robot_moves.append(rec)
             self.person.robot_moved(t, Move(t, m.obj, m.src, m.dst, m.tag), rec)
@@ -346,17 +213,6 @@ class DaySim:
         return self.finish(retrain_due)
 
 
-def check_invariants(led: L.DayLedger) -> None:
-    """Every planned move ends as exactly one outcome; fail loudly otherwise (a bug, not bad input)."""
-    if any(o is None for o in led.outcomes):
-        missing = [i for i, o in enumerate(led.outcomes) if o is None]
-        raise InvariantError(f"household {led.household} day {led.day_name}: planned moves {missing[:5]} never resolved")
-    c = led.counts()
-    if c["skipped"] + c["as_is"] + c["corrected"] != c["baseline"]:
-        raise InvariantError(f"household {led.household} day {led.day_name}: skipped + as_is + corrected "
-                             f"= {c['skipped']} + {c['as_is']} + {c['corrected']} != baseline {c['baseline']}")
-
-
 def run_day(household: Household, day: Day, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),
             act: bool = True, retrain_due: bool = False, world: World | None = None,
             rng: np.random.Generator | None = None, reset: bool = True, lines: Sequence | None = None
@@ -379,12 +235,8 @@ def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig =
     retrains after the day, and whether the world is reset at the day's start.
     """
     world = World(household)
-    lines_by_day = None
-    if cfg.protocol == "paper":
-        from ..data.script_lines import load_script_lines, off_graph_initial
-
-        lines_by_day = load_script_lines(household)
-        world.set_off_graph_initial(off_graph_initial(household, lines_by_day))
+    prepared: Prepared = get_protocol(cfg.protocol).prepare(household)
+    prepared.apply(world)
     ledgers = []
     days: Sequence[Day] = household.days
     plan = cfg.schedule(len(days))
@@ -392,8 +244,12 @@ def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig =
         act, retrain_due, reset = plan[pos]
         rng = np.random.default_rng([cfg.seed, pos])
         led = run_day(household, day, robot, user, cfg, act=act, retrain_due=retrain_due, world=world, rng=rng,
-                      reset=reset, lines=lines_by_day[day.name] if lines_by_day is not None else None)
+                      reset=reset, lines=prepared.day_input(day))
         ledgers.append(led)
         if on_day:
             on_day(led)
     return ledgers
+
+
+__all__ = ["DEFAULT_PROTOCOL", "PROTOCOLS", "SHAPES", "DaySim", "LoopConfig", "check_invariants", "run_day",
+           "run_stream"]

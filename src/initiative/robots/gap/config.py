@@ -164,7 +164,7 @@ class GapConfig:
     # multiplicative reject_backoff
     precedence: str = "soft"  # soft (precedence_factor per unsatisfied prerequisite) | graph (the reference's
     # factor Π_B [1 - P(B on path)(1 - P(B done))] over same-object ancestors B that come earlier in the goal)
-    max_moves: int | None = None  # moves per tick, at most the loop's cap (default: the loop's cap, 8)
+    max_moves: int | None = None  # moves per tick, at most the loop's cap (None: the loop's, 8; sim.protocols.tick_cap)
 
     # -- routine priors (not in the paper; routine.py, docs/gap.md "Beyond the paper") ----------
     routine: bool = False  # propose moves from per-object time-of-day routine priors
@@ -238,10 +238,13 @@ class GapConfig:
         if self.train_window is not None and self.train_window < 1:
             raise UsageError(f"GAP option train_window must be a number of days >= 1, got {self.train_window!r}")
         non_negative = ("pf_seed", "val_days", "patience", "future_horizon", "reject_window", "link_gap")
-        for name in non_negative + ("seed", "max_moves"):
+        for name in non_negative + ("seed",):
             v = getattr(self, name)
             if v is not None and v < 0:
                 raise UsageError(f"GAP option {name} must be >= 0, got {v!r}")
+        if self.max_moves is not None and self.max_moves < 1:
+            raise UsageError(f"GAP option max_moves must be >= 1 (leave it unset for the loop's cap), got "
+                             f"{self.max_moves!r}")
         if not self.time_periods_h or any(not p > 0 for p in self.time_periods_h):
             raise UsageError(f"GAP option time_periods_h must be periods in hours, each > 0, got {self.time_periods_h!r}")
         if self.laplace_alpha <= 0:

@@ -23,6 +23,7 @@ import numpy as np
 from ...data.model import Move
 from ...errors import UsageError
 from ...sim.events import ROBOT, DayLog, Event, View
+from ...sim.protocols import tick_cap
 from ..base import BaseRobot, RobotContext
 from .anticipation import AnticipationModel
 from .config import GapConfig
@@ -84,8 +85,8 @@ class GapRobot(BaseRobot):
         self.curator = make_curator(cfg, ctx)
         self.embedder: Embedder = make_embedder(cfg.embedder, cfg.curator, ctx.llm, ctx.embedder,
                                                 cfg.openai_embedding_model)
-        loop_cap = ctx.loop.max_moves_per_tick if ctx.loop else 8
-        self.max_moves = min(cfg.max_moves or loop_cap, loop_cap)
+        # its own cap: the loop's nominal one even where the protocol's loop cuts nothing (the reference's GAP)
+        self.max_moves = tick_cap(ctx.loop, cfg.max_moves, own=True)
         self.days: dict[int, ObservedDay] = {}  # training data, one entry per past day
         self.habits = Habits()
         self.leads = LeadTimes(cfg.lead_init, cfg.lead_alpha, cfg.lead_step, cfg.lead_min, cfg.lead_max)

@@ -1,6 +1,6 @@
 """The paper protocol: the authors' harness (``Maithili/GAP``) reproduced as one swappable part of the loop.
 
-The loop (sim/loop.py) is shared; :class:`PaperPerson` is what changes (DESIGN "Two protocols",
+The loop (sim/loop.py) is shared; :class:`PaperPerson` is what changes, with :class:`PaperProtocol`'s rules (DESIGN "Two protocols",
 shared/notes/reference-harness.md; docs/protocols.md has the user-facing account):
 
 - The plan is the day's fine script lines (``script_lines.json``). At tick ``t`` the person runs every
@@ -36,19 +36,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
-from ..data.model import Day, Household, Move
-from ..errors import InvariantError
-from . import ledger as L
-from .events import USER
-from .misses import NOT_A_NODE, explain_day, first_of_day_indices
-from .users.base import ALLOW, REDIRECT, UNDO, PlannedMove
-from .world import INTO_DESCENDANT
+from ...data.model import Day, Household, Move
+from ...errors import InvariantError, UsageError
+from .. import ledger as L
+from ..events import USER
+from ..misses import NOT_A_NODE, explain_day, first_of_day_indices
+from ..users.base import ALLOW, REDIRECT, UNDO, PlannedMove
+from ..world import INTO_DESCENDANT
+from .base import LINES, Host, Prepared, Protocol
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..data.script_lines import ScriptLine
-    from .loop import DaySim
+    from ...data.script_lines import ScriptLine
 
 CORRECT, ACCEPT, SKIP = "correct", "accept", "skip"  # script-time decisions of a deciding user
 
@@ -61,7 +61,7 @@ class LineDecision:
     line: "ScriptLine"
     found: int | None  # where the object is (or where an earlier line of the tick sent it)
     robot_move: L.RobotMoveRecord  # the pending robot move of the object
-    sim: "DaySim"
+    sim: Host
     index: int = 0  # the line's position in the day's script
 
 
@@ -79,7 +79,7 @@ def line_tick(t: float, day_start: int, dt: int) -> int:
 class PaperPerson:
     """The reference's scripted person, with the reference's reactions for adaptive users."""
 
-    def __init__(self, sim: "DaySim", lines: Sequence["ScriptLine"]):
+    def __init__(self, sim: Host, lines: Sequence["ScriptLine"]):
         self.sim = sim
         self.lines = tuple(lines)
         self.plan = self.lines
@@ -168,14 +168,14 @@ class PaperPerson:
                 rec.fate = L.REDIRECTED
                 self.moved_early.add((move.obj, nxt.move.dst))
                 src = sim.world.apply(move.obj, nxt.move.dst)
-                sim._entry(t, USER, L.USER_REDIRECT, move.obj, src, nxt.move.dst, plan_index=nxt.index,
+                sim.record(t, USER, L.USER_REDIRECT, move.obj, src, nxt.move.dst, plan_index=nxt.index,
                            robot_seq=rec.seq)
                 return
             led.decisions["redirect_failed"] += 1  # counted as an undo, as the reference does
         rec.fate = L.UNDONE
         if not sim.world.is_ancestor(move.obj, move.src):
             src = sim.world.apply(move.obj, move.src)
-            sim._entry(t, USER, L.USER_UNDO, move.obj, src, move.src, robot_seq=rec.seq)
+            sim.record(t, USER, L.USER_UNDO, move.obj, src, move.src, robot_seq=rec.seq)
 
     # -- the person's turn -----------------------------------------------------------------
     def _line_decider(self, rec: L.RobotMoveRecord | None):
@@ -238,7 +238,7 @@ class PaperPerson:
                     actions.append((i, L.USER_AS_IS, None))
             if out in (L.P_SKIPPED, L.P_SKIPPED_REP, L.P_NO_NEED, L.P_EARLY) and self.on_graph[i]:
                 here = self.location(o)
-                sim._entry(t, USER, L.PLAN_SKIPPED, o, here, here, plan_index=i,
+                sim.record(t, USER, L.PLAN_SKIPPED, o, here, here, plan_index=i,
                            robot_seq=rec.seq if rec is not None and rec.dst == dst else None)
             led.outcomes[i] = out
             done = getattr(sim.user, "line_done", None)
@@ -254,7 +254,7 @@ class PaperPerson:
                 led.extra["human_cycle_skipped"] = led.extra.get("human_cycle_skipped", 0) + 1
                 continue
             src = world.apply(ln.obj, ln.dst)
-            sim._entry(t, USER, kind, ln.obj, src, ln.dst, plan_index=i, robot_seq=rec.seq if rec else None)
+            sim.record(t, USER, kind, ln.obj, src, ln.dst, plan_index=i, robot_seq=rec.seq if rec else None)
 
     def end_tick(self, t: int) -> None:
         for o in [o for o, r in self.pending.items() if r.fate != L.UNRESOLVED]:
@@ -285,4 +285,61 @@ class PaperPerson:
                                      f"(t={self.lines[i].t}) has outcome {o!r}")
 
 
-__all__ = ["ACCEPT", "CORRECT", "SKIP", "LineDecision", "PaperPerson", "line_tick"]
+PAPER_COUNT_KEYS = (*L.PAPER_OUTCOMES, "baseline", "lines", "not_run", "undo", "redirected", "unseen", "robot_moves",
+                    "rejected", "unresolved", "human_cycle_skipped")
+
+
+class PaperProtocol(Protocol):
+    name = "paper"
+    title = ("the authors' harness: the person's fine script lines, per-line outcomes and effort ledger, sample sd "
+             "(needs the household's script_lines.json)")
+    unit_name = "script lines"
+    outcome_kinds = L.PAPER_OUTCOMES
+    count_keys = PAPER_COUNT_KEYS
+    effort_ledger = True
+    ddof = 1  # the reference's tables give the sample sd
+    shapes = ("retrain", "act-reset")
+    observations = (LINES,)
+    capped = False  # no harness cap: each robot keeps its own (docs/protocols.md)
+    needs_plan_file = True
+    oracle_free_tick = True
+
+    def counts(self, led: L.DayLedger) -> dict[str, int]:
+        return led.paper_counts()
+
+    def make_person(self, host: Host, day_input: Any) -> PaperPerson:
+        if day_input is None:
+            raise UsageError(f"household {host.h.key} day {host.day.name}: the paper protocol needs the day's "
+                             "script lines (data.script_lines.load_script_lines)")
+        return PaperPerson(host, day_input)
+
+    def ticks(self, household: Household) -> Sequence[int]:
+        return range(household.day_start, household.day_end, household.dt)  # the reference stops at 1430
+
+    def prepare(self, household: Household) -> Prepared:
+        """The day's script lines and the off-graph objects' initial places, read once per stream."""
+        from ...data.script_lines import load_script_lines, off_graph_initial
+
+        lines = load_script_lines(household)
+        return Prepared(lines, off_graph_initial(household, lines))
+
+    def warmup_for(self, cfg: Any, n_days: int) -> int:
+        """Days observed without acting (act-reset: all but the acting days)."""
+        if cfg.shape == "act-reset":
+            return max(n_days - cfg.act_days, 0)
+        return cfg.warmup_days
+
+    def schedule(self, cfg: Any, n_days: int) -> list[tuple[bool, bool, bool]]:
+        warm = self.warmup_for(cfg, n_days)
+        if cfg.shape == "act-reset":  # one training, after the last observed day; the world reset every day
+            return [(pos >= warm, pos == warm - 1, True) for pos in range(n_days)]
+        # retrain: the reference trains after days warm-1, warm-1+n, ... while a scored day follows; the world
+        # carries over from one day to the next (only the first day starts from the initial arrangement)
+        return [(pos >= warm, warm <= pos + 1 < n_days and (pos + 1 - warm) % cfg.n_retrain == 0, pos == 0)
+                for pos in range(n_days)]
+
+
+PAPER = PaperProtocol()
+
+__all__ = ["ACCEPT", "CORRECT", "PAPER", "PAPER_COUNT_KEYS", "SKIP", "LineDecision", "PaperPerson", "PaperProtocol",
+           "line_tick"]
