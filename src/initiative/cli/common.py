@@ -127,12 +127,22 @@ def add_protocol_options(p, default: str | None = None) -> None:
     p.add_argument("--shape", choices=SHAPES, default=None,
                    help="paper protocol only: retrain (default: 5 warm-up days, retrain every 5, no reset between "
                    "days) or act-reset (observe all but the last 10 days, train once, reset every day)")
+    observations = list(dict.fromkeys(o for proto in PROTOCOLS.values() for o in proto.observations))
+    p.add_argument("--observe", choices=observations, default=None,
+                   help="what a robot observes: ticks (the default: each object's net change over a tick, what the "
+                   "reference's robots see) or lines (paper protocol only: every script line the person executes)")
 
 
 def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
     """The LoopConfig fields of ``--protocol``/``--shape``; a shape without the paper protocol is a usage error."""
     protocol = getattr(args, "protocol", None)
     shape = getattr(args, "shape", None)
+    observe = getattr(args, "observe", None)
+    if observe is not None and observe not in get_protocol(protocol or DEFAULT_PROTOCOL).observations:
+        having = [name for name, p in PROTOCOLS.items() if observe in p.observations]
+        raise UsageError(f"--observe {observe}: needs --protocol {' or '.join(having)} (the "
+                         f"{protocol or DEFAULT_PROTOCOL} protocol observes "
+                         f"{' or '.join(get_protocol(protocol or DEFAULT_PROTOCOL).observations)})")
     if shape is not None and protocol is not None and shape not in get_protocol(protocol).shapes:
         having = [name for name, p in PROTOCOLS.items() if shape in p.shapes]
         raise UsageError(f"--shape {shape}: needs --protocol {' or '.join(having)} (the {protocol} protocol has "
@@ -142,6 +152,8 @@ def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
         out["protocol"] = protocol
     if shape is not None:
         out["shape"] = shape
+    if observe is not None:
+        out["observe"] = observe
     return out
 
 

@@ -64,7 +64,9 @@ def main(args: argparse.Namespace) -> int:
 
     note = accepted_note(results.get("llm_fallbacks"))
     protocol = protocol_of(results)
-    proto = protocol.name + (f" shape={results['shape']}" if results.get("shape") else "")
+    observe = (cfg.get("loop") or {}).get("observe")
+    proto = (protocol.name + (f" shape={results['shape']}" if results.get("shape") else "")
+             + (f" observe={observe}" if observe not in (None, protocol.observations[0]) else ""))
     print(f"robot={cfg['robot']}  user={cfg['user']}  protocol={proto}  evaluated days per household={n_eval}  "
           f"wall={results['wall_seconds']:.1f}s" + (f"  [{note}]" if note else "")
           + ("" if results.get("valid", True) else "  [INVALID: see below]"))

@@ -784,7 +784,8 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     keys = ("net_saved_pct", "perturbed_pct", "f1")
     md = ["## The paper protocol (the default: the authors' harness)", "", PROTOCOLS_PARAGRAPH, "",
           "`initiative run` (docs/protocols.md). Mean ± sample sd across households "
-          f"{', '.join(plan.households)}.", ""]
+          f"{', '.join(plan.households)}. Every table's robots observe what the reference's robots observe, "
+          "their own moves and each object's net change per tick (`--observe ticks`, the default).", ""]
     rep: dict[str, Any] = {}
     t2_names = ("paper_table2", "paper_table2_adaptive", "paper_table2_streak", "paper_table2_streak_guarded")
     t2 = [r for n in t2_names for r in rows.get(n, [])] + rows.get("paper_table2_gap_harness", [])

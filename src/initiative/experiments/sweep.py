@@ -43,7 +43,7 @@ from ..atomic import atomic_open, atomic_write, remove_stale_temps
 from ..data.errors import DataError
 from ..errors import UsageError
 from ..metrics import HEADLINE, aggregate, spread_ddof
-from ..sim.protocols import DEFAULT_PROTOCOL, protocol_of
+from ..sim.protocols import DEFAULT_PROTOCOL, get_protocol, protocol_of
 
 CELL_FORMAT = 1
 
@@ -129,6 +129,9 @@ class SweepConfig:
             # the protocol always explicit in the cell, so that a cell's id and its tables never depend on
             # which default an installation had (paper since 0.2; docs/protocols.md)
             loop = {"protocol": DEFAULT_PROTOCOL, **self.loop, "seed": int(seed)}
+            observations = get_protocol(loop["protocol"]).observations
+            if len(observations) > 1:  # explicit too where the protocol has a choice (its default changed in 0.3)
+                loop.setdefault("observe", observations[0])
             cell = {
                 "robot": robot,
                 "user": user,

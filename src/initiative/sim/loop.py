@@ -14,7 +14,7 @@ For each day (every day starts from the household's initial arrangement)::
             object already at dst -> skipped   (effort saved)
             object at src         -> as-is
             elsewhere             -> corrected (fetched from where the robot left it)
-        robot.observe(t, everything that happened at t)
+        robot.observe(t, what happened at t)      # the protocol's observation rule (LoopConfig.observe)
     robot.end_of_day(log)                          # log.retrain_due every n_retrain days
                                                    # (after it: why each as-is move was missed, sim/misses.py)
 
@@ -65,6 +65,10 @@ class LoopConfig:
     protocol: str = DEFAULT_PROTOCOL
     shape: str = "retrain"  # a shape of the protocol's (the paper protocol: "retrain" or "act-reset")
     act_days: int = 10  # paper act-reset: acting days at the end of the stream (the test split)
+    # what a robot observes (the protocol's rule; None: the protocol's default): "ticks", each object's net
+    # change over a tick (what the reference's robots see; the net protocol's only one), or "lines", every
+    # move the person makes (the paper protocol's script lines)
+    observe: str | None = None
 
     # smallest valid value of each setting: fewer retrain days than 1 would never train
     MINIMUM = {"warmup_days": 0, "n_retrain": 1, "max_moves_per_tick": 0, "window": 0, "seed": 0, "act_days": 1}
@@ -81,6 +85,13 @@ class LoopConfig:
         if self.shape not in SHAPES:
             raise UsageError(f"loop setting shape={self.shape!r}: must be one of {', '.join(SHAPES)}")
         proto = get_protocol(self.protocol)
+        if self.observe is None:
+            object.__setattr__(self, "observe", proto.observations[0])
+        if self.observe not in proto.observations:
+            having = [name for name, p in PROTOCOLS.items() if self.observe in p.observations]
+            raise UsageError(f"loop setting observe={self.observe!r}: the {proto.name} protocol observes "
+                             f"{' or '.join(proto.observations)}"
+                             + (f" (observe={self.observe} needs protocol={' or '.join(having)})" if having else ""))
         if self.shape not in proto.shapes:
             having = [name for name, p in PROTOCOLS.items() if self.shape in p.shapes]
             raise UsageError(f"loop setting shape={self.shape!r} needs protocol={' or '.join(having)} (the "
@@ -132,9 +143,7 @@ class DaySim:
         self.seq += 1
         self.ledger.entries.append(e)
         if src != dst:
-            ev = Event(t, obj, src, dst, actor)
-            self.events.append(ev)
-            self.tick_events.append(ev)
+            self.tick_events.append(Event(t, obj, src, dst, actor))
         return e
 
     def ask_user(self, t: int, move: Move, rec: L.RobotMoveRecord, nxt: PlannedMove | None,
@@ -194,7 +203,8 @@ class DaySim:
             self.robot_turn(t)
         self.user_turn(t)
         self.person.end_tick(t)
-        events = tuple(self.tick_events)
+        events = self.protocol.observe(self.tick_events, self.cfg.observe)  # what the robot sees of the tick
+        self.events.extend(events)
         if self.robot is not None:
             self.robot.observe(t, events)
         return events

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Protocol as _Interface, Sequence
 
 from ...data.model import Day, Household, Move
 from .. import ledger as L
-from ..events import Event
+from ..events import ROBOT, Event
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
@@ -138,3 +138,27 @@ class Protocol:
     def __repr__(self) -> str:
         return f"<protocol {self.name}>"
 
+
+
+def net_change(events: Sequence[Event]) -> tuple[Event, ...]:
+    """The reference's per-tick observation (``_observe_human_moves`` in ``Maithili/GAP``'s robot policies).
+
+    Every robot move appears as it was made (the reference's robot logs its own emitted moves); then one
+    event per object whose place at the end of the tick differs from its place at the tick's start (``src``
+    the start, ``dst`` the end, the actor of the last event that moved it), except where the object ends
+    where a robot move of this tick put it (the reference skips "our own action from last tick"). An object
+    moved away and back within the tick yields no event beyond the robot's own moves.
+    """
+    robot = [e for e in events if e.actor == ROBOT]
+    placed = {(e.obj, e.dst) for e in robot}
+    first: dict[int, Event] = {}
+    last: dict[int, Event] = {}
+    for e in events:
+        first.setdefault(e.obj, e)
+        last[e.obj] = e
+    out = list(robot)
+    for obj, e0 in first.items():  # in the order the objects first moved in the tick
+        e1 = last[obj]
+        if e1.dst != e0.src and (obj, e1.dst) not in placed:
+            out.append(Event(e1.t, obj, e0.src, e1.dst, e1.actor))
+    return tuple(out)

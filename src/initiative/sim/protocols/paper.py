@@ -30,6 +30,9 @@ shared/notes/reference-harness.md; docs/protocols.md has the user-facing account
   planned line of the object within the window is an undo, one to the robot's own destination an allow;
   the line a redirect satisfied early is ``done_early`` when the person reaches it.
 - Objects that are not nodes (towel, blanket, ...) are tracked beside the world; robots never see them.
+- A robot observes (``LoopConfig.observe``) by default what the reference's robots observe: its own moves
+  and each object's net change over the tick (:func:`~initiative.sim.protocols.base.net_change`); ``lines``
+  hands it every executed line instead.
 """
 
 from __future__ import annotations
@@ -41,11 +44,11 @@ from typing import TYPE_CHECKING, Any, Sequence
 from ...data.model import Day, Household, Move
 from ...errors import InvariantError, UsageError
 from .. import ledger as L
-from ..events import USER
+from ..events import USER, Event
 from ..misses import NOT_A_NODE, explain_day, first_of_day_indices
 from ..users.base import ALLOW, REDIRECT, UNDO, PlannedMove
 from ..world import INTO_DESCENDANT
-from .base import LINES, Host, Prepared, Protocol
+from .base import LINES, TICKS, Host, Prepared, Protocol, net_change
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...data.script_lines import ScriptLine
@@ -299,13 +302,18 @@ class PaperProtocol(Protocol):
     effort_ledger = True
     ddof = 1  # the reference's tables give the sample sd
     shapes = ("retrain", "act-reset")
-    observations = (LINES,)
+    # what a robot observes: by default what the reference's robots observe, each object's net change per tick
+    # (``_observe_human_moves``); "lines": every script line the person executes
+    observations = (TICKS, LINES)
     capped = False  # no harness cap: each robot keeps its own (docs/protocols.md)
     needs_plan_file = True
     oracle_free_tick = True
 
     def counts(self, led: L.DayLedger) -> dict[str, int]:
         return led.paper_counts()
+
+    def observe(self, events: Sequence[Event], mode: str) -> tuple[Event, ...]:
+        return net_change(events) if mode == TICKS else tuple(events)
 
     def make_person(self, host: Host, day_input: Any) -> PaperPerson:
         if day_input is None:
