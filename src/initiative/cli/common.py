@@ -21,6 +21,7 @@ from .. import yamlio
 
 from ..errors import UsageError
 from ..sim.loop import LoopConfig
+from ..sim.protocols import DEFAULT_PROTOCOL, PROTOCOLS, get_protocol
 
 
 def deprecated(old: str, new: str) -> None:
@@ -117,28 +118,42 @@ def add_loop_options(p: argparse.ArgumentParser) -> None:
 def add_protocol_options(p, default: str | None = None) -> None:
     """``--protocol`` and ``--shape`` (docs/protocols.md); ``default=None`` leaves them unset, so LoopConfig's
     default (paper) or a sweep file's ``loop.protocol`` applies."""
-    from ..sim.loop import DEFAULT_PROTOCOL, PROTOCOLS, SHAPES
+    from ..sim.loop import SHAPES
 
-    p.add_argument("--protocol", choices=PROTOCOLS, default=default,
+    p.add_argument("--protocol", choices=list(PROTOCOLS), default=default,
                    help=f"default {DEFAULT_PROTOCOL}. paper: the authors' harness (the person's fine script lines, "
                    "its per-line outcomes and effort ledger, sample sd; needs the household's script_lines.json); "
                    "net: our net-move loop (every move claimable, population sd; docs/protocols.md)")
     p.add_argument("--shape", choices=SHAPES, default=None,
                    help="paper protocol only: retrain (default: 5 warm-up days, retrain every 5, no reset between "
                    "days) or act-reset (observe all but the last 10 days, train once, reset every day)")
+    observations = list(dict.fromkeys(o for proto in PROTOCOLS.values() for o in proto.observations))
+    p.add_argument("--observe", choices=observations, default=None,
+                   help="what a robot observes: ticks (the default: each object's net change over a tick, what the "
+                   "reference's robots see) or lines (paper protocol only: every script line the person executes)")
 
 
 def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
     """The LoopConfig fields of ``--protocol``/``--shape``; a shape without the paper protocol is a usage error."""
     protocol = getattr(args, "protocol", None)
     shape = getattr(args, "shape", None)
-    if shape is not None and protocol == "net":
-        raise UsageError(f"--shape {shape}: needs --protocol paper (the net protocol has one shape)")
+    observe = getattr(args, "observe", None)
+    if observe is not None and observe not in get_protocol(protocol or DEFAULT_PROTOCOL).observations:
+        having = [name for name, p in PROTOCOLS.items() if observe in p.observations]
+        raise UsageError(f"--observe {observe}: needs --protocol {' or '.join(having)} (the "
+                         f"{protocol or DEFAULT_PROTOCOL} protocol observes "
+                         f"{' or '.join(get_protocol(protocol or DEFAULT_PROTOCOL).observations)})")
+    if shape is not None and protocol is not None and shape not in get_protocol(protocol).shapes:
+        having = [name for name, p in PROTOCOLS.items() if shape in p.shapes]
+        raise UsageError(f"--shape {shape}: needs --protocol {' or '.join(having)} (the {protocol} protocol has "
+                         f"{'one shape' if len(get_protocol(protocol).shapes) == 1 else 'other shapes'})")
     out = {}
     if protocol is not None:
         out["protocol"] = protocol
     if shape is not None:
         out["shape"] = shape
+    if observe is not None:
+        out["observe"] = observe
     return out
 
 
