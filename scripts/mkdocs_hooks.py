@@ -141,22 +141,6 @@ def cli_reference() -> str:
 # robot and user options
 
 
-# robot or user -> (module, config class, doc page); the page says where the defaults were chosen
-OPTION_CLASSES = [
-    ("gap", "initiative.robots.gap.config", "GapConfig", "../gap.md"),
-    ("slatepro", "initiative.robots.slatepro", "SlateProConfig", "../baselines.md"),
-    ("streak", "initiative.robots.streak", "StreakConfig", "../baselines.md"),
-    ("markov", "initiative.robots.simple", "MarkovConfig", "../baselines.md"),
-    ("fremen", "initiative.robots.simple", "FremenConfig", "../baselines.md"),
-    ("plain-llm", "initiative.robots.plain_llm", "PlainLLMConfig", "../llm.md"),
-    ("--user adaptive", "initiative.sim.users.adaptive", "AdaptiveConfig", "../llm.md"),
-]
-# GAP options whose values were first set while looking at HOMER+ A-C (docs/gap.md, "Provenance")
-GAP_CURATOR = {"link_gap", "link_affinity", "link_same_room", "excursion_gap", "goal_match", "goal_merge"}
-GAP_AC_CHECKED = {"retime_robot_moves", "train_on", "reject_window", "end_close_p", "future_max_goals",
-                  "precedence_factor", "beam_width", "max_epochs", "batch_days", "idle_tau", "stale_minutes"}
-GAP_OURS = {"curator": "ours: the offline curator stands in for the paper's LLM curator",
-            "embedder": "ours: MiniLM offline; the paper's OpenAI embedding with the LLM curator"}
 FIELD_LINE = re.compile(r"^\s+(\w+)\s*:\s*[^=#]+?=\s*.+?(?:\s+#\s*(.*))?$")
 
 
@@ -211,65 +195,6 @@ def _value(v: object) -> str:
     return f"`{json.dumps(v) if isinstance(v, (list, bool)) or v is None else v}`"
 
 
-def _gap_where(field: str, shipped: dict, comment: str, section: str) -> str:
-    """Where a GAP default was chosen, as docs/gap.md "Provenance" states it."""
-    if field in GAP_OURS:
-        return GAP_OURS[field]
-    if field in shipped:
-        return "shipped preset: generated tuning seeds 0-1"
-    if field in GAP_CURATOR:
-        return "HOMER+ A–C development runs; re-checked on generated seed 0"
-    if field in GAP_AC_CHECKED:
-        return "reasoning, some checked on A–C development runs"
-    if "not given in the paper" in comment:
-        return "ours (the paper names it without a value)"
-    if "not in the paper" in section:
-        return "ours (not in the paper)"
-    if field in ("preset", "seed"):
-        return "—"
-    return "the paper (§6, appendix)"
-
-
-def _registry_options() -> list[tuple[str, str, list[dict]]] | None:
-    """(title, config class path, rows) from ``initiative.robots.registry`` (what `initiative robots NAME`
-    prints), or None where that module does not exist yet."""
-    try:
-        reg = importlib.import_module("initiative.robots.registry")
-        robot_cfgs, user_cfgs = reg.ROBOT_CONFIGS, reg.USER_CONFIGS
-    except (ImportError, AttributeError):
-        return None
-    out = []
-    for kind, cfgs, fn in (("--robot", robot_cfgs, reg.robot_options), ("--user", user_cfgs, reg.user_options)):
-        for name, spec in cfgs.items():
-            rows = [{"name": o.name, "type": o.type, "default": o.default, "help": o.help, "where": o.where_chosen}
-                    for o in fn(name)]
-            out.append((f"{kind} {name}", spec.replace(":", "."), rows))
-    return out
-
-
-def _dataclass_options() -> list[tuple[str, str, list[dict]]]:
-    out = []
-    for name, mod, clsname, _page in OPTION_CLASSES:
-        try:
-            cls = getattr(importlib.import_module(mod), clsname)
-        except (ImportError, AttributeError) as exc:
-            raise GeneratedDocsError(f"docs: cannot load {mod}.{clsname} for the options of {name!r} ({exc}); "
-                                     "update OPTION_CLASSES in scripts/mkdocs_hooks.py") from exc
-        if not dataclasses.is_dataclass(cls):
-            raise GeneratedDocsError(f"docs: {mod}.{clsname} is no longer a dataclass")
-        hints = typing.get_type_hints(cls)
-        comments = _field_comments(cls)
-        shipped = importlib.import_module(mod).PRESETS.get("shipped", {}) if name == "gap" else {}
-        rows = []
-        for f in dataclasses.fields(cls):
-            default = _field_default(f)
-            rows.append({"name": f.name, "type": _type_name(hints.get(f.name)), "default": shipped.get(f.name, default),
-                         "help": comments.get(f.name, ""), "where": ""})
-        title = name if name.startswith("--") else f"--robot {name}"
-        out.append((title, f"{mod}.{clsname}", rows))
-    return out
-
-
 def _field_default(f: dataclasses.Field):
     if f.default is not dataclasses.MISSING:
         return f.default
@@ -278,42 +203,65 @@ def _field_default(f: dataclasses.Field):
     return None
 
 
-PAGES = {"gap": "../gap.md", "plain-llm": "../llm.md", "adaptive": "../llm.md", "llm": "../llm.md"}
+def _spec_options() -> list[tuple[str, object, list[dict]]]:
+    """(title, spec, rows) for every robot and user spec with options, from the specs behind `initiative robots
+    NAME` (``initiative.robots.spec``, ``initiative.sim.users.spec``) and the registry that reads their classes."""
+    try:
+        reg = importlib.import_module("initiative.robots.registry")
+        robots = importlib.import_module("initiative.robots.spec").ROBOT_SPECS
+        users = importlib.import_module("initiative.sim.users.spec").USER_SPECS
+    except (ImportError, AttributeError) as exc:
+        raise GeneratedDocsError(f"docs: cannot read the robot and user specs ({exc})") from exc
+    out = []
+    for kind, specs in (("--robot", robots), ("--user", users)):
+        for spec in specs:
+            if spec.config is None:
+                continue
+            rows = [{"name": o.name, "type": o.type, "default": o.default, "help": o.help, "where": o.where_chosen,
+                     "choices": o.choices} for o in reg.spec_options(spec)]
+            out.append((f"{kind} {spec.name}", spec, rows))
+    return out
+
+
+def _meaning(r: dict) -> str:
+    text = r["help"]
+    if r.get("choices"):
+        text += f" (one of: {', '.join(f'`{c}`' for c in r['choices'])})"
+    return _cell(text)
 
 
 def robot_options_reference() -> str:
-    """Every robot's and user's options: from the registry behind `initiative robots NAME` when it exists, else
-    straight from the config dataclasses. GAP's "where chosen" column follows docs/gap.md "Provenance"."""
-    entries = _registry_options()
-    source = "`initiative robots NAME` (`initiative.robots.registry`)"
-    if entries is None:
-        entries, source = _dataclass_options(), "the config dataclasses"
+    """Every robot's and user's options, from their specs (what `initiative robots NAME` prints): the meaning, the
+    allowed values and where each default was chosen (GAP's: docs/gap.md "Provenance", via its PROVENANCE)."""
+    entries = _spec_options()
     if not entries:
         raise GeneratedDocsError("docs: no robot options found")
-    out = [f"*Generated from {source}.*", ""]
+    out = ["*Generated from the robot and user specs (`initiative.robots.spec`, `initiative.sim.users.spec`), as "
+           "`initiative robots NAME` prints them.*", ""]
     for title, spec, rows in entries:
-        name = title.split()[-1]
-        page = PAGES.get(name, "../baselines.md")
-        out += [f"## `{title}`", "", f"`{spec}`; background: [{page[3:-3]}]({page}).", ""]
+        page = f"../{spec.doc}"
+        out += [f"## `{title}`", "", f"`{spec.config.replace(':', '.')}`; background: [{spec.doc[:-3]}]({page}).", ""]
         if not rows:
             out += ["No options.", ""]
             continue
-        if name == "gap":
-            gap = importlib.import_module("initiative.robots.gap.config")
-            shipped = gap.PRESETS.get("shipped", {})
-            paper = {f.name: _field_default(f) for f in dataclasses.fields(gap.GapConfig)}
-            comments, sections = _field_notes(gap.GapConfig)
-            out += ["`--robot gap` runs the *shipped* preset; `--robot-opt preset=paper` gives the paper column.", "",
-                    "| option | type | default (shipped) | paper | where the default was chosen | meaning |",
+        presets = spec.presets()
+        if "paper" in presets and "preset" in {r["name"] for r in rows}:
+            cls = spec.config_class()
+            paper = {f.name: _field_default(f) for f in dataclasses.fields(cls)}
+            paper.update(presets["paper"])
+            default = next(r["default"] for r in rows if r["name"] == "preset")
+            out += [f"`{title}` runs the *{default}* preset; `--robot-opt preset=paper` gives the paper column.", "",
+                    f"| option | type | default ({default}) | paper | where the default was chosen | meaning |",
                     "|---|---|---|---|---|---|"]
             for r in rows:
-                where = _gap_where(r["name"], shipped, comments.get(r["name"], ""), sections.get(r["name"], ""))
                 out.append(f"| `{r['name']}` | {_cell(r['type'])} | {_value(r['default'])} | "
-                           f"{_value(paper.get(r['name']))} | {where} | {_cell(r['help'])} |")
+                           f"{_value(paper.get(r['name']))} | {_cell(r['where']) or '—'} | {_meaning(r)} |")
         else:
             out += ["| option | type | default | meaning |", "|---|---|---|---|"]
             for r in rows:
-                out.append(f"| `{r['name']}` | {_cell(r['type'])} | {_value(r['default'])} | {_cell(r['help'])} |")
+                where = f" [{r['where']}]" if r["where"] else ""
+                out.append(f"| `{r['name']}` | {_cell(r['type'])} | {_value(r['default'])} | "
+                           f"{_meaning(r)}{_cell(where)} |")
         out.append("")
     return "\n".join(out)
 

@@ -29,7 +29,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "initiative"
 LAYERS = [("", "errors", "atomic", "options", "yamlio", "__version__"), ("data",), ("llm",), ("sim",), ("metrics",),
           ("robots",), ("env",), ("experiments", "report"), ("cli", "__main__", "api")]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
-SHARED_ROBOT_PARTS = {"base", "models", "predict", "graphnet", "registry", "__init__"}
+SHARED_ROBOT_PARTS = {"base", "models", "predict", "graphnet", "registry", "spec", "__init__"}
 
 
 def module_name(path: Path, root: Path) -> str:

@@ -89,3 +89,46 @@ def _number_or_text(text: str) -> Any:
         return float(text.strip())
     except ValueError:
         return text
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """What a robot or a simulated user is, in one place (``robots.spec.RobotSpec``, ``sim.users.spec.UserSpec``).
+
+    Factory and config class are ``module:attr`` strings, loaded on demand, so that listing the robots never
+    imports torch. Presets are read from a ``PRESETS`` mapping on the config class or beside it in its module
+    (GAP's ``robots/gap/config.py``), so a preset added there shows up with no edit here.
+    """
+
+    name: str
+    factory: str  # "module:callable"
+    title: str  # how tables and reports name it, e.g. "SLaTe-PRO"
+    description: str  # one line, for `initiative robots`
+    config: str | None = None  # "module:ConfigClass" of its options (--robot-opt / --user-opt); None: no options
+    needs_llm: bool = False  # cannot run without an LLM endpoint or a filled cache
+    doc: str = "baselines.md"  # the docs page with its background (the options reference links it)
+
+    def load(self) -> Any:
+        """The factory itself (imports its module)."""
+        return load_attr(self.factory)
+
+    def config_class(self) -> type | None:
+        return load_attr(self.config) if self.config else None
+
+    def presets(self) -> dict[str, dict[str, Any]]:
+        """``preset`` name -> the values it sets, from the config class (or its module); {} when it has none."""
+        cls = self.config_class()
+        if cls is None:
+            return {}
+        presets = getattr(cls, "PRESETS", None)
+        if presets is None:
+            presets = getattr(sys.modules[cls.__module__], "PRESETS", None)
+        return dict(presets) if isinstance(presets, Mapping) else {}
+
+
+def load_attr(path: str) -> Any:
+    """``"package.module:attr"`` -> the attribute (ImportError / AttributeError as Python raises them)."""
+    import importlib
+
+    mod, _, attr = path.partition(":")
+    return getattr(importlib.import_module(mod), attr)

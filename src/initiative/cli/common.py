@@ -215,12 +215,13 @@ def robot_options(robot: str, items: Sequence[str] | None) -> dict[str, Any]:
     results record the name in use; one deprecation line."""
     from ..options import RENAMED_OPTIONS, renamed
     from ..robots import canonical
-    from ..robots.registry import ROBOT_CONFIGS
     from ..robots.registry import robot_options as options_of
+    from ..robots.spec import robot_spec
 
     opts = parse_kv(items, "--robot-opt")
     name = canonical(robot)
-    if name in ROBOT_CONFIGS and any(k in opts for k in RENAMED_OPTIONS):
+    spec = robot_spec(name)
+    if spec is not None and spec.config and any(k in opts for k in RENAMED_OPTIONS):
         what = "GAP" if name == "gap" else f"robot {name!r}"
         opts = renamed(opts, [o.name for o in options_of(name)], what)
     return opts

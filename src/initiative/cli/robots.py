@@ -17,62 +17,75 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "meaning and where the default was chosen.")
     p.add_argument("name", nargs="?", metavar="NAME", help="a robot or user name, e.g. gap or adaptive")
     p.add_argument("--json", action="store_true", help="print JSON (for scripts and the docs)")
+    p.add_argument("--check", metavar="ROBOT", help="check a robot (a name or package.module:factory) on a tiny "
+                   "household under every protocol: its interface, that every move names a real object and place, "
+                   "same seed -> same ledgers, the move cap, a JSON report() and that it reads nothing privileged; "
+                   "one line per failed check, exit status 1 on any")
     p.set_defaults(func=main)
 
 
 def listing() -> str:
-    from ..robots import ALIASES, PRIVILEGED, PRIVILEGED_MODEL, ROBOTS, robot_names
-    from ..robots.registry import ROBOT_CONFIGS, ROBOT_DESCRIPTIONS, USER_CONFIGS, USER_DESCRIPTIONS
-    from ..sim.users import USERS, user_names
+    from ..robots.spec import ROBOT_SPECS
+    from ..sim.users.spec import USER_SPECS
 
-    aliases: dict[str, list[str]] = {}
-    for alias, target in sorted(ALIASES.items()):
-        aliases.setdefault(target, []).append(alias)
     lines = ["robots (--robot NAME; `initiative robots NAME` lists its options):"]
-    for n in robot_names():
-        desc = ROBOT_DESCRIPTIONS.get(n, ROBOTS[n])
-        extra = [f"alias {', '.join(aliases[n])}"] if n in aliases else []
-        if n in PRIVILEGED or n in PRIVILEGED_MODEL:
+    for spec in sorted(ROBOT_SPECS, key=lambda s: s.name):
+        extra = [f"alias {', '.join(spec.aliases)}"] if spec.aliases else []
+        if spec.privileged and not spec.privileged_when:
             extra.append("privileged")
-        if n not in ROBOT_CONFIGS:
+        if spec.config is None:
             extra.append("no options")
-        lines.append(f"  {n:<14} {desc}" + (f" ({', '.join(extra)})" if extra else ""))
+        lines.append(f"  {spec.name:<14} {spec.description}" + (f" ({', '.join(extra)})" if extra else ""))
     lines.append("users (--user NAME):")
-    for n in user_names():
-        desc = USER_DESCRIPTIONS.get(n, USERS[n])
-        lines.append(f"  {n:<14} {desc}" + ("" if n in USER_CONFIGS else " (no options)"))
-    lines.append("your own robot: --robot package.module:factory (a callable taking a RobotContext)")
+    for u in sorted(USER_SPECS, key=lambda s: s.name):
+        lines.append(f"  {u.name:<14} {u.description}" + ("" if u.config else " (no options)"))
+    lines.append("your own robot: --robot package.module:factory (a callable taking a RobotContext); "
+                 "check it with `initiative robots --check package.module:factory`")
     return "\n".join(lines)
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..robots import ALIASES, ROBOTS
-    from ..robots.registry import ROBOT_DESCRIPTIONS, USER_DESCRIPTIONS, robot_options, user_options
-    from ..sim.users import USERS
+    from ..robots.registry import robot_options, user_options
+    from ..robots.spec import BY_NAME, ROBOT_SPECS, robot_spec
+    from ..sim.users.spec import USER_SPECS, user_spec
 
+    if args.check:
+        return check_main(args.check, args.json)
     if args.name is None:
         if args.json:
-            print(json.dumps({"robots": {n: ROBOT_DESCRIPTIONS.get(n, "") for n in sorted(ROBOTS)},
-                              "users": {n: USER_DESCRIPTIONS.get(n, "") for n in sorted(USERS)}}, indent=1))
+            print(json.dumps({"robots": {s.name: s.description for s in sorted(ROBOT_SPECS, key=lambda s: s.name)},
+                              "users": {s.name: s.description for s in sorted(USER_SPECS, key=lambda s: s.name)}},
+                             indent=1))
         else:
             print(listing())
         return 0
-    name = ALIASES.get(args.name, args.name)
-    if name in ROBOTS:
-        kind, options, desc = "robot", robot_options(name), ROBOT_DESCRIPTIONS.get(name, "")
-    elif name in USERS:
-        kind, options, desc = "user", user_options(name), USER_DESCRIPTIONS.get(name, "")
-    else:
-        raise UsageError(f"unknown robot or user {args.name!r}{suggest(args.name, [*ROBOTS, *ALIASES, *USERS])} "
+    spec = robot_spec(args.name) or user_spec(args.name)
+    if spec is None:
+        raise UsageError(f"unknown robot or user {args.name!r}"
+                         f"{suggest(args.name, [*BY_NAME, *(s.name for s in USER_SPECS)])} "
                          "(`initiative robots` lists them)")
+    kind = "robot" if robot_spec(args.name) is not None else "user"
+    options = robot_options(spec.name) if kind == "robot" else user_options(spec.name)
     if args.json:
         print(json.dumps([dataclasses.asdict(o) for o in options], indent=1, default=str))
         return 0
     from ..robots.registry import options_table
 
     flag = "--robot-opt" if kind == "robot" else "--user-opt"
-    print(f"{kind} {name}: {desc}")
+    print(f"{kind} {spec.name}: {spec.description}")
     if options:
         print(f"options ({flag} KEY=VALUE, repeatable): name, type, default, meaning [where the default was chosen]")
     print(options_table(options))
     return 0
+
+
+def check_main(target: str, as_json: bool) -> int:
+    """``initiative robots --check NAME|module:factory``: one line per failed check, exit 1 on any failure."""
+    from ..experiments.check import check_robot
+
+    report = check_robot(target)
+    if as_json:
+        print(json.dumps(report.to_dict(), indent=1))
+    else:
+        print(report.text())
+    return 0 if report.ok else 1

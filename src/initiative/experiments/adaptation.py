@@ -12,7 +12,6 @@ person's own noise moves a figure, and how much is left to learn.
 
 from __future__ import annotations
 
-import json
 import math
 import statistics
 from pathlib import Path
@@ -29,8 +28,15 @@ PRE_DAYS = 10  # the pre-change level: pooled net saved over the 10 days before 
 DROP_DAYS = 3  # "right after": the first 3 days from the change
 RECOVER_RUN = 3  # recovered: a 3-day rolling mean back within 90 % of the pre-change level
 LOSS_DAYS = 20
-LEARNED = ("gap", "markov", "fremen", "slatepro", "streak", "nopa")
 NO_RECENCY = "gap (γ=1)"
+
+
+def _learned(robot: str) -> bool:
+    """Whether the robot learns from the days it sees (its spec says so): only those meet a change to adapt to."""
+    from ..robots.spec import robot_spec
+
+    spec = robot_spec(robot)
+    return spec is not None and spec.learned
 
 
 def per_day_counts(households: Mapping[str, Mapping]) -> dict[int, dict[str, int]]:
@@ -177,7 +183,7 @@ def reproduce_scenarios(robots: Sequence[str], names: Mapping[str, str], n: int,
     n_days = days or 75
     m = min(n, SHIFT_HOUSEHOLDS)
     k = max(10, (2 * n_days) // 3) if n_days >= 20 else n_days // 2
-    learned = [r for r in robots if r in LEARNED]
+    learned = [r for r in robots if _learned(r)]
     base = out / "generated"
     md: list[str] = []
     result: dict[str, Any] = {"change_day": k, "scenarios": {}}
@@ -226,7 +232,7 @@ def reproduce_variance(robots: Sequence[str], names: Mapping[str, str], n: int, 
     ensure = ensure or _ensure
     n_days = days or 75
     m = min(n, SHIFT_HOUSEHOLDS)
-    learned = [r for r in robots if r in LEARNED]
+    learned = [r for r in robots if _learned(r)]
     base = out / "generated"
     md: list[str] = []
     result: dict[str, Any] = {}

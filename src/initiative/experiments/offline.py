@@ -48,7 +48,7 @@ from ..data.model import Day, Household, Move
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..errors import InitiativeError, UsageError
 from ..metrics import _first_change, window_counts  # noqa: F401 - the metric lives in metrics; re-exported
-from ..robots import PRIVILEGED, RobotContext, canonical, make_robot, robot_factory
+from ..robots import RobotContext, canonical, make_robot, robot_factory, robot_spec
 from ..robots.predict import Rollout, TraceBuilder, supports_prediction
 from ..sim.events import USER, DayLog, Event, View
 from ..sim.loop import LoopConfig
@@ -229,6 +229,12 @@ def split_days(household: Household, test_days: int | None = None) -> tuple[list
     return train, test
 
 
+def _knows_plan(name: str) -> bool:
+    """Robots whose spec reads the recorded plan (the Oracle) get the days offline too."""
+    spec = robot_spec(name)
+    return spec is not None and spec.privileged == "plan"
+
+
 def evaluate_household(spec: OfflineSpec, household: Household, test_days: int | None = None,
                        on_day: Callable[[], None] | None = None,
                        factory: Callable[[RobotContext], Any] | None = None) -> dict:
@@ -238,7 +244,7 @@ def evaluate_household(spec: OfflineSpec, household: Household, test_days: int |
     live in your own code); ``test_days`` overrides the data set's split (the last N days)."""
     name = canonical(spec.robot)
     ctx = RobotContext(household=household.info, options=dict(spec.robot_options), seed=spec.seed, loop=spec.loop,
-                       privileged_days=household.days if name in PRIVILEGED else None)
+                       privileged_days=household.days if _knows_plan(name) else None)
     robot = factory(ctx) if factory is not None else make_robot(spec.robot, ctx)
     train, test = split_days(household, test_days)
     world = World(household)

@@ -22,13 +22,15 @@ from ..sim.loop import LoopConfig
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import HEADLINE, aggregate, figures
 from ..robots import ROBOTS
-from ..sim.users import USERS
+from ..robots.spec import ROBOT_SPECS, paper_table2, robot_spec
+from ..sim.users import USERS, user_spec
 from . import paper
 from .runner import code_version, combined_data_version, make_llm_client
 from .sweep import SweepConfig, group_results, run_cells
 from .tables import markdown_table
 
-TABLE2_METHODS = ("slatepro", "streak", "plain-llm", "nopa", "gap", "markov", "fremen", "oracle", "nothing")
+# what describes a robot is its spec (robots/spec.py): Table II's rows and order, the LLM it needs, its title
+TABLE2_METHODS = paper_table2()
 # the paper protocol's rows (docs/protocols.md); GAP with the reference's knobs is the `gap` preset `harness`
 PAPER_METHODS = ("oracle", "markov", "slatepro", "streak", "nopa", "gap")
 PAPER_C_THRESH_GRID = (0.0, 0.1, 0.2, 0.3, 0.5)
@@ -39,12 +41,9 @@ PAPER_CORE_SCRIPTED = ("oracle", "markov", "gap")
 PAPER_ABLATIONS = {"no_pf": ("no particle filter", {"n_particles": 1}),
                    "no_precedence": ("no precedence gate", {"precedence_factor": 1.0}),
                    "no_prep": ("no prep branch", {"future_horizon": 0})}
-NEEDS_LLM_ROBOTS = {"plain-llm"}
 C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
-STREAK_SAFEGUARDS = {"max_moves": 2, "guard_children": True}
-METHOD_NAMES = {"slatepro": "SLaTe-PRO", "streak": "STREAK", "plain-llm": "Plain LLM", "nopa": "NOPA", "gap": "GAP",
-                "oracle": "Oracle", "nothing": "do nothing", "markov": "time-of-day Markov", "fremen": "FreMEn",
-                "routine-oracle": "Routine oracle (privileged)"}
+STREAK_SAFEGUARDS = dict(robot_spec("streak").variants["guarded"])  # type: ignore[union-attr]
+METHOD_NAMES = {s.name: s.title for s in ROBOT_SPECS}
 
 
 @dataclass
@@ -194,7 +193,7 @@ class Plan:
         if m not in ROBOTS:
             self.skipped.append(f"{METHOD_NAMES.get(m, m)}: robot `{m}` is not installed")
             return False
-        if m in NEEDS_LLM_ROBOTS and not self.have_llm:
+        if robot_spec(m).needs_llm and not self.have_llm:  # type: ignore[union-attr]
             self.skipped.append(f"{METHOD_NAMES.get(m, m)}: needs an LLM endpoint or a filled cache (--llm-*)")
             return False
         return True
@@ -203,7 +202,7 @@ class Plan:
         if u not in USERS:
             self.skipped.append(f"user `{u}` is not installed")
             return False
-        if u == "llm" and not self.have_llm:
+        if user_spec(u).needs_llm and not self.have_llm:  # type: ignore[union-attr]
             self.skipped.append("LLM user: needs an LLM endpoint or a filled cache (--llm-*); the rule-based "
                                 "`adaptive` user stands in for it")
             return False
@@ -223,8 +222,11 @@ def _gap_has_preset(name: str) -> bool:
 
 def _order(cells: list[dict]) -> list[dict]:
     """Longest first, so that parallel workers finish together."""
-    cost = {"slatepro": 0, "gap": 1, "streak": 2, "plain-llm": 3}
-    return sorted(cells, key=lambda c: (cost.get(c["robot"], 9), c["user"], c["household"]))
+    def cost(robot: str) -> int:
+        spec = robot_spec(robot)
+        return spec.cost if spec is not None else 9
+
+    return sorted(cells, key=lambda c: (cost(c["robot"]), c["user"], c["household"]))
 
 
 def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dict:
@@ -342,7 +344,7 @@ def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> 
     return out
 
 
-OFFLINE_METHODS = ("slatepro", "streak", "markov", "fremen")
+OFFLINE_METHODS = tuple(m for m in TABLE2_METHODS if robot_spec(m).offline)  # type: ignore[union-attr]
 
 
 def _offline_one(method: str, household: str, data: str, days: int | None, path: str,
@@ -930,7 +932,7 @@ def _write_report(rep: dict, out: Path) -> None:
             f"- closed-loop cells computed by code version(s): {', '.join(rep['cell_code_versions'])}"
             + (" — MIXED: cells were reused from earlier code; delete OUT/cells to recompute"
                if len(rep["cell_code_versions"]) > 1 else ""),
-            f"- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
+            "- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
             "unless stated", ""]
     bad = (rep.get("validity") or {}).get("invalid_cells")
     if bad:  # an LLM role fell back beyond --llm-max-fallback: those figures measure the fallback, not the LLM

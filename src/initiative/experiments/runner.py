@@ -33,7 +33,7 @@ from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import aggregate, day_record, spread_ddof, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_model, privileged_days, robot_factory
 from ..sim.loop import LoopConfig, run_stream
-from ..sim.users import USERS, make_user
+from ..sim.users import USERS, make_user, user_spec
 
 RESULTS_SCHEMA_VERSION = 1
 
@@ -149,7 +149,7 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     )
     robot = make_robot(spec.robot, ctx)
     user_opts = dict(spec.user_options)
-    if llm is not None and spec.user in ("llm", "llm-paper"):
+    if llm is not None and _user_needs_llm(spec.user):
         user_opts.setdefault("client", llm)
     user = make_user(spec.user, **user_opts)
     t0 = time.perf_counter()
@@ -171,6 +171,11 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
         llm_policy_out.update(llm_policy(robot, user))
     res["_ledgers"] = ledgers  # dropped before writing; kept for figures
     return res
+
+
+def _user_needs_llm(name: str) -> bool:
+    spec = user_spec(name)
+    return spec is not None and spec.needs_llm
 
 
 def run(spec: RunSpec, progress: bool = True) -> dict:

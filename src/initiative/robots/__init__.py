@@ -11,42 +11,26 @@ from ..errors import UsageError
 from ..options import suggest
 from .base import BaseRobot, Robot, RobotContext
 
-# name -> "module:factory". Imports are lazy so that a run of the Oracle never imports torch.
-ROBOTS: dict[str, str] = {
-    "gap": "initiative.robots.gap:make",
-    "nopa": "initiative.robots.nopa:make",
-    "nothing": "initiative.robots.nothing:make",
-    "oracle": "initiative.robots.oracle:make",
-    "plain-llm": "initiative.robots.plain_llm:make",
-    "markov": "initiative.robots.simple:make_markov",
-    "fremen": "initiative.robots.simple:make_fremen",
-    "slatepro": "initiative.robots.slatepro:make",
-    "streak": "initiative.robots.streak:make",
-    "routine-oracle": "initiative.robots.routine_oracle:make",
-}
-ALIASES = {"do-nothing": "nothing", "none": "nothing"}
-# Robots that need the baseline plan (privileged information), i.e. the Oracle.
-PRIVILEGED = {"oracle"}
-# Robots that need the generated household's person model (its folder; privileged too): the routine oracle.
-PRIVILEGED_MODEL = {"routine-oracle"}
+from .spec import ROBOT_SPECS, RobotSpec, robot_spec
+
+# Views of ROBOT_SPECS (robots/spec.py, the one table): name -> "module:factory" (imports are lazy, so that a
+# run of the Oracle never imports torch) and alias -> name.
+ROBOTS: dict[str, str] = {s.name: s.factory for s in ROBOT_SPECS}
+ALIASES: dict[str, str] = {a: s.name for s in ROBOT_SPECS for a in s.aliases}
 
 
 def needs_privileged(name: str, options: dict | None = None) -> bool:
-    """Whether the runner must hand this robot the recorded days (``RobotContext.privileged_days``).
-
-    Always for the Oracle; for GAP only with ``curator=label`` and for NOPA only with ``episodes=labels``,
-    the ablations that read the data set's activity labels (they read nothing else).
-    """
-    name = canonical(name)
-    if name in PRIVILEGED:
-        return True
-    options = options or {}
-    return (name == "gap" and options.get("curator") == "label") or (name == "nopa" and options.get("episodes") == "labels")
+    """Whether the runner must hand this robot the recorded days (``RobotContext.privileged_days``): its spec's
+    privileged rule (the Oracle always; GAP with ``curator=label`` and NOPA with ``episodes=labels``, the
+    ablations that read the data set's activity labels and nothing else)."""
+    spec = robot_spec(name)
+    return spec is not None and spec.privileged in ("plan", "labels") and spec.is_privileged(options)
 
 
 def needs_model(name: str) -> bool:
     """Whether the runner must hand this robot the household's folder (``RobotContext.privileged_source``)."""
-    return canonical(name) in PRIVILEGED_MODEL
+    spec = robot_spec(name)
+    return spec is not None and spec.privileged == "model"
 
 
 def privileged_days(name: str, options: dict | None, days: Sequence[Day]) -> tuple[Day, ...] | None:
@@ -55,7 +39,7 @@ def privileged_days(name: str, options: dict | None, days: Sequence[Day]) -> tup
     None for every other robot."""
     if not needs_privileged(name, options):
         return None
-    if canonical(name) in PRIVILEGED:
+    if robot_spec(name).privileged == "plan":  # type: ignore[union-attr]
         return tuple(days)
     return tuple(Day(d.index, d.split, d.split_index, (), tuple(d.activity), ()) for d in days)
 
@@ -105,5 +89,5 @@ def make_robot(name: str, ctx: RobotContext) -> Robot:
     return robot
 
 
-__all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "PRIVILEGED", "PRIVILEGED_MODEL", "make_robot", "needs_model",
-           "needs_privileged", "privileged_days", "robot_factory", "robot_names"]
+__all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "ROBOT_SPECS", "RobotSpec", "make_robot", "needs_model",
+           "needs_privileged", "privileged_days", "robot_factory", "robot_names", "robot_spec"]

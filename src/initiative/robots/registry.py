@@ -2,17 +2,20 @@
 
 Options are read from the config dataclass of each robot or user: name, type and default from the
 field, the meaning from ``field(metadata={"help": ...})`` or else the source comment beside (or just
-above) the field, and where the default was chosen from ``metadata={"where": ...}`` or, for GAP,
-from its presets and its "not given in the paper" comments. Classes are named as ``module:Class``
-strings so that listing robots never imports torch.
+above) the field, the allowed values from the config's presets and its ``_choice(...)`` checks, and
+where the default was chosen from ``metadata={"where": ...}``, the preset the defaults start from, the
+"not given in the paper" comments and a ``PROVENANCE`` mapping beside the class (GAP's). Which class
+belongs to which robot or user is the spec's (robots/spec.py, sim/users/spec.py).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import inspect
 import io
+import re
+import shutil
+import sys
 import textwrap
 import tokenize
 import typing
@@ -20,47 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import UsageError
-from ..options import suggest
-
-# One line each, for `initiative robots` (and the README's table of methods).
-ROBOT_DESCRIPTIONS: dict[str, str] = {
-    "gap": "GAP (the paper's method): grounds past days into goals, anticipates the next goal, plans moves ahead",
-    "oracle": "knows the person's plan and does each move one tick early: the reference ceiling",
-    "nothing": "never moves anything: the floor every metric is read against",
-    "markov": "time-of-day Markov chain per object: moves an object where it is likely to go next",
-    "fremen": "FreMEn: per-object periodic (Fourier) model of where each object is at each time of day",
-    "slatepro": "SLaTe-PRO: a learned graph model of the home that forecasts object relocations",
-    "streak": "STREAK: a continually learned (EWC + rehearsal) graph model of the next arrangement",
-    "plain-llm": "asks an LLM to predict relocations from the recent days' moves (needs an LLM endpoint or cache)",
-    "nopa": "NOPA (Puig et al. 2023): infers the person's current goal online and helps with its next subgoal",
-    "routine-oracle": "knows a generated household's person model, not the day's draws: the ceiling for routine "
-                      "learners (generated households only)",
-}
-USER_DESCRIPTIONS: dict[str, str] = {
-    "scripted": "follows the recorded plan and never reacts to the robot (the paper's open-loop person)",
-    "adaptive": "rule-based person who allows, undoes or redirects each robot move (no LLM)",
-    "llm": "an LLM decides allow / undo / redirect with the paper's prompt (needs an LLM endpoint or cache)",
-    "llm-paper": "the reference harness's LLM person (--protocol paper only): asked about every robot move and "
-                 "at script time; no rule-based fallback (needs an LLM endpoint or cache)",
-}
-
-# name -> "module:ConfigClass" of the robots and users that take options (--robot-opt / --user-opt).
-ROBOT_CONFIGS: dict[str, str] = {
-    "gap": "initiative.robots.gap.config:GapConfig",
-    "markov": "initiative.robots.simple:MarkovConfig",
-    "fremen": "initiative.robots.simple:FremenConfig",
-    "slatepro": "initiative.robots.slatepro:SlateProConfig",
-    "streak": "initiative.robots.streak:StreakConfig",
-    "plain-llm": "initiative.robots.plain_llm:PlainLLMConfig",
-    "routine-oracle": "initiative.robots.routine_oracle:RoutineOracleConfig",
-    "nopa": "initiative.robots.nopa:NopaConfig",
-}
-USER_CONFIGS: dict[str, str] = {
-    "adaptive": "initiative.sim.users.adaptive:AdaptiveConfig",
-    "llm": "initiative.sim.users.llm_user:LLMUserConfig",
-    "llm-paper": "initiative.sim.users.llm_user_paper:PaperLLMUserConfig",
-}
-
+from ..options import Spec, suggest
 
 @dataclass(frozen=True)
 class OptionInfo:
@@ -71,47 +34,71 @@ class OptionInfo:
     default: Any  # the effective default (for GAP: the shipped preset's value)
     help: str  # what it means ("" where the source says nothing)
     where_chosen: str  # where the default comes from ("" where the source says nothing)
+    choices: tuple[str, ...] = ()  # the allowed values, where the config names them (e.g. preset)
 
 
 def robot_options(name: str) -> list[OptionInfo]:
     """The options of robot ``name`` (an alias such as ``do-nothing`` works), in source order; ``[]`` for a
     robot without options. An unknown name is a UsageError with the nearest names."""
-    from . import ALIASES, ROBOTS
+    from .spec import BY_NAME, robot_spec
 
-    key = ALIASES.get(name, name)
-    if key not in ROBOTS:
-        raise UsageError(f"unknown robot {name!r}{suggest(name, list(ROBOTS) + list(ALIASES))} "
+    spec = robot_spec(name)
+    if spec is None:
+        raise UsageError(f"unknown robot {name!r}{suggest(name, list(BY_NAME))} "
                          "(`initiative robots` lists them)")
-    return _options(ROBOT_CONFIGS.get(key), key)
+    return spec_options(spec)
 
 
 def user_options(name: str) -> list[OptionInfo]:
     """The options of simulated user ``name``; ``[]`` for one without options."""
-    from ..sim.users import USERS
+    from ..sim.users.spec import BY_NAME, user_spec
 
-    if name not in USERS:
-        raise UsageError(f"unknown user {name!r}{suggest(name, USERS)} (`initiative robots` lists them)")
-    return _options(USER_CONFIGS.get(name), name)
-
-
-def _options(spec: str | None, name: str) -> list[OptionInfo]:
+    spec = user_spec(name)
     if spec is None:
+        raise UsageError(f"unknown user {name!r}{suggest(name, list(BY_NAME))} (`initiative robots` lists them)")
+    return spec_options(spec)
+
+
+def spec_options(spec: Spec) -> list[OptionInfo]:
+    """The options of a robot's or user's config class, with the effective defaults (a config with
+    ``from_options`` starts from its default preset, as a run does)."""
+    cls = spec.config_class()
+    if cls is None:
         return []
-    mod, _, attr = spec.partition(":")
-    cls = getattr(importlib.import_module(mod), attr)
-    # The effective defaults: GAP starts from a preset, the others from the dataclass defaults.
     defaults = cls.from_options({}) if hasattr(cls, "from_options") else cls()
     comments = field_comments(cls)
     hints = typing.get_type_hints(cls)
-    presets = _gap_presets() if name == "gap" else {}
-    sections = field_sections(cls) if name == "gap" else {}
+    presets = spec.presets()
+    preset = getattr(defaults, "preset", None) if presets else None
+    preset_values = presets.get(preset, {}) if isinstance(preset, str) else {}
+    provenance = getattr(sys.modules[cls.__module__], "PROVENANCE", {})
+    sections = field_sections(cls)
+    choices = _choices(cls)
+    if presets:
+        choices["preset"] = tuple(presets)
     out = []
     for f in dataclasses.fields(cls):
         help_text = f.metadata.get("help") or comments.get(f.name, "")
-        where = f.metadata.get("where") or _where_chosen(name, f.name, help_text, presets,
-                                                                     sections.get(f.name, ""))
+        where = f.metadata.get("where") or _where_chosen(spec, f.name, help_text, sections.get(f.name, ""),
+                                                         preset, preset_values, provenance, presets)
         out.append(OptionInfo(name=f.name, type=_type_name(hints.get(f.name, f.type)),
-                              default=getattr(defaults, f.name), help=help_text, where_chosen=where))
+                              default=getattr(defaults, f.name), help=help_text, where_chosen=where,
+                              choices=tuple(f.metadata.get("choices", ())) or choices.get(f.name, ())))
+    return out
+
+
+def _choices(cls: type) -> dict[str, tuple[str, ...]]:
+    """Field -> allowed values, from ``_choice("field", self.field, CONSTANT)`` checks in the class source."""
+    try:
+        source = inspect.getsource(cls)
+    except (OSError, TypeError):
+        return {}
+    module = sys.modules[cls.__module__]
+    out: dict[str, tuple[str, ...]] = {}
+    for field_name, const in re.findall(r"_choice\(\s*\"(\w+)\",\s*self\.\w+,\s*(\w+)\s*\)", source):
+        values = getattr(module, const, None)
+        if isinstance(values, tuple) and all(isinstance(v, str) for v in values):
+            out[field_name] = values
     return out
 
 
@@ -156,8 +143,11 @@ def _comments_in(source: str, names: set[str]) -> tuple[dict[str, str], dict[str
     out: dict[str, str] = {}
     sections: dict[str, str] = {}
     section = ""
+    consumed: set[int] = set()  # full-line comments that continue the field comment above them
     for i, line in enumerate(lines, start=1):
         stripped = line.strip()
+        if i in consumed:
+            continue
         if i in comments and i not in code_lines and (stripped.startswith("# --") or i + 1 not in comments):
             heading = comments[i].strip("- ").strip()
             if heading and (comments[i].startswith("--") or _is_heading(lines, i, names)):
@@ -169,16 +159,42 @@ def _comments_in(source: str, names: set[str]) -> tuple[dict[str, str], dict[str
             continue
         above: list[str] = []
         j = i - 1
-        while j in comments and j not in code_lines and not comments[j].startswith("--"):
+        while j in comments and j not in code_lines and j not in consumed and not comments[j].startswith("--"):
             above.insert(0, comments[j])
             j -= 1
         if i in comments and i in code_lines:
             out[name] = comments[i].replace("  # ", "; ")
+            block = []
+            j = i + 1
+            while j in comments and j not in code_lines:
+                block.append(j)
+                j += 1
+            if block and _continues(out[name], comments[block[0]]):
+                out[name] = " ".join([out[name], *(comments[k] for k in block)])
+                consumed.update(block)
             if above:  # a comment above a field that has its own: a sub-section heading
                 section = sections[name] = " ".join(above)
         elif above:
             out[name] = " ".join(above)
     return out, sections
+
+
+# a field comment that ends on one of these words goes on in the comment lines below it
+_OPEN_ENDINGS = {"the", "a", "an", "of", "to", "in", "on", "at", "by", "and", "or", "is", "was", "with", "from",
+                 "than", "this", "that", "after", "before", "unless", "its", "their"}
+
+
+def _continues(comment: str, below: str) -> bool:
+    """Whether the full-line comment ``below`` a field's own comment continues it (else it heads what follows):
+    yes when the field's comment is left open (an unclosed parenthesis, a trailing ``;`` or ``,``, or a last word
+    such as "the"); no for a ruler, a line ending in ``:``, a short label or one marked "not in the paper"."""
+    text = comment.rstrip()
+    words = text.split()
+    if text.count("(") > text.count(")") or text.endswith((";", ",")) or (words and words[-1] in _OPEN_ENDINGS):
+        return True
+    below = below.strip()
+    return not (below.startswith("--") or below.endswith(":") or len(below.split()) <= 3
+                or "not in the paper" in below)
 
 
 def _is_heading(lines: list[str], i: int, names: set[str]) -> bool:
@@ -187,21 +203,23 @@ def _is_heading(lines: list[str], i: int, names: set[str]) -> bool:
     return prev == "" or prev.startswith("# --")
 
 
-def _gap_presets() -> dict[str, dict]:
-    from .gap.config import DEFAULT_PRESET, PRESETS
-
-    return {"default": PRESETS[DEFAULT_PRESET], "name": DEFAULT_PRESET}  # type: ignore[dict-item]
-
-
-def _where_chosen(robot: str, field: str, help_text: str, presets: dict, section: str = "") -> str:
-    if robot != "gap" or field in ("preset", "seed") or section.startswith("bookkeeping"):
+def _where_chosen(spec: Spec, field: str, help_text: str, section: str, preset: Any, preset_values: dict,
+                  provenance: dict, presets: dict) -> str:
+    """Where a default was chosen, claimed only where the source says so (no claim for compute settings)."""
+    if field in ("preset", "seed") or section.startswith("bookkeeping"):
         return ""
-    if field in presets.get("default", {}):
-        return (f"'{presets['name']}' preset: tuned on generated households and HOMER+ training days "
-                "(docs/gap.md); preset=paper gives the paper's value")
+    if field in preset_values:
+        back = "; preset=paper gives the paper's value" if "paper" in presets else ""
+        return f"'{preset}' preset: tuned on generated households (docs/{spec.doc}){back}"
+    notes = []
     if any("not given in the paper" in t or "not in the paper" in t for t in (help_text, section)):
-        return "ours: the paper gives no value (docs/gap.md)"
-    return "the paper (appendix hyperparameters)"
+        notes.append(f"ours: the paper gives no value (docs/{spec.doc})")
+    note = provenance.get(field)
+    if note is None and not notes:
+        note = provenance.get("*", "")
+    if note and note not in notes:
+        notes.append(note)
+    return "; ".join(notes)
 
 
 def _type_name(hint: Any) -> str:
@@ -210,18 +228,34 @@ def _type_name(hint: Any) -> str:
     return str(hint).replace("typing.", "")
 
 
-def options_table(options: list[OptionInfo]) -> str:
-    """Plain-text table for the terminal: name, type, default, then the meaning and where it was chosen."""
+def options_table(options: list[OptionInfo], width: int | None = None) -> str:
+    """Plain-text table for the terminal: name, type, default in aligned columns, then the meaning, the allowed
+    values and where the default was chosen, wrapped at word boundaries to ``width`` (default: the terminal's)
+    under the meaning column, never cut."""
     if not options:
         return "  (no options)"
+    if width is None:
+        width = shutil.get_terminal_size((100, 24)).columns
     w_name = max(len(o.name) for o in options)
     w_type = max(len(o.type) for o in options)
+    shown = [_shown(o.default) for o in options]
+    w_default = min(max(len(d) for d in shown), 16)
+    indent = 2 + w_name + 2 + w_type + 2 + w_default + 2
+    text_width = max(width - indent, 40)
     lines = []
-    for o in options:
+    for o, default in zip(options, shown):
         text = o.help or "-"
+        if o.choices:
+            text += f" (one of: {' | '.join(o.choices)})"
         if o.where_chosen:
             text += f" [{o.where_chosen}]"
-        lines.append(f"  {o.name:<{w_name}}  {o.type:<{w_type}}  {_shown(o.default):<12} {text}")
+        head = f"  {o.name:<{w_name}}  {o.type:<{w_type}}  {default:<{w_default}}  "
+        body = textwrap.wrap(text, text_width, break_long_words=False, break_on_hyphens=False) or ["-"]
+        if len(default) > w_default:  # a long default gets its own line; the meaning starts below it
+            lines.append(head.rstrip())
+            head = " " * indent
+        lines.append(head + body[0])
+        lines += [" " * indent + rest for rest in body[1:]]
     return "\n".join(lines)
 
 
@@ -233,5 +267,5 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
-__all__ = ["OptionInfo", "ROBOT_DESCRIPTIONS", "USER_DESCRIPTIONS", "field_comments", "field_sections", "options_table",
-           "robot_options", "suggest", "user_options"]
+__all__ = ["OptionInfo", "field_comments", "field_sections", "options_table", "robot_options", "spec_options",
+           "suggest", "user_options"]

@@ -326,5 +326,26 @@ def _coerce(name: str, value: Any, hint: Any) -> Any:
     return value  # pragma: no cover - every field has one of the types above
 
 
+# Where defaults were chosen beyond what the field comments and the presets say, for `initiative robots gap` and
+# the options reference (docs/gap.md "Provenance"): option -> a note ("" = no claim: a compute or bookkeeping
+# setting, not a hyperparameter); "*" is every option not named, not in the shipped preset and not marked "not
+# given in the paper" in its comment.
+PROVENANCE: dict[str, str] = {
+    "*": "the paper (appendix hyperparameters)",
+    **{k: "first chosen on HOMER+ A–C development runs, re-checked on generated tuning seed 0 (docs/gap.md)"
+       for k in ("link_gap", "link_affinity", "link_same_room", "excursion_gap", "goal_match", "goal_merge")},
+    **{k: "set by reasoning, some checked on HOMER+ A–C development runs (docs/gap.md)"
+       for k in ("retime_robot_moves", "reject_window", "end_close_p", "future_max_goals", "precedence_factor",
+                 "beam_width", "max_epochs", "batch_days", "idle_tau", "stale_minutes")},
+    "warm_patience": "ours: chosen with warm_start, for speed (docs/gap.md)",
+    "curator": "ours: the offline curator stands in for the paper's LLM curator",
+    "embedder": "ours: MiniLM offline; the paper's OpenAI embedding with the LLM curator",
+    **{k: "" for k in ("torch_threads", "openai_embedding_model", "llm_max_unassigned", "llm_temperature", "pf_seed",
+                       "max_moves")},
+    **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
+       for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence")},
+}
+
+
 __all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "PRESETS",
-           "DEFAULT_PRESET"]
+           "DEFAULT_PRESET", "PROVENANCE"]
