@@ -12,18 +12,18 @@ from __future__ import annotations
 import dataclasses
 import types
 
-import numpy as np
 import pytest
 
-from initiative.data.model import Day, Household, Move, ScheduleEntry
+from initiative.data.model import Household, Move
 from initiative.data.toy import toy_household
 from initiative.experiments.runner import RunSpec, run_household
 from initiative.robots.base import BaseRobot
+from initiative.sim import isolation
 from initiative.sim import ledger as L
 from initiative.sim import loop as loop_mod
 from initiative.sim.events import DayLog, View
+from initiative.sim.isolation import OUTCOME_STRINGS
 from initiative.sim.loop import DaySim, LoopConfig
-from initiative.sim.users.base import PlannedMove, ReactionContext, User
 
 LOCS = {"kitchen": None, "table": "kitchen", "cupboard": "kitchen", "sink": "kitchen", "fridge": "kitchen"}
 OBJS = {"bowl": "cupboard", "cup": "cupboard", "milk": "fridge"}
@@ -31,10 +31,7 @@ LABEL = "zq_secret_breakfast"
 DAY = [("07:00", "bowl", "table", LABEL), ("07:10", "milk", "table", LABEL), ("07:30", "cup", "table", LABEL),
        ("08:00", "bowl", "sink", LABEL), ("08:10", "milk", "fridge", LABEL)]
 
-SECRET_STRINGS = {LABEL, L.SKIPPED, L.AS_IS, L.CORRECTED, "done_as_is", L.HELPFUL, L.UNDONE, L.REDIRECTED,
-                  L.NEUTRAL, L.SUPERSEDED, L.UNRESOLVED}
-FORBIDDEN_TYPES = (Day, Household, ScheduleEntry, DaySim, L.DayLedger, L.LedgerEntry, L.RobotMoveRecord,
-                   User, PlannedMove, ReactionContext)
+SECRET_STRINGS = {LABEL, *OUTCOME_STRINGS}
 CALLS = ("ctx", "start_day", "act", "observe", "end_of_day")
 
 
@@ -43,61 +40,8 @@ def household() -> Household:
 
 
 def walk(root, plan_ids: set[int], limit: int = 200_000) -> list[str]:
-    """Paths from ``root`` to anything privileged, found by reflection alone."""
-    found, seen = [], set()
-    stack = [(root, "arg")]
-    while stack and len(seen) < limit:
-        obj, path = stack.pop()
-        if id(obj) in seen or obj is None or isinstance(obj, (bool, int, float, complex, bytes, range)):
-            continue
-        seen.add(id(obj))
-        if isinstance(obj, str):
-            if obj in SECRET_STRINGS:
-                found.append(f"{path} = {obj!r}")
-            continue
-        if isinstance(obj, (types.ModuleType, type)):
-            continue
-        if isinstance(obj, FORBIDDEN_TYPES) or id(obj) in plan_ids:
-            found.append(f"{path}: {type(obj).__name__}")
-            continue
-        if isinstance(obj, np.ndarray):
-            if obj.dtype == object:
-                stack += [(x, f"{path}[]") for x in obj.ravel().tolist()]
-            continue
-        if isinstance(obj, types.MappingProxyType) or hasattr(obj, "items") and callable(obj.items):
-            try:
-                items = list(obj.items())
-            except Exception:  # noqa: BLE001 - not a mapping after all
-                items = []
-            for k, v in items:
-                stack += [(k, f"{path}.key"), (v, f"{path}[{k!r}]")]
-        if isinstance(obj, (list, tuple, set, frozenset)):
-            stack += [(x, f"{path}[{i}]") for i, x in enumerate(obj)]
-        if isinstance(obj, types.MethodType):
-            stack += [(obj.__self__, f"{path}.__self__"), (obj.__func__, f"{path}.__func__")]
-            continue
-        if isinstance(obj, (types.FunctionType, types.LambdaType)):
-            for i, cell in enumerate(obj.__closure__ or ()):
-                try:
-                    stack.append((cell.cell_contents, f"{path}.__closure__[{i}]"))
-                except ValueError:
-                    pass
-            stack += [(obj.__defaults__, f"{path}.__defaults__"), (obj.__kwdefaults__, f"{path}.__kwdefaults__")]
-            continue
-        if isinstance(obj, (types.BuiltinFunctionType, types.MethodWrapperType)):
-            continue
-        names = set(getattr(obj, "__dict__", {}) or {})
-        for cls in type(obj).__mro__:
-            slots = cls.__dict__.get("__slots__", ())
-            names |= {slots} if isinstance(slots, str) else set(slots)
-        names |= {n for n in dir(obj) if not n.startswith("__")}
-        for n in names:
-            try:
-                v = getattr(obj, n)
-            except Exception:  # noqa: BLE001 - a property that raises is not a door
-                continue
-            stack.append((v, f"{path}.{n}"))
-    return found
+    """Paths from ``root`` to anything privileged (the package's spy, initiative.sim.isolation)."""
+    return isolation.walk(root, plan_ids, {LABEL}, limit)
 
 
 class Spy(BaseRobot):
@@ -141,9 +85,7 @@ def make_spy(ctx):
 
 def spy_run(h: Household, user: str = "adaptive") -> dict:
     Spy.found, Spy.calls = {}, {}
-    shared = [d.moves for d in h.days] + [d.activity for d in h.days] + [d.schedule for d in h.days]
-    Spy.plan_ids = {id(d) for d in h.days} | {id(m) for d in h.days for m in d.moves}
-    Spy.plan_ids |= {id(x) for x in shared if len(x)}  # an empty tuple is one shared object: no door
+    Spy.plan_ids = isolation.plan_ids(h)
     spec = RunSpec(robot=f"{__name__}:make_spy", user=user, loop=LoopConfig(protocol="net", warmup_days=1, n_retrain=1))
     res = run_household(spec, h)
     assert res["counts"]["robot_moves"] > 0  # the spy acted, so the person reacted to something
@@ -161,7 +103,7 @@ def test_nothing_privileged_reaches_the_robot(user):
 
 def _leaks():
     """Loop variants that each open one door; the spy must find every one."""
-    orig_begin, orig_turn, orig_tick, orig_finish = DaySim.begin, DaySim.robot_turn, DaySim.tick, DaySim.finish
+    orig_tick, orig_finish = DaySim.tick, DaySim.finish
 
     def begin_hands_the_day(self):
         self.robot.start_day(self.day.index, {**self.world.arrangement, -99: self.day})

@@ -65,4 +65,4 @@ elif not any(isinstance(f, _RegisterOnGymImport) for f in sys.meta_path):
 
 
 # The Python API (docs/tutorial.md); light: the heavy modules load inside the functions.
-from .api import Results, load_results, run  # noqa: E402
+from .api import Results, check_robot, load_results, run  # noqa: E402, F401 - the public API

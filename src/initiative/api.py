@@ -12,7 +12,7 @@ from typing import Any, Callable, Mapping
 
 from .report.results import Results, read_results
 
-__all__ = ["Results", "load_results", "run"]
+__all__ = ["Results", "check_robot", "load_results", "run"]
 
 _CALLABLE_PREFIX = "_robot_factory_"
 
@@ -87,3 +87,13 @@ def load_results(path: str | os.PathLike) -> Results:
     """Read a run's results (a run directory, or its results.json); the per-move ledgers beside it are read
     when asked for (``.ledger(...)``, ``.view(...)``). A missing or malformed file is an error naming it."""
     return read_results(path)
+
+
+def check_robot(robot: str | Callable, **kwargs: Any):
+    """Check a robot (a factory, ``module:factory`` or a registered name) on a tiny household under every protocol:
+    its interface, that every move names a real object and place, same seed -> same ledgers, the move cap, a
+    JSON ``report()`` and that it reads nothing privileged. Returns a report: ``.ok``, ``.failures`` (one line
+    each, naming the check), ``.text()``. Options: see :func:`initiative.experiments.check.check_robot`."""
+    from .experiments.check import check_robot as check
+
+    return check(robot, **kwargs)

@@ -25,11 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def listing() -> str:
-    from ..robots.spec import ROBOT_SPECS
+    from ..robots.spec import all_specs
     from ..sim.users.spec import USER_SPECS
 
     lines = ["robots (--robot NAME; `initiative robots NAME` lists its options):"]
-    for spec in sorted(ROBOT_SPECS, key=lambda s: s.name):
+    for spec in sorted(all_specs(), key=lambda s: s.name):
         extra = [f"alias {', '.join(spec.aliases)}"] if spec.aliases else []
         if spec.privileged and not spec.privileged_when:
             extra.append("privileged")
@@ -46,14 +46,14 @@ def listing() -> str:
 
 def main(args: argparse.Namespace) -> int:
     from ..robots.registry import robot_options, user_options
-    from ..robots.spec import BY_NAME, ROBOT_SPECS, robot_spec
+    from ..robots.spec import BY_NAME, all_specs, robot_spec
     from ..sim.users.spec import USER_SPECS, user_spec
 
     if args.check:
         return check_main(args.check, args.json)
     if args.name is None:
         if args.json:
-            print(json.dumps({"robots": {s.name: s.description for s in sorted(ROBOT_SPECS, key=lambda s: s.name)},
+            print(json.dumps({"robots": {s.name: s.description for s in sorted(all_specs(), key=lambda s: s.name)},
                               "users": {s.name: s.description for s in sorted(USER_SPECS, key=lambda s: s.name)}},
                              indent=1))
         else:

@@ -11,7 +11,7 @@ from ..errors import UsageError
 from ..options import suggest
 from .base import BaseRobot, Robot, RobotContext
 
-from .spec import ROBOT_SPECS, RobotSpec, robot_spec
+from .spec import BY_NAME, ROBOT_SPECS, RobotSpec, all_specs, robot_spec
 
 # Views of ROBOT_SPECS (robots/spec.py, the one table): name -> "module:factory" (imports are lazy, so that a
 # run of the Oracle never imports torch) and alias -> name.
@@ -45,20 +45,21 @@ def privileged_days(name: str, options: dict | None, days: Sequence[Day]) -> tup
 
 
 def robot_names() -> list[str]:
-    return sorted(ROBOTS)
+    return sorted(s.name for s in all_specs())
 
 
 def canonical(name: str) -> str:
-    return ALIASES.get(name, name)
+    spec = robot_spec(name)
+    return spec.name if spec is not None else name
 
 
 def robot_factory(name: str) -> Callable[[RobotContext], Robot]:
-    spec = ROBOTS.get(canonical(name))
-    if spec is None:
+    found = robot_spec(name)
+    if found is None:
         if ":" not in name:
-            raise UsageError(f"unknown robot {name!r}{suggest(name, list(ROBOTS) + list(ALIASES))}: "
+            raise UsageError(f"unknown robot {name!r}{suggest(name, list(BY_NAME))}: "
                              "`initiative robots` lists them; or give module:factory")
-        spec = name
+    spec = found.factory if found is not None else name
     mod, _, attr = spec.partition(":")
     try:
         factory = getattr(importlib.import_module(mod), attr)

@@ -241,7 +241,8 @@ def options_table(options: list[OptionInfo], width: int | None = None) -> str:
     shown = [_shown(o.default) for o in options]
     w_default = min(max(len(d) for d in shown), 16)
     indent = 2 + w_name + 2 + w_type + 2 + w_default + 2
-    text_width = max(width - indent, 40)
+    below = width - indent < 30  # a narrow terminal: the meaning goes under each option, indented
+    text_width = width - 6 if below else width - indent
     lines = []
     for o, default in zip(options, shown):
         text = o.help or "-"
@@ -250,12 +251,13 @@ def options_table(options: list[OptionInfo], width: int | None = None) -> str:
         if o.where_chosen:
             text += f" [{o.where_chosen}]"
         head = f"  {o.name:<{w_name}}  {o.type:<{w_type}}  {default:<{w_default}}  "
-        body = textwrap.wrap(text, text_width, break_long_words=False, break_on_hyphens=False) or ["-"]
-        if len(default) > w_default:  # a long default gets its own line; the meaning starts below it
+        body = textwrap.wrap(text, max(text_width, 20), break_long_words=False, break_on_hyphens=False) or ["-"]
+        pad = " " * (6 if below else indent)
+        if below or len(default) > w_default:  # the meaning starts on the line below
             lines.append(head.rstrip())
-            head = " " * indent
+            head = pad
         lines.append(head + body[0])
-        lines += [" " * indent + rest for rest in body[1:]]
+        lines += [pad + rest for rest in body[1:]]
     return "\n".join(lines)
 
 

@@ -99,6 +99,16 @@ def _check(specs: tuple[RobotSpec, ...]) -> dict[str, RobotSpec]:
 BY_NAME: dict[str, RobotSpec] = _check(ROBOT_SPECS)  # names and aliases
 
 
+def register(spec: RobotSpec) -> None:
+    """Add a robot by name at run time (a plugin's or a test's); the package's own robots are lines of ROBOT_SPECS."""
+    BY_NAME.update(_check((*all_specs(), spec)))
+
+
+def all_specs() -> list[RobotSpec]:
+    """Every registered robot's spec, once each, in registration order."""
+    return list({id(s): s for s in BY_NAME.values()}.values())
+
+
 def robot_spec(name: str) -> RobotSpec | None:
     """The spec of a robot name or alias; None for ``module:factory`` and unknown names."""
     return BY_NAME.get(name)
@@ -110,4 +120,4 @@ def paper_table2() -> tuple[str, ...]:
                                         key=lambda s: s.paper_row))  # type: ignore[arg-type, return-value]
 
 
-__all__ = ["BY_NAME", "PRIVILEGED_KINDS", "ROBOT_SPECS", "RobotSpec", "paper_table2", "robot_spec"]
+__all__ = ["BY_NAME", "PRIVILEGED_KINDS", "ROBOT_SPECS", "RobotSpec", "all_specs", "paper_table2", "register", "robot_spec"]

@@ -1,0 +1,140 @@
+"""``initiative.check_robot`` over every registered robot and user, and on five toy robots that each break
+one part of the contract (tests/broken_robots.py): each fails with one line naming its check.
+
+Also issue 36's determinism check: the same seed gives the same results (timings aside) for every
+registered robot on a tiny household.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import broken_robots as B
+import initiative
+from initiative.experiments.check import CHECKS, check_robot, protocol_names, tiny_household
+from initiative.robots.spec import ROBOT_SPECS
+from initiative.sim.users.spec import USER_SPECS
+
+FAST = {"gap": {"n_particles": 50, "max_epochs": 5}, "slatepro": {"max_epochs": 3, "warm_epochs": 2}, "streak": {"max_epochs": 5, "warm_epochs": 3},
+        "nopa": {"epochs": 3}, "routine-oracle": {"samples": 4}}  # a few epochs: the check is of the contract
+
+
+@pytest.fixture(scope="module")
+def fake_llm(tmp_path_factory):
+    from fake_openai import FakeOpenAI
+
+    from initiative.llm import LLMClient
+
+    with FakeOpenAI() as srv:
+        yield LLMClient(model="fake-model", base_url=srv.base_url, api_key="sk-test-key",
+                        cache_dir=tmp_path_factory.mktemp("llm-cache"), backoff=0.0)
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    """One generated household (3 days): the routine oracle reads its person model."""
+    from initiative.data.generator import generate
+    from initiative.data.paths import load_households
+
+    root = tmp_path_factory.mktemp("gen")
+    keys = generate(root, households=1, days=3, seed=3)
+    return load_households(keys, root)[0]
+
+
+def _options(name: str) -> dict:
+    from initiative.robots.registry import robot_options
+
+    known = {o.name for o in robot_options(name)}
+    return {k: v for k, v in FAST.get(name, {}).items() if k in known}
+
+
+def _args(spec, request) -> dict:
+    kw: dict = {"options": _options(spec.name)}
+    if spec.needs_llm:
+        kw["llm"] = request.getfixturevalue("fake_llm")
+    if spec.privileged == "model":
+        kw["household"] = request.getfixturevalue("generated")
+    return kw
+
+
+@pytest.mark.parametrize("spec", ROBOT_SPECS, ids=lambda s: s.name)
+def test_every_registered_robot_passes_its_check(spec, request):
+    report = check_robot(spec.name, **_args(spec, request))
+    assert report.ok, report.text()
+    assert report.protocols, report.text()
+
+
+@pytest.mark.parametrize("spec", USER_SPECS, ids=lambda s: s.name)
+def test_every_registered_user_passes_the_check_with_a_robot_that_moves(spec, request):
+    kw = {"llm": request.getfixturevalue("fake_llm")} if spec.needs_llm else {}
+    report = check_robot(B.make, user=spec.name, **kw)
+    assert report.ok, report.text()
+    assert report.protocols == [p for p in protocol_names() if not spec.protocols or p in spec.protocols]
+
+
+def test_the_good_toy_robot_passes_every_check_and_moves():
+    report = check_robot(B.make)
+    assert report.ok and report.protocols == protocol_names() and not report.skipped, report.text()
+    assert all(f"pass {', '.join(CHECKS)}" in line for line in report.text().splitlines() if "pass" in line)
+
+
+@pytest.mark.parametrize("broken", sorted(B.BROKEN))
+def test_a_broken_robot_fails_with_one_line_naming_the_check(broken):
+    cls, check = B.BROKEN[broken]
+    report = initiative.check_robot(cls)
+    assert not report.ok
+    assert report.failed() == {check}, report.failures
+    assert all("\n" not in f and f.startswith(f"{check}: ") for f in report.failures)
+    assert len(report.failures) <= len(protocol_names())  # one line per protocol at most
+
+
+def test_the_cli_checks_a_module_factory(capsys):
+    from initiative.cli import main
+
+    assert main(["robots", "--check", "broken_robots:make"]) == 0
+    out = capsys.readouterr().out
+    assert out.rstrip().endswith("ok") and "isolation" in out
+    assert main(["robots", "--check", "broken_robots:NotJson"]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL report: report() is not JSON-serialisable" in out
+    assert main(["robots", "--check", "broken_robots:Peek", "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["failures"][0].startswith("isolation: ")
+
+
+def test_a_robot_that_ignores_the_cap_fails_the_cap_check():
+    class Greedy(B.Early):
+        def act(self, t, view):  # every object to the table at once
+            table = next(n for n, node in self.household.nodes.items() if node.cls == "table")
+            return [view.move(o, table) for o in sorted(self.household.objects) if view.arrangement[o] != table]
+
+    report = check_robot(Greedy)
+    assert "cap" in report.failed(), report.text()
+
+
+# -- issue 36 item 4: same machine, same seed, same results -----------------------------------------
+
+
+def _timeless(x):
+    """The results without wall-clock timings (keys naming seconds or time)."""
+    if isinstance(x, dict):
+        return {k: _timeless(v) for k, v in x.items()
+                if not any(w in k for w in ("seconds", "time", "elapsed")) and not k.startswith("_")}
+    if isinstance(x, list):
+        return [_timeless(v) for v in x]
+    return x
+
+
+@pytest.mark.parametrize("spec", ROBOT_SPECS, ids=lambda s: s.name)
+def test_same_seed_same_results_for_every_robot(spec, request):
+    from initiative.experiments.runner import RunSpec, run_household
+    from initiative.sim.loop import LoopConfig
+
+    kw = _args(spec, request)
+    h = kw.get("household") or tiny_household(3)
+    run = RunSpec(robot=spec.name, user="adaptive", robot_options=kw["options"],
+                  loop=LoopConfig(protocol="net", warmup_days=1, n_retrain=1, seed=5))
+    first, second = (json.dumps(_timeless(run_household(run, h, llm=kw.get("llm"))), sort_keys=True, default=str)
+                     for _ in range(2))
+    assert first == second
