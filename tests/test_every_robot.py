@@ -17,8 +17,9 @@ from initiative.experiments.check import CHECKS, check_robot, protocol_names, ti
 from initiative.robots.spec import ROBOT_SPECS
 from initiative.sim.users.spec import USER_SPECS
 
-FAST = {"gap": {"n_particles": 50, "max_epochs": 5}, "slatepro": {"max_epochs": 3, "warm_epochs": 2}, "streak": {"max_epochs": 5, "warm_epochs": 3},
-        "nopa": {"epochs": 3}, "routine-oracle": {"samples": 4}}  # a few epochs: the check is of the contract
+# a few epochs and particles: the check is of the contract, not of how well a robot learns
+FAST = {"gap": {"n_particles": 50, "max_epochs": 5}, "slatepro": {"max_epochs": 3, "warm_epochs": 2},
+        "streak": {"max_epochs": 5, "warm_epochs": 3}, "nopa": {"epochs": 3}, "routine-oracle": {"samples": 4}}
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +28,15 @@ def fake_llm(tmp_path_factory):
 
     from initiative.llm import LLMClient
 
+    def answer(body):  # every decision schema (the reference person's too) gets its first allowed value
+        schema = body["response_format"]["json_schema"]
+        if schema["name"] == "predict_relocations":
+            return {"predictions": []}
+        decision = schema["schema"]["properties"].get("decision", {}).get("enum", ["allow"])
+        return {"decision": "allow" if "allow" in decision else decision[0], "rationale": "fake"}
+
     with FakeOpenAI() as srv:
+        srv.chat = answer
         yield LLMClient(model="fake-model", base_url=srv.base_url, api_key="sk-test-key",
                         cache_dir=tmp_path_factory.mktemp("llm-cache"), backoff=0.0)
 
@@ -109,8 +118,8 @@ def test_a_robot_that_ignores_the_cap_fails_the_cap_check():
             table = next(n for n, node in self.household.nodes.items() if node.cls == "table")
             return [view.move(o, table) for o in sorted(self.household.objects) if view.arrangement[o] != table]
 
-    report = check_robot(Greedy)
-    assert "cap" in report.failed(), report.text()
+    report = check_robot(Greedy, protocols=["net"])  # the protocol whose loop has a per-tick cap
+    assert report.failed() == {"cap"}, report.text()
 
 
 # -- issue 36 item 4: same machine, same seed, same results -----------------------------------------

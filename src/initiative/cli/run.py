@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--robot", default=DEFAULT_ROBOT,
                    help=f"robot name (see `initiative robots`) or module:factory (default {DEFAULT_ROBOT})")
-    p.add_argument("--user", default="scripted", help="user model (see `initiative robots`; default scripted)")
+    p.add_argument("--user", default="scripted", help="user model (see `initiative robots`) or package.module:factory; default scripted")
     add_households_option(p)
     add_data_option(p)
     add_run_out_options(p, "runs/ROBOT-USER-HOUSEHOLDS-DAYS")
