@@ -30,8 +30,11 @@ def fake_llm(tmp_path_factory):
 
     def answer(body):  # every decision schema (the reference person's too) gets its first allowed value
         schema = body["response_format"]["json_schema"]
-        if schema["name"] == "predict_relocations":
-            return {"predictions": []}
+        if schema["name"] == "predict_relocations":  # one relocation, chosen from the prompt's length
+            item = schema["schema"]["properties"]["predictions"]["items"]["properties"]
+            objs, dsts = item["object"]["enum"], item["destination"]["enum"]
+            n = len(body["messages"][-1]["content"])
+            return {"predictions": [{"object": objs[n % len(objs)], "destination": dsts[(n // 7) % len(dsts)]}]}
         decision = schema["schema"]["properties"].get("decision", {}).get("enum", ["allow"])
         return {"decision": "allow" if "allow" in decision else decision[0], "rationale": "fake"}
 
@@ -68,7 +71,12 @@ def _args(spec, request) -> dict:
     return kw
 
 
-@pytest.mark.parametrize("spec", ROBOT_SPECS, ids=lambda s: s.name)
+# the checks that take longest (10-60 s each on a shared 2-core machine) run in the full suite only
+HEAVY = {"gap", "slatepro", "streak", "plain-llm"}
+EVERY_ROBOT = [pytest.param(s, id=s.name, marks=[pytest.mark.slow] if s.name in HEAVY else []) for s in ROBOT_SPECS]
+
+
+@pytest.mark.parametrize("spec", EVERY_ROBOT)
 def test_every_registered_robot_passes_its_check(spec, request):
     report = check_robot(spec.name, **_args(spec, request))
     assert report.ok, report.text()

@@ -5,7 +5,7 @@ Built from small checks, each failure one line naming its check (like Gymnasium'
 - ``interface``: the factory returns a robot (``start_day``, ``act``, ``observe``, ``end_of_day``); ``act``
   returns a sequence of ``Move``; ``report()`` returns a dict;
 - ``moves``: every move names a movable object of the household and a real place (a location or another
-  object, never the object itself), from where the object is now;
+  object; the loop rejects and counts a move onto the object itself or from where it no longer is);
 - ``cap``: no tick's moves exceed the loop's per-tick cap (where the protocol has one);
 - ``determinism``: the same seed gives the same ledgers and the same moves;
 - ``report``: ``report()`` is JSON-serialisable;
@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from ..data.model import Household, Move
+from ..data.model import HOME_ID, Household, Move
 from ..data.toy import toy_household
 from ..errors import InitiativeError, UsageError
 from ..metrics import day_record
@@ -168,12 +168,11 @@ class _Probe:
             if obj not in nodes or nodes[obj].kind != "object" or not nodes[obj].movable:
                 self._report.fail("moves", f"act() at t={t} moved {obj!r}, not a movable object of the household",
                                   self._where)
-            elif dst not in nodes or dst == obj:
+            elif dst not in nodes or dst == HOME_ID:
                 self._report.fail("moves", f"act() at t={t} moved {nodes[obj].cls} to {dst!r}, not a place of the "
-                                  f"household", self._where)
-            elif m.src != view.arrangement.get(obj):
-                self._report.fail("moves", f"act() at t={t} moved {nodes[obj].cls} from {m.src!r}, not where it is "
-                                  f"now (use view.move(obj, dst))", self._where)
+                                  "household", self._where)
+        # a move the world refuses for where things are now (onto itself, into its own contents, from where it
+        # no longer is, to where it already is) is the loop's to reject and count, not a broken contract
         if self._cap is not None and len(out) > self._cap:
             self._report.fail("cap", f"act() at t={t} made {len(out)} moves, over the loop's cap of {self._cap} per "
                               f"tick (read ctx.loop)", self._where)

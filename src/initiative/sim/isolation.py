@@ -11,6 +11,7 @@ string such as an activity label. tests/test_isolation.py proves it on loops tha
 from __future__ import annotations
 
 import types
+import warnings
 from typing import Iterable
 
 import numpy as np
@@ -87,7 +88,9 @@ def walk(root: object, plan: set[int], secrets: Iterable[str] = (), limit: int =
         names |= {n for n in dir(obj) if not n.startswith("__")}
         for n in names:
             try:
-                v = getattr(obj, n)
+                with warnings.catch_warnings():  # a deprecated property (an HTTP client's) is read all the same
+                    warnings.simplefilter("ignore")
+                    v = getattr(obj, n)
             except Exception:  # noqa: BLE001 - a property that raises is not a door
                 continue
             stack.append((v, f"{path}.{n}"))
