@@ -38,8 +38,14 @@ def plan_ids(household: Household) -> set[int]:
 def walk(root: object, plan: set[int], secrets: Iterable[str] = (), limit: int = 200_000) -> list[str]:
     """Paths from ``root`` to anything privileged (``plan``: ids from :func:`plan_ids`; ``secrets``: strings,
     e.g. activity labels, beyond the outcome tags), found by reflection alone."""
-    secret = OUTCOME_STRINGS | set(secrets)
-    found, seen = [], set()
+    with warnings.catch_warnings():  # a deprecated property (an HTTP client's) is read all the same
+        warnings.simplefilter("ignore")
+        return _walk(root, plan, OUTCOME_STRINGS | set(secrets), limit)
+
+
+def _walk(root: object, plan: set[int], secret: set[str] | frozenset[str], limit: int) -> list[str]:
+    found: list[str] = []
+    seen: set[int] = set()
     stack = [(root, "arg")]
     while stack and len(seen) < limit:
         obj, path = stack.pop()
@@ -88,9 +94,7 @@ def walk(root: object, plan: set[int], secrets: Iterable[str] = (), limit: int =
         names |= {n for n in dir(obj) if not n.startswith("__")}
         for n in names:
             try:
-                with warnings.catch_warnings():  # a deprecated property (an HTTP client's) is read all the same
-                    warnings.simplefilter("ignore")
-                    v = getattr(obj, n)
+                v = getattr(obj, n)
             except Exception:  # noqa: BLE001 - a property that raises is not a door
                 continue
             stack.append((v, f"{path}.{n}"))
