@@ -1,19 +1,20 @@
 """``initiative.check_robot`` over every registered robot and user, and on five toy robots that each break
 one part of the contract (tests/broken_robots.py): each fails with one line naming its check.
 
-Also issue 36's determinism check: the same seed gives the same results (timings aside) for every
-registered robot on a tiny household.
+Also issue 36's determinism check: the same seed gives the same results.json (timings aside) for every
+registered robot on a generated household of three days.
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 import broken_robots as B
 import initiative
-from initiative.experiments.check import CHECKS, check_robot, protocol_names, tiny_household
+from initiative.experiments.check import CHECKS, check_robot, protocol_names
 from initiative.robots.spec import ROBOT_SPECS
 from initiative.sim.users.spec import USER_SPECS
 
@@ -23,10 +24,8 @@ FAST = {"gap": {"n_particles": 50, "max_epochs": 5}, "slatepro": {"max_epochs": 
 
 
 @pytest.fixture(scope="module")
-def fake_llm(tmp_path_factory):
+def fake_server():
     from fake_openai import FakeOpenAI
-
-    from initiative.llm import LLMClient
 
     def answer(body):  # every decision schema (the reference person's too) gets its first allowed value
         schema = body["response_format"]["json_schema"]
@@ -40,8 +39,15 @@ def fake_llm(tmp_path_factory):
 
     with FakeOpenAI() as srv:
         srv.chat = answer
-        yield LLMClient(model="fake-model", base_url=srv.base_url, api_key="sk-test-key",
-                        cache_dir=tmp_path_factory.mktemp("llm-cache"), backoff=0.0)
+        yield srv
+
+
+@pytest.fixture(scope="module")
+def fake_llm(fake_server, tmp_path_factory):
+    from initiative.llm import LLMClient
+
+    return LLMClient(model="fake-model", base_url=fake_server.base_url, api_key="sk-test-key",
+                     cache_dir=tmp_path_factory.mktemp("llm-cache"), backoff=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +59,11 @@ def generated(tmp_path_factory):
     root = tmp_path_factory.mktemp("gen")
     keys = generate(root, households=1, days=3, seed=3)
     return load_households(keys, root)[0]
+
+
+@pytest.fixture(scope="module")
+def generated_root(generated):
+    return Path(generated.path).parent
 
 
 def _options(name: str) -> dict:
@@ -136,22 +147,35 @@ def test_a_robot_that_ignores_the_cap_fails_the_cap_check():
 def _timeless(x):
     """The results without wall-clock timings (keys naming seconds or time)."""
     if isinstance(x, dict):
-        return {k: _timeless(v) for k, v in x.items()
-                if not any(w in k for w in ("seconds", "time", "elapsed")) and not k.startswith("_")}
+        return {k: _timeless(v) for k, v in x.items() if not any(w in k for w in ("seconds", "time", "elapsed"))}
     if isinstance(x, list):
         return [_timeless(v) for v in x]
     return x
 
 
-@pytest.mark.parametrize("spec", ROBOT_SPECS, ids=lambda s: s.name)
-def test_same_seed_same_results_for_every_robot(spec, request):
-    from initiative.experiments.runner import RunSpec, run_household
-    from initiative.sim.loop import LoopConfig
+def _two_runs(robot, options: dict, household, root, tmp_path, llm: dict | None = None) -> list[str]:
+    texts = []
+    for run in ("first", "second"):
+        initiative.run(robot=robot, user="adaptive", households=[household.key], data=root, days=3,
+                       robot_opts=options, seed=5, loop={"warmup_days": 1, "n_retrain": 1}, llm=llm or {},
+                       out=tmp_path / run)
+        res = json.loads((tmp_path / run / "results.json").read_text())
+        res.pop("llm", None)  # the client's usage: the second run answers from the cache the first one filled
+        texts.append(json.dumps(_timeless(res), sort_keys=True))
+    return texts
 
-    kw = _args(spec, request)
-    h = kw.get("household") or tiny_household(3)
-    run = RunSpec(robot=spec.name, user="adaptive", robot_options=kw["options"],
-                  loop=LoopConfig(protocol="net", warmup_days=1, n_retrain=1, seed=5))
-    first, second = (json.dumps(_timeless(run_household(run, h, llm=kw.get("llm"))), sort_keys=True, default=str)
-                     for _ in range(2))
+
+@pytest.mark.parametrize("spec", EVERY_ROBOT)
+def test_same_seed_same_results_json_for_every_robot(spec, request, generated, generated_root, tmp_path):
+    """Two runs of one robot, same seed, on a generated household of 3 days: results.json alike but for timings."""
+    llm = {}
+    if spec.needs_llm:
+        srv = request.getfixturevalue("fake_server")
+        llm = {"model": "fake-model", "base_url": srv.base_url, "api_key": "sk-test-key", "cache_dir": str(tmp_path)}
+    first, second = _two_runs(spec.name, _options(spec.name), generated, generated_root, tmp_path, llm)
     assert first == second
+
+
+def test_the_results_comparison_sees_a_robot_that_is_not_deterministic(generated, generated_root, tmp_path):
+    first, second = _two_runs(B.NonDeterministic, {}, generated, generated_root, tmp_path)
+    assert first != second
