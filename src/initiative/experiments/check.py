@@ -217,7 +217,7 @@ def check_robot(robot: str | Callable[[RobotContext], Any], *, user: str = "adap
             continue
         with tempfile.TemporaryDirectory(prefix="initiative-check-") as tmp:
             h = base if household is not None else with_script_lines(base, Path(tmp))
-            cfg = LoopConfig(protocol=protocol, warmup_days=1, n_retrain=1, seed=seed, max_moves_per_tick=CHECK_CAP)
+            cfg = _loop(protocol, seed)
             try:
                 _check_protocol(report, name, factory, spec, privileged, options, user, dict(user_options or {}),
                                 h, cfg, llm)
@@ -230,6 +230,19 @@ def check_robot(robot: str | Callable[[RobotContext], Any], *, user: str = "adap
         report.skipped.append("isolation: the robot's spec declares privileged knowledge "
                               f"({spec.privileged})")  # type: ignore[union-attr]
     return report
+
+
+def _loop(protocol: str, seed: int) -> LoopConfig:
+    """One warm-up day, retraining after every day, and the loop's cap (where it has one) at CHECK_CAP."""
+    fields = {f.name for f in dataclasses.fields(LoopConfig)}
+    cap = next((k for k in ("max_moves_per_tick", "max_moves") if k in fields), None)
+    return LoopConfig(protocol=protocol, warmup_days=1, n_retrain=1, seed=seed, **({cap: CHECK_CAP} if cap else {}))
+
+
+def _cap(cfg: LoopConfig) -> int | None:
+    """The loop's per-tick cap under this protocol (None: the protocol has none)."""
+    cap = getattr(cfg, "harness_cap", None)
+    return cap() if callable(cap) else cap
 
 
 class _Stop(Exception):
@@ -259,7 +272,7 @@ def _run(report: CheckReport, name: str, factory: Callable, spec: Any, options: 
         report.fail("interface", f"the factory returned {type(robot).__name__}, which lacks "
                     f"{', '.join(missing) or 'the Robot methods'}", where)
         raise _Stop
-    probe = _Probe(robot, h.info, report, where, cfg.harness_cap, watch)
+    probe = _Probe(robot, h.info, report, where, _cap(cfg), watch)
     uopts = dict(user_opts)
     if llm is not None and user_spec(user) is not None and user_spec(user).needs_llm:  # type: ignore[union-attr]
         uopts.setdefault("client", llm)
