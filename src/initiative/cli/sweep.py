@@ -15,6 +15,7 @@ from ..experiments.sweep import (MAX_CELLS, SweepConfig, check_cell_count, check
                                  run_cells, write_summary)
 from ..robots import robot_factory
 from ..sim.loop import LoopConfig
+from ..sim.protocols import get_protocol
 from ..sim.users import USERS, make_user
 from .common import (EXIT_INVALID, add_data_option, add_jobs_option, add_llm_options, add_protocol_options,
                      llm_settings, protocol_settings, resolve_jobs)
@@ -62,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
     # households: all = every household of the data (e.g. 200 generated ones)
     keys = parse_households(None if cfg.households == ["all"] else cfg.households, root)
     households = load_households(keys, root)
-    if LoopConfig(**cfg.loop).protocol == "paper":  # each household's plan, before any worker starts
+    if get_protocol(LoopConfig(**cfg.loop).protocol).needs_plan_file:  # each plan, before any worker starts
         from ..data.script_lines import load_script_lines
 
         for h in households:

@@ -194,7 +194,7 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     root = resolve_data_root(spec.data, allow_embedded=True).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
-    if spec.loop.protocol == "paper":  # every household's plan checked before any robot runs, not after A's run
+    if get_protocol(spec.loop.protocol).needs_plan_file:  # every plan checked before any robot runs, not after A's run
         from ..data.script_lines import load_script_lines
 
         for h in households:
@@ -239,8 +239,7 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
 def acting_ticks(household: Household, loop: LoopConfig, days: int | None = None) -> int:
     """Ticks at which the robot acts in the household's stream (its first ``days`` days) under ``loop``."""
     n = len(household.days) if days is None else min(days, len(household.days))
-    per_day = (len(range(household.day_start, household.day_end, household.dt)) if loop.protocol == "paper"
-               else len(household.ticks))  # as sim.loop.DaySim
+    per_day = len(get_protocol(loop.protocol).ticks(household))  # as sim.loop.DaySim
     return per_day * sum(1 for act, _retrain, _reset in loop.schedule(n) if act)
 
 
