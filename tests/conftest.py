@@ -1,7 +1,10 @@
 """Shared fixtures. Tests find the data the way users do: --data, then $INITIATIVE_DATA.
 
-Outside CI a test that needs the data skips with the reason; `.ci/run` sets
-INITIATIVE_REQUIRE_DATA=1 so that a missing data set fails instead of skipping silently.
+A relative ``$INITIATIVE_DATA`` (``../shared/data``) is made absolute once, here, before any test runs: tests
+change folder (``monkeypatch.chdir``, subprocesses with ``cwd=``) and would otherwise look for the data beside
+a temporary folder. Outside CI a test that needs the data skips with the reason, and the summary prints the one
+command that runs the skipped tests; `.ci/run` sets INITIATIVE_REQUIRE_DATA=1 so that a missing data set fails
+instead of skipping silently.
 """
 
 from __future__ import annotations
@@ -17,6 +20,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+
+# Paths the tests and their subprocesses read, made absolute against the folder pytest was started in.
+PATH_VARIABLES = ("INITIATIVE_DATA", "INITIATIVE_SAMPLE", "INITIATIVE_CACHE")
+START_DIR = Path.cwd()
+for _var in PATH_VARIABLES:
+    if os.environ.get(_var) and not Path(os.environ[_var]).expanduser().is_absolute():
+        os.environ[_var] = str((START_DIR / Path(os.environ[_var]).expanduser()).resolve())
+DATA_SKIP = "HOMER+ data not configured"
 
 
 def pytest_addoption(parser):
@@ -35,8 +46,9 @@ def data_root(request) -> Path:
 
     value = request.config.getoption("--data") or os.environ.get("INITIATIVE_DATA")
     if not value:
-        _need("HOMER+ data not configured: pass --data DIR or set INITIATIVE_DATA (e.g. ../shared/data)")
-    return resolve_data_root(value)
+        _need(f"{DATA_SKIP}: pass --data DIR or set INITIATIVE_DATA (e.g. ../shared/data)")
+    p = Path(value).expanduser()
+    return resolve_data_root(p if p.is_absolute() else START_DIR / p).resolve()
 
 
 @pytest.fixture(scope="session")
@@ -57,6 +69,38 @@ def sample_dir(data_root) -> Path:
         if (c / "HouseholdA" / "processed_seqLM_coarse" / "common_data.json").exists():
             return c
     _need("official-layout sample not found beside the data (set INITIATIVE_SAMPLE)")
+
+
+def _suggested_data() -> str:
+    """The shared data beside the checkout, when it is there, as an absolute path (else a placeholder)."""
+    beside = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+    return str(beside) if (beside / "homer_plus").is_dir() else "/ABSOLUTE/PATH/TO/data"
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):  # noqa: ARG001 - the pytest hook signature
+    """One line with the exact command that runs the tests skipped for want of the data."""
+    skipped = [r for r in terminalreporter.stats.get("skipped", [])
+               if DATA_SKIP in str(getattr(r, "longrepr", "") or "")]
+    if skipped:
+        args = " ".join(a for a in config.invocation_params.args if not a.startswith("--data"))
+        terminalreporter.write_line(
+            f"{len(skipped)} tests skipped for want of the HOMER+ data; run them with: "
+            f"INITIATIVE_DATA={_suggested_data()} python -m pytest {args}".rstrip(), yellow=True)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item):
+    """A test that changes folder while the data path is relative would find no data (or the wrong data)."""
+    before = os.getcwd()
+    result = yield
+    after = os.getcwd()
+    if after != before:
+        for var in PATH_VARIABLES:
+            value = os.environ.get(var)
+            if value and not Path(value).expanduser().is_absolute():
+                pytest.fail(f"{item.nodeid} changed folder to {after} while ${var}={value!r} is relative: "
+                            f"make it absolute first (tests/conftest.py does at start)", pytrace=False)
+    return result
 
 
 _real_connect = socket.socket.connect

@@ -30,6 +30,13 @@ COMMANDS = [
 OPTIONAL_COMMANDS = {"initiative.cli.compare", "initiative.cli.view"}
 
 
+def _data_epilog() -> str:
+    """Where data is found, in order, from :data:`initiative.data.paths.SEARCH_ORDER` (one source for the docs)."""
+    from ..data.paths import SEARCH_ORDER
+
+    return "Data is found through " + "; then ".join(SEARCH_ORDER) + "."
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The whole command line as one argparse parser (every subcommand and option), without side effects:
     nothing is printed, read or written, so docs and shell completion are generated from it."""
@@ -37,8 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="initiative",
         description="Build and evaluate proactive household robots in a closed loop with a simulated person "
         "(HOMER+ data, the GAP method and its baselines).",
-        epilog="Data is found through --data, then $INITIATIVE_DATA, then the cache filled by `initiative data fetch`. "
-        "Every command takes the same flags for the same things (docs/cli.md).",
+        epilog=_data_epilog() + " Every command takes the same flags for the same things (docs/cli.md).",
     )
     parser.add_argument("--version", action="version", version=f"initiative {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

@@ -1,5 +1,8 @@
 """Where the data is: ``--data``, then ``$INITIATIVE_DATA``, then the user cache that ``data fetch`` fills.
 
+A relative ``$INITIATIVE_DATA`` is resolved once, against the folder the process started in (when this module
+was first imported), so that code which changes folder later still finds the same data.
+
 Commands that run experiments (``run``, ``sweep``, ``reproduce``, ``evaluate-offline``) pass
 ``allow_embedded=True``: with no HOMER+ anywhere they fall back to the *embedded default*, one generated
 household created deterministically in the user cache on first use (and say so in one line), so a fresh
@@ -26,6 +29,24 @@ EMBEDDED_SEED = 0
 EMBEDDED_HOUSEHOLDS = 1
 EMBEDDED_DAYS = 75
 _announced: set[str] = set()
+START_DIR = Path.cwd()  # a relative $INITIATIVE_DATA means relative to here, however the folder changes later
+# The order in which data is looked for, as `initiative --help` and docs/reference/data-format.md print it.
+SEARCH_ORDER = (
+    "--data DIR",
+    f"${ENV_DATA}",
+    "the user cache that `initiative data fetch` fills (~/.cache/initiative/homer_plus, or $INITIATIVE_CACHE)",
+    "run, sweep, reproduce and evaluate-offline only: the embedded generated household g0000 "
+    f"(seed {EMBEDDED_SEED}, {EMBEDDED_DAYS} days), made in the user cache on first use",
+)
+
+
+def env_data_path() -> Path | None:
+    """``$INITIATIVE_DATA`` as an absolute path (relative ones against :data:`START_DIR`), or None when unset."""
+    env = os.environ.get(ENV_DATA)
+    if not env:
+        return None
+    p = Path(env).expanduser()
+    return p if p.is_absolute() else START_DIR / p
 
 
 def cache_dir() -> Path:
@@ -103,9 +124,8 @@ def resolve_data_root(cli_value: str | os.PathLike | None = None, allow_embedded
         if root is None:
             raise DataError(p, None, "no HOMER+ households here (expected householdA/meta.json or homer_plus/householdA/...)")
         return root
-    env = os.environ.get(ENV_DATA)
-    if env:
-        p = Path(env).expanduser()
+    p = env_data_path()
+    if p is not None:
         root = _as_root(p)
         if root is None:
             raise DataError(p, None, f"${ENV_DATA} points here but no HOMER+ households were found")
