@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
 from pathlib import Path
 
 from ..data.errors import DataError
@@ -11,17 +12,59 @@ from ..errors import InitiativeError  # not a usage error: exit 1
 
 REASON_FIELDS = ("missed_by_reason", "missed_first_of_day_by_reason")
 
+# What each miss reason means (sim/misses.py gives the loop's, robots/gap/robot.py GAP's); `explain --help`, its
+# output and docs/gap.md's table say the same; tests/test_newcomer.py checks that every reason the code can give
+# is here.
+REASON_MEANINGS = {
+    # the loop's, for every robot
+    "over_tick_cap": "the robot tried this placement earlier in the object's window; the world's cap of moves per "
+                     "tick rejected it",
+    "world_rejected": "the robot tried this placement earlier in the object's window; the world rejected it",
+    "undone_earlier": "the robot made it, but it was undone, redirected or moved on before the person came",
+    "placed_elsewhere": "the robot put the object somewhere else first",
+    "not_attempted": "the robot never tried it and gave no reason of its own",
+    "not_a_node": "paper protocol: a script line on an object the household's graph does not have; no robot can "
+                  "move it",
+    # GAP's (its explain_misses hook): the furthest its planner got with the placement in the object's window
+    "no_model": "GAP: before its first training",
+    "not_in_task_graphs": "GAP: no goal has this step; the curator never grouped it (goal not recognised)",
+    "never_proposed": "GAP: a goal has it, but neither the open goals nor the upcoming ones (nor the routine "
+                      "prior) brought it up",
+    "conf_below_threshold": "GAP: proposed, with confidence under c_thresh (or a routine share under routine_conf)",
+    "expected_later": "GAP: confident, but expected more than the lead time ahead; the person came earlier",
+    "not_placeable": "GAP: the world would not take it then (inside the object, unknown node)",
+    "waiting_on_prerequisite": "GAP: the soft precedence factor held it back (an earlier step not done)",
+    "low_acceptance": "GAP: the acceptance estimate held it back (earlier rejections of this placement)",
+    "outranked_same_object": "GAP: another destination of the same object was worth more",
+    "over_move_cap": "GAP: cut by max_moves_per_tick in the planner",
+}
+
+
+def reasons_text(reasons=None) -> str:
+    """One line per reason (all, or the given ones in order): ``name: meaning``."""
+    names = list(REASON_MEANINGS) if reasons is None else list(reasons)
+    return "\n".join(textwrap.fill(f"{r}: {REASON_MEANINGS.get(r, 'a reason this robot gives (see its docs)')}",
+                                   width=100, initial_indent="  ", subsequent_indent="      ") for r in names)
+
+
+DESCRIPTION = textwrap.fill(
+    "Read RUN_DIR/results.json (from `initiative run`) and print, per household, how many of the "
+    "planned moves done as-is (the false negatives) fall under each miss reason, with the share of the object's "
+    "first moves of the day in brackets. Reasons: docs/gap.md, 'Where recall goes'.")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "explain",
         help="why a run's robot missed the moves the person did as-is (recall break-down)",
-        description="Read RUN_DIR/results.json (from `initiative run`) and print, per household, how many of the "
-        "planned moves done as-is (the false negatives) fall under each miss reason, with the share of the object's "
-        "first moves of the day in brackets. Reasons: docs/gap.md, 'Where recall goes'.",
+        description=DESCRIPTION,
+        epilog="reasons:\n" + reasons_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a directory with results.json, or the file itself")
     p.set_defaults(func=main)
+
+
 
 
 def load_results(path: str) -> tuple[Path, dict]:
@@ -129,4 +172,10 @@ def main(args: argparse.Namespace) -> int:
     print(f"{unit} done as-is, by why the robot missed them: count (of which an object's first move of the "
           "day) and share of the household's as-is moves")
     print(miss_table(res))
+    seen: dict[str, int] = {}
+    for h in hh.values():
+        for r, n in h.get("missed_by_reason", {}).items():
+            seen[r] = seen.get(r, 0) + n
+    print("reasons:")
+    print(reasons_text(sorted(seen, key=lambda r: -seen[r])))
     return 0

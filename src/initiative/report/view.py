@@ -49,6 +49,9 @@ FATES = {
 ROW_OFFSET = 0.3  # person's extra moves below an object's row, the robot's above
 
 
+MEAN_ONE = "mean (one household: no std)"
+
+
 def _hhmm(t: float) -> str:
     m = int(round(t))
     return f"{m // 60:02d}:{m % 60:02d}"
@@ -228,12 +231,16 @@ def table_html(res: Mapping) -> str:
                      f"{h['precision']:.3f}", f"{h['recall']:.3f}", str(h.get("evaluated_days", "")),
                      str(c.get("robot_moves", "")), str(c.get("rejected", "")), str(c.get("undo", ""))])
     s = res["summary"]
-    rows.append(["mean ± std", *[fmt_pm(s[k]["mean"], s[k]["std"], pct) for k, pct in
-                                 (("net_saved_pct", True), ("perturbed_pct", True), ("f1", False),
-                                  ("precision", False), ("recall", False))], "", "", "", ""])
+    metrics = (("net_saved_pct", True), ("perturbed_pct", True), ("f1", False), ("precision", False),
+               ("recall", False))
+    if len(res["households"]) == 1:  # one household has no spread: a "± 0.0" would claim one
+        rows.append([MEAN_ONE, *[f"{s[k]['mean']:.1f}" if pct else f"{s[k]['mean']:.3f}" for k, pct in metrics],
+                     "", "", "", ""])
+    else:
+        rows.append(["mean ± std", *[fmt_pm(s[k]["mean"], s[k]["std"], pct) for k, pct in metrics], "", "", "", ""])
     out = ['<table id="run-table"><thead><tr>' + "".join(f"<th>{html.escape(c)}</th>" for c in head) + "</tr></thead><tbody>"]
     for r in rows:
-        cls = ' class="mean"' if r[0] == "mean ± std" else ""
+        cls = ' class="mean"' if r[0] in ("mean ± std", MEAN_ONE) else ""
         out.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>")
     out.append("</tbody></table>")
     return "\n".join(out)

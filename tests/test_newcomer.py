@@ -1,0 +1,92 @@
+"""Issue 34, point 5: the small things a newcomer tries do what they say."""
+
+from __future__ import annotations
+
+import pytest
+
+from initiative.cli import main
+from initiative.experiments.runner import write_results
+
+
+def _two_runs(tmp_path):
+    from test_view import toy_results
+
+    write_results(toy_results("oracle"), tmp_path / "oracle")
+    write_results(toy_results("nothing"), tmp_path / "nothing")
+    return str(tmp_path / "nothing"), str(tmp_path / "oracle")
+
+
+def test_compare_writes_its_figure_in_the_first_runs_folder_and_never_replaces_one(tmp_path, monkeypatch, capsys):
+    a, b = _two_runs(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", a, b, "--resamples", "0"]) == 0
+    assert (tmp_path / "nothing" / "compare.png").is_file() and not (tmp_path / "compare.png").exists()
+    first = (tmp_path / "nothing" / "compare.png").read_bytes()
+    assert main(["compare", a, b, "--resamples", "0"]) == 0
+    out = capsys.readouterr().out
+    assert f"figure: {tmp_path / 'nothing' / 'compare-2.png'}" in out
+    assert (tmp_path / "nothing" / "compare.png").read_bytes() == first
+
+
+def test_compare_out_refuses_an_existing_file_without_overwrite(tmp_path, capsys):
+    a, b = _two_runs(tmp_path)
+    fig = tmp_path / "f.png"
+    fig.write_bytes(b"mine")
+    assert main(["compare", a, b, "--resamples", "0", "--out", str(fig)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the file exists; pass --overwrite" in err
+    assert fig.read_bytes() == b"mine"
+    assert main(["compare", a, b, "--resamples", "0", "--out", str(fig), "--overwrite"]) == 0
+    assert fig.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_view_shows_no_spread_for_one_household():
+    from test_view import toy_results
+
+    from initiative.report.view import table_html
+
+    one = toy_results()
+    assert len(one["households"]) == 1
+    html = table_html(one)
+    assert "±" not in html and "one household: no std" in html
+    two = dict(one, households={"A": one["households"]["Periodic"], "B": one["households"]["Periodic"]})
+    assert "mean ± std" in table_html(two)
+
+
+def _code_reasons() -> set[str]:
+    """Every miss reason the code can give: the loop's constants and GAP's planner stages and own names."""
+    import inspect
+
+    from initiative.robots.gap import robot as gap_robot
+    from initiative.robots.gap.planner import STAGE_NAMES, CHOSEN
+    from initiative.sim import misses
+
+    names = {v for k, v in vars(misses).items() if k.isupper() and isinstance(v, str) and v.islower()
+             and k not in ("CURRENT", "FUTURE", "ROUTINE", "FIRST_OF_DAY")}  # not reasons
+    names |= {v for k, v in STAGE_NAMES.items() if k != CHOSEN}
+    import re
+
+    names |= set(re.findall(r'"(\w+)"', inspect.getsource(gap_robot.GapRobot.explain_misses)))
+    return names
+
+
+def test_every_miss_reason_the_code_gives_is_explained_in_help_and_output(tmp_path, capsys):
+    from initiative.cli.explain import REASON_MEANINGS
+
+    missing = _code_reasons() - set(REASON_MEANINGS)
+    assert not missing, f"add these to REASON_MEANINGS in cli/explain.py: {sorted(missing)}"
+    with pytest.raises(SystemExit):
+        main(["explain", "--help"])
+    help_text = capsys.readouterr().out
+    for r in REASON_MEANINGS:
+        assert f"  {r}: " in help_text
+    from test_view import toy_results
+
+    run = tmp_path / "run"
+    write_results(toy_results("nothing"), run)
+    assert main(["explain", str(run)]) == 0
+    out = capsys.readouterr().out
+    given = toy_results("nothing")["households"]["Periodic"]["missed_by_reason"]
+    assert given
+    for r in given:
+        assert f"  {r}: {REASON_MEANINGS[r][:20]}" in out
