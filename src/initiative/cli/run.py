@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ..atomic import lock_output_dir
 from ..robots import canonical
-from ..experiments.runner import RunSpec, run, write_results
+from ..experiments.runner import CHECKPOINT_FILE, RunSpec, run, write_results
 from ..experiments.tables import run_table
 from .common import (EXIT_INVALID, add_data_option, add_households_option, add_llm_options, add_loop_options,
                      add_run_out_options, check_run_out, llm_settings, loop_config, new_run_dir, parse_kv,
@@ -33,6 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--user-opt", action="append", metavar="KEY=VALUE", help="user option, repeatable (e.g. noise=0.1)")
     p.add_argument("--days", type=int, metavar="N", help="only the first N days of each household (quick runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--resume", action="store_true",
+                   help="go on with the run interrupted in --out DIR (Ctrl-C, a kill) from its last finished day, "
+                   "with the same arguments: a run saves its state there after every day (checkpoint.pkl, removed "
+                   "when results.json is written); the results are those of an uninterrupted run")
     add_loop_options(p)
     add_llm_options(p)
     p.set_defaults(func=main)
@@ -50,13 +55,20 @@ def main(args: argparse.Namespace) -> int:
         days=args.days,
         llm=llm_settings(args),
     )
-    check_run_out(args.out, args.overwrite)  # before any work: a bad --out must not cost a whole run
-    if args.out:
-        lock_output_dir(args.out)  # one writer at a time (released when the command ends)
-    results = run(spec, progress=not args.quiet)
-    out = args.out or new_run_dir(default_run_base(args))
-    lock_output_dir(out)
+    out = claim_run_dir(args)
+    try:
+        results = run(spec, progress=not args.quiet, checkpoint_dir=out, resume=args.resume)
+    except KeyboardInterrupt:
+        if (Path(out) / CHECKPOINT_FILE).is_file():
+            print(f"initiative: interrupted; {out}/{CHECKPOINT_FILE} holds the days done: the same command with "
+                  f"--resume --out {out} goes on from there", file=sys.stderr)
+        raise  # a claimed folder left empty is removed with its lock (atomic.release_output_locks)
+    except Exception:  # an error, not an interruption: the folder is left as it was (a resumed run's kept)
+        if not args.resume:
+            (Path(out) / CHECKPOINT_FILE).unlink(missing_ok=True)
+        raise
     path = write_results(results, out)
+    (Path(out) / CHECKPOINT_FILE).unlink(missing_ok=True)  # results written: the checkpoint has served
     cfg = results["config"]
     n_eval = {k: h["evaluated_days"] for k, h in results["households"].items()}
     from ..llm.validity import accepted_note
@@ -91,6 +103,26 @@ def main(args: argparse.Namespace) -> int:
               f"valid: false to {path}", file=sys.stderr)
         return EXIT_INVALID
     return 0
+
+
+def claim_run_dir(args: argparse.Namespace) -> str:
+    """The run's folder, claimed and locked before any work (the checkpoints go there after every day): ``--out``
+    (checked: a bad one must not cost a whole run) or a new default folder."""
+    from ..errors import UsageError
+
+    if args.resume and not args.out:
+        raise UsageError("--resume needs --out DIR: the folder of the interrupted run")
+    if args.out:
+        if not args.resume:
+            check_run_out(args.out, args.overwrite)
+            if not args.overwrite and (Path(args.out) / CHECKPOINT_FILE).is_file():
+                raise UsageError(f"--out {args.out}: holds the checkpoint of an interrupted run; pass --resume to "
+                                 "go on with it, or --overwrite to start again")
+        lock_output_dir(args.out)  # one writer at a time (released when the command ends)
+        return args.out
+    out = str(new_run_dir(default_run_base(args)))
+    lock_output_dir(out)
+    return out
 
 
 def default_run_base(args: argparse.Namespace) -> str:

@@ -127,10 +127,13 @@ def make_llm_client(settings: dict[str, Any]) -> Any:
 
 
 def run_household(spec: RunSpec, household: Household, progress: Callable[[Iterable], Iterable] | None = None,
-                  on_day: Callable | None = None, llm: Any = None, llm_policy_out: dict | None = None) -> dict:
+                  on_day: Callable | None = None, llm: Any = None, llm_policy_out: dict | None = None,
+                  checkpoint: "Checkpoint | None" = None) -> dict:
     """Run one household's stream and return its section of ``results.json``.
 
     ``llm_policy_out``, when given, receives the robot's and the user's ``llm_policy()`` (for the validity check).
+    ``checkpoint`` (``initiative run --resume``) is written after every day and, when it holds this household's
+    state, the stream goes on from there.
     """
     if spec.days is not None:
         household = household.subset(range(min(spec.days, len(household.days))))
@@ -152,9 +155,14 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     if llm is not None and spec.user in ("llm", "llm-paper"):
         user_opts.setdefault("client", llm)
     user = make_user(spec.user, **user_opts)
+    resumed = checkpoint.household_state(household.key) if checkpoint is not None else None
+    if resumed is not None:
+        robot, user = resumed["robot"], resumed["user"]
     t0 = time.perf_counter()
-    ledgers = run_stream(household, robot, user, spec.loop, progress=progress, on_day=on_day)
-    wall = time.perf_counter() - t0
+    ledgers = run_stream(household, robot, user, spec.loop, progress=progress, on_day=on_day,
+                         resume_from=(resumed["world"], resumed["ledgers"]) if resumed is not None else None,
+                         after_day=checkpoint.saver(household.key, robot, user) if checkpoint is not None else None)
+    wall = time.perf_counter() - t0 + (resumed["wall"] if resumed is not None else 0.0)
     res = summarize(ledgers)
     res["days"] = [day_record(led) for led in ledgers]
     res["data_version"] = household.data_version
@@ -173,8 +181,13 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     return res
 
 
-def run(spec: RunSpec, progress: bool = True) -> dict:
-    """Run the experiment on every household of the spec; return the results dict."""
+def run(spec: RunSpec, progress: bool = True, checkpoint_dir: str | os.PathLike | None = None,
+        resume: bool = False) -> dict:
+    """Run the experiment on every household of the spec; return the results dict.
+
+    With ``checkpoint_dir`` the run's state is saved there after every day (:class:`Checkpoint`); with
+    ``resume`` too, a run interrupted there goes on from its last finished day.
+    """
     from tqdm import tqdm
 
     robot_factory(spec.robot)  # fail on a bad name before loading anything
@@ -187,7 +200,9 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
         for note in h.notes:
             print(f"initiative: note: accepted {note}", file=sys.stderr)
     llm = make_llm_client(spec.llm)
-    t0 = time.perf_counter()
+    ckpt = (Checkpoint.open(checkpoint_dir, checkpoint_fingerprint(spec, root, keys, households), resume)
+            if checkpoint_dir is not None else None)
+    t0 = time.perf_counter() - (ckpt.previous_wall() if ckpt is not None else 0.0)
     per: dict[str, dict] = {}
     policy: dict = {}
     total = sum(min(spec.days or len(h.days), len(h.days)) for h in households)
@@ -196,8 +211,19 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
               dynamic_ncols=True) as bar:
         for h in households:
             bar.set_postfix_str(f"household {h.key}")
-            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm, llm_policy_out=policy)
+            if ckpt is not None:
+                bar.update(ckpt.days_done(h.key))
+                if ckpt.finished(h.key) is not None:  # finished before the interruption
+                    per[h.key] = ckpt.finished(h.key)
+                    per[h.key]["_household"] = h
+                    continue
+            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm, llm_policy_out=policy,
+                                       checkpoint=ckpt)
             per[h.key]["_household"] = h  # dropped before writing; names the nodes in ledgers/ (report/ledgers.py)
+            if ckpt is not None:
+                ckpt.finish(h.key, per[h.key], policy)
+    if ckpt is not None:
+        policy = {**ckpt.policy(), **policy}
     results = {
         "schema_version": RESULTS_SCHEMA_VERSION,
         "config": spec.config(root, keys),
@@ -257,3 +283,185 @@ def write_results(results: dict, out_dir: str | os.PathLike) -> Path:
     remove_stale_temps(out)
     write_ledgers(out, results)
     return atomic_write(out / "results.json", json.dumps(strip_private(results), indent=1) + "\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# Checkpoints: `initiative run` saves its state in the run folder after every day, `--resume` goes on from there.
+
+
+CHECKPOINT_FILE = "checkpoint.pkl"
+
+
+def checkpoint_fingerprint(spec: RunSpec, root: Path, keys: Sequence[str], households: Sequence[Household]) -> dict:
+    """What a checkpoint must match to be resumed: the run's settings, the code and the data."""
+    return {"config": json.loads(json.dumps(spec.config(root, keys), default=str)), "code_version": code_version(),
+            "data_version": combined_data_version(households)}
+
+
+class Checkpoint:
+    """A run's state after its last finished day, pickled into ``RUN_DIR/checkpoint.pkl`` (written atomically,
+    so a kill at any moment leaves the previous day's checkpoint whole).
+
+    It holds the finished households' results and, for the household in progress, the robot, the user, the
+    world and the ledgers of the days done, with the global random states (Python's, NumPy's and torch's): a
+    day's own random numbers come from ``default_rng([seed, day])``, so resuming gives the results of an
+    uninterrupted run, timings apart. A robot that cannot be pickled (one holding an open connection) runs on
+    without checkpoints, with one warning line.
+    """
+
+    def __init__(self, path: Path, fingerprint: dict, state: dict | None = None):
+        self.path = path
+        self.fingerprint = fingerprint
+        self.state = state or {"fingerprint": fingerprint, "finished": {}, "policy": {}, "current": None,
+                               "wall": 0.0}
+        self.enabled = True
+        self._restored_rng = False
+        self._base, self._t_start = float(self.state.get("wall", 0.0)), time.perf_counter()
+
+    @classmethod
+    def open(cls, folder: str | os.PathLike, fingerprint: dict, resume: bool) -> "Checkpoint":
+        """A new checkpoint in ``folder``, or (``resume``) the one there, checked against this run's settings."""
+        import pickle
+
+        from ..errors import InitiativeError
+
+        path = Path(folder) / CHECKPOINT_FILE
+        if not resume:
+            return cls(path, fingerprint)
+        if not path.is_file():
+            done = (Path(folder) / "results.json").is_file()
+            raise UsageError(f"--resume: {folder} holds no {CHECKPOINT_FILE}: "
+                             + ("the run there finished (results.json)" if done else "nothing to resume"))
+        try:
+            state = pickle.loads(path.read_bytes())
+        except Exception as exc:  # noqa: BLE001 - a damaged or foreign pickle: say so in one line
+            raise InitiativeError(f"{path}: cannot be read as a checkpoint ({type(exc).__name__}: {exc})") from exc
+        old = state.get("fingerprint", {}) if isinstance(state, dict) else {}
+        if old != fingerprint:
+            diff = sorted(k for k in set(old.get("config", {})) | set(fingerprint["config"])
+                          if old.get("config", {}).get(k) != fingerprint["config"].get(k))
+            diff += [k for k in ("code_version", "data_version") if old.get(k) != fingerprint[k]]
+            raise UsageError(f"--resume: {path} was made by a run with other settings ({', '.join(diff) or '?'} "
+                             "differ): resume with the interrupted run's arguments")
+        return cls(path, fingerprint, state)
+
+    def previous_wall(self) -> float:
+        """Seconds the interrupted sessions ran (so that the run's wall time counts them)."""
+        return float(self.state.get("wall", 0.0))
+
+    def finished(self, key: str) -> dict | None:
+        return self.state["finished"].get(key)
+
+    def policy(self) -> dict:
+        return dict(self.state.get("policy", {}))
+
+    def days_done(self, key: str) -> int:
+        if key in self.state["finished"]:
+            return len(self.state["finished"][key]["_ledgers"])
+        cur = self.state.get("current")
+        return len(cur["ledgers"]) if cur and cur["key"] == key else 0
+
+    def household_state(self, key: str) -> dict | None:
+        """The household in progress at the interruption (robot, user, world, ledgers), with the global random
+        states put back as they were after its last day; None when it was not in progress."""
+        cur = self.state.get("current")
+        if not cur or cur["key"] != key or self._restored_rng:
+            return None
+        self._restored_rng = True
+        _set_random_states(cur["rng"])
+        return cur
+
+    def saver(self, key: str, robot: Any, user: Any) -> Callable:
+        """The ``after_day`` callback of ``run_stream`` for household ``key``."""
+        base = float(self.state["current"]["wall"]) if (self.state.get("current") or {}).get("key") == key else 0.0
+        start = time.perf_counter()
+
+        def after_day(world: Any, ledgers: list) -> None:
+            now = time.perf_counter()
+            self.state["current"] = {"key": key, "robot": robot, "user": user, "world": world,
+                                     "ledgers": list(ledgers), "rng": _random_states(),
+                                     "wall": base + now - start}
+            self._write(now)
+
+        return after_day
+
+    def finish(self, key: str, result: dict, policy: dict) -> None:
+        """Household ``key`` is done: keep its result, drop its in-progress state."""
+        self.state["finished"][key] = {k: v for k, v in result.items() if k != "_household"}
+        self.state["policy"] = {**self.state.get("policy", {}), **policy}
+        self.state["current"] = None
+        self._write(time.perf_counter())
+
+    def _write(self, now: float) -> None:
+        if not self.enabled:
+            return
+        self.state["wall"] = self._base + now - self._t_start
+        try:
+            data = _dumps(self.state)
+        except Exception as exc:  # noqa: BLE001 - any unpicklable part: run on, without checkpoints
+            self.enabled = False
+            print(f"initiative: warning: no checkpoints for this run (its state cannot be saved: "
+                  f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}); --resume will not be possible",
+                  file=sys.stderr)
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(self.path, data)
+
+    def remove(self) -> None:
+        """The run's results are written: the checkpoint has served."""
+        try:
+            self.path.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _reduce_mappingproxy(proxy):
+    """A read-only view pickles as a view of its own dict, the very object the owner keeps changing (the world's
+    ``arrangement`` over its ``_parent``), so that after loading the view still follows it."""
+    import gc
+
+    (mapping,) = gc.get_referents(proxy)
+    return _mappingproxy, (mapping,)
+
+
+def _mappingproxy(mapping: dict):
+    from types import MappingProxyType
+
+    return MappingProxyType(mapping)
+
+
+def _dumps(state: dict) -> bytes:
+    import copyreg
+    import io
+    import pickle
+    from types import MappingProxyType
+
+    buf = io.BytesIO()
+    pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
+    pickler.dispatch_table = {**copyreg.dispatch_table, MappingProxyType: _reduce_mappingproxy}
+    pickler.dump(state)
+    return buf.getvalue()
+
+
+def _random_states() -> dict:
+    import random
+
+    import numpy as np
+
+    out = {"python": random.getstate(), "numpy": np.random.get_state()}
+    if "torch" in sys.modules:
+        out["torch"] = sys.modules["torch"].get_rng_state()
+    return out
+
+
+def _set_random_states(states: dict) -> None:
+    import random
+
+    import numpy as np
+
+    random.setstate(states["python"])
+    np.random.set_state(states["numpy"])
+    if "torch" in states:
+        import torch
+
+        torch.set_rng_state(states["torch"])

@@ -372,11 +372,15 @@ def run_day(household: Household, day: Day, robot: Robot, user: User, cfg: LoopC
 
 def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),
                progress: Callable[[Iterable], Iterable] | None = None,
-               on_day: Callable[[L.DayLedger], None] | None = None) -> list[L.DayLedger]:
+               on_day: Callable[[L.DayLedger], None] | None = None,
+               resume_from: tuple[World, list[L.DayLedger]] | None = None,
+               after_day: Callable[[World, list[L.DayLedger]], None] | None = None) -> list[L.DayLedger]:
     """Run the household's whole day stream in order; warm-up days are observed only.
 
     The protocol's schedule (LoopConfig.schedule) says, per day, whether the robot acts, whether it
-    retrains after the day, and whether the world is reset at the day's start.
+    retrains after the day, and whether the world is reset at the day's start. ``resume_from`` (the world and
+    the ledgers of the days done, from a checkpoint) starts at the next day; ``after_day`` is called after each
+    day with both, to write that checkpoint (experiments/runner.py, ``initiative run --resume``).
     """
     world = World(household)
     lines_by_day = None
@@ -386,9 +390,13 @@ def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig =
         lines_by_day = load_script_lines(household)
         world.set_off_graph_initial(off_graph_initial(household, lines_by_day))
     ledgers = []
+    if resume_from is not None:
+        world, ledgers = resume_from[0], list(resume_from[1])
     days: Sequence[Day] = household.days
     plan = cfg.schedule(len(days))
     for pos, day in enumerate(progress(days) if progress else days):
+        if pos < len(ledgers):  # done before the checkpoint
+            continue
         act, retrain_due, reset = plan[pos]
         rng = np.random.default_rng([cfg.seed, pos])
         led = run_day(household, day, robot, user, cfg, act=act, retrain_due=retrain_due, world=world, rng=rng,
@@ -396,4 +404,6 @@ def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig =
         ledgers.append(led)
         if on_day:
             on_day(led)
+        if after_day:
+            after_day(world, ledgers)
     return ledgers

@@ -65,6 +65,14 @@ def _torch():
     return torch
 
 
+def _rebuild_net(args: tuple, state: dict, training: bool):
+    """A pickled ``Net`` (see ``Net.__reduce__``): the same architecture with the same weights."""
+    net = _Net.build(*args)
+    net.load_state_dict(state)
+    net.train(training)
+    return net
+
+
 class _Net:
     """Built lazily so that importing GAP does not import torch."""
 
@@ -74,7 +82,14 @@ class _Net:
         torch = _torch()
         nn = torch.nn
 
+        args = (emb_dim, n_time, d_model, n_layers, n_heads, d_ff, name_dim, dropout)
+
         class Net(nn.Module):
+            def __reduce__(self):
+                """A class made here cannot be pickled by name: rebuild it from its arguments and weights (the
+                checkpoints of `initiative run --resume`)."""
+                return _rebuild_net, (args, self.state_dict(), self.training)
+
             def __init__(self):
                 super().__init__()
                 self.name_proj = nn.Linear(emb_dim, name_dim)
