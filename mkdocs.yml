@@ -66,6 +66,8 @@ nav:
       - Baselines and offline evaluation: baselines.md
       - Generated households: generated.md
       - LLMs and the simulated person: llm.md
+      - How much is left, and how fast robots adapt: ceiling.md
+      - What a robot can reach, and how it is checked: isolation.md
   - Reference:
       - Command line: reference/cli.md
       - Robot API: reference/api.md
@@ -73,10 +75,15 @@ nav:
       - results.json: reference/results.md
       - Data formats: reference/data-format.md
       - Sweep files: reference/sweep-yaml.md
-  - Results: results/report.md
+      - Output folders and input checks: outputs.md
+  - Results:
+      - The paper's tables, reproduced: results/report.md
+      - Adaptation and the person's noise (held-out households): results/beyond/beyond.md
   - Appendix:
       - Where every figure comes from: appendix/figures.md
       - Changelog and history: changelog.md
       - GAP tuning history: appendix/gap-tuning.md
       - Baselines development results: appendix/baselines-results.md
       - Generated households beside HOMER+: appendix/generated-stats.md
+      - "Routine oracle: settings on tuning households": tuning/routine_oracle.md
+      - "Routine oracle: threshold and horizon on tuning households": tuning/routine_oracle_horizon.md

@@ -5,7 +5,10 @@ A page asks for a generated section with a marker line:
 - ``<!-- generated: cli -->``: every command and option, from the argparse parser of ``initiative.cli``;
 - ``<!-- generated: robot-options -->``: every robot's (and user's) options, from their config dataclasses;
 - ``<!-- generated: sweep-yaml -->``: the keys of a sweep file, from ``SweepConfig``;
-- ``<!-- generated: results-schema -->``: the core fields of results.json, from docs/reference/results.schema.json.
+- ``<!-- generated: results-schema -->``: the core fields of results.json, from docs/reference/results.schema.json;
+- ``<!-- generated: protocols -->``: per protocol (the default first) its tick range, the sd rule of its tables and
+  its figures' formulas, from ``sim.loop.day_ticks``, ``metrics.spread_ddof`` and ``metrics.ledger_terms``;
+- ``<!-- generated: data-search-order -->``: where data is looked for, from ``data.paths.SEARCH_ORDER``.
 
 Anything missing (the parser-building function renamed, a config class gone) fails the build with a message that
 says what to fix, so the reference cannot silently go stale.
@@ -387,7 +390,108 @@ def results_schema_reference() -> str:
     return "\n".join(out)
 
 
+# ----------------------------------------------------------------------------------------------
+# protocols: tick range, sd rule and formulas, evaluated from the code (tests/test_docs_protocols.py checks them)
+
+
+class _Sym:
+    """A sum of counts with integer coefficients: ``metrics.ledger_terms`` run on these gives its formulas."""
+
+    def __init__(self, terms: dict[str, int] | None = None):
+        self.terms = {k: v for k, v in (terms or {}).items() if v}
+
+    def _comb(self, other, sign: int) -> "_Sym":
+        if isinstance(other, int) and other == 0:  # sum() starts from 0
+            return _Sym(self.terms)
+        if not isinstance(other, _Sym):
+            return NotImplemented
+        out = dict(self.terms)
+        for k, v in other.terms.items():
+            out[k] = out.get(k, 0) + sign * v
+        return _Sym(out)
+
+    def __add__(self, other):
+        return self._comb(other, 1)
+
+    __radd__ = __add__
+
+    def __sub__(self, other):
+        return self._comb(other, -1)
+
+    def __rsub__(self, other):
+        return _Sym({k: -v for k, v in self.terms.items()})._comb(other, 1)
+
+    def text(self) -> str:
+        """``a + b − c``: positive terms first, in the code's order."""
+        pos = [k for k, v in self.terms.items() if v > 0]
+        neg = [k for k, v in self.terms.items() if v < 0]
+        fmt = lambda k: k if abs(self.terms[k]) == 1 else f"{abs(self.terms[k])}·{k}"  # noqa: E731
+        return " + ".join(map(fmt, pos)) + "".join(f" − {fmt(k)}" for k in neg) or "0"
+
+
+class _SymCounts(dict):
+    def __missing__(self, key):
+        return _Sym({key: 1})
+
+
+def _hhmm(t: int) -> str:
+    return f"{t // 60:02d}:{t % 60:02d}"
+
+
+def protocol_facts() -> list[dict]:
+    """Per protocol, the default first: its tick range (HOMER+'s day: ``data.model.Household`` defaults), the sd
+    of its tables and the terms of its figures."""
+    loop = importlib.import_module("initiative.sim.loop")
+    metrics = importlib.import_module("initiative.metrics")
+    model = importlib.import_module("initiative.data.model")
+    day = {f.name: f.default for f in dataclasses.fields(model.Household) if f.name in ("day_start", "day_end", "dt")}
+    default = loop.LoopConfig().protocol
+    shape = type("Day", (), {**day, "ticks": range(day["day_start"], day["day_end"] + 1, day["dt"])})()
+    if list(shape.ticks) != list(model.Household.ticks.fget(shape)):
+        raise GeneratedDocsError("docs: data.model.Household.ticks changed; update protocol_facts in "
+                                 "scripts/mkdocs_hooks.py")
+    out = []
+    for protocol in sorted(("paper", "net"), key=lambda p: p != default):
+        ticks = loop.day_ticks(shape, protocol)
+        terms = metrics.ledger_terms(_SymCounts(), paper=protocol == "paper")
+        out.append({"protocol": protocol, "default": protocol == default, "first": ticks[0], "last": ticks[-1],
+                    "n_ticks": len(ticks), "dt": ticks.step,
+                    "sd": "sample" if metrics.spread_ddof(protocol) == 1 else "population",
+                    "ddof": metrics.spread_ddof(protocol), "terms": {k: v.terms for k, v in terms.items()},
+                    "text": {k: v.text() for k, v in terms.items()}})
+    return out
+
+
+def protocols_reference() -> str:
+    out = ["*Generated from the code (`sim.loop.day_ticks`, `metrics.spread_ddof`, `metrics.ledger_terms`) "
+           "when the docs are built.*", ""]
+    for f in protocol_facts():
+        t = f["text"]
+        name = f"`--protocol {f['protocol']}`" + (" (the default)" if f["default"] else "")
+        out += [f"**{name}**", "",
+                f"- ticks: t = {f['first']} to {f['last']} minutes from midnight ({_hhmm(f['first'])} to "
+                f"{_hhmm(f['last'])}) every {f['dt']} minutes: {f['n_ticks']} ticks a day;",
+                f"- tables: mean and **{f['sd']}** standard deviation across households (ddof {f['ddof']}; "
+                "results.json `summary_std`);",
+                "- baseline (the denominator) = " + ("the person's planned moves (count `baseline`)"
+                                                     if t["base"] == "baseline" else t["base"]) + ";",
+                f"- net saved % = 100 × ({t['saved']}) / baseline;",
+                f"- perturbed % = 100 × ({t['hard']}) / baseline;",
+                f"- precision = TP / (TP + FP), recall = TP / (TP + FN), F1 = 2·TP / (2·TP + FP + FN), with "
+                f"TP = {t['tp']}, FP = {t['fp']}, FN = {t['fn']};",
+                "- a ratio whose denominator is 0 is reported as 0; a household's figures pool its evaluated "
+                "days (counts summed, then the ratios taken).", ""]
+    return "\n".join(out)
+
+
+def data_search_order_reference() -> str:
+    paths = importlib.import_module("initiative.data.paths")
+    return "\n".join(f"{i}. {step}" for i, step in enumerate(paths.SEARCH_ORDER, 1))
+
+
 GENERATORS = {
+    "protocols": protocols_reference,
+    "data-search-order": data_search_order_reference,
     "cli": cli_reference,
     "robot-options": robot_options_reference,
     "sweep-yaml": sweep_reference,
@@ -429,6 +533,14 @@ def _nav_paths(nav) -> set[str]:
     return out
 
 
+def page_title(path: Path) -> str:
+    """A page left out of the nav is listed under its own first heading, never under its file name."""
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("# "):
+            return line[2:].strip().replace("`", "")
+    return path.stem.replace("-", " ").replace("_", " ").capitalize()
+
+
 def on_config(config):
     docs = Path(config["docs_dir"])
     nav = config["nav"]
@@ -441,5 +553,5 @@ def on_config(config):
                 listed.add(path)
     rest = sorted(str(p.relative_to(docs)) for p in docs.rglob("*.md") if str(p.relative_to(docs)) not in listed)
     if rest:
-        nav.append({"More": [{Path(r).stem.replace("-", " ").capitalize(): r} for r in rest]})
+        nav.append({"More": [{page_title(docs / r): r} for r in rest]})
     return config

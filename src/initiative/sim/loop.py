@@ -249,10 +249,9 @@ class DaySim:
                 raise UsageError(f"household {household.key} day {day.name}: the paper protocol needs the day's "
                                  "script lines (data.script_lines.load_script_lines)")
             self.person = PaperPerson(self, lines)
-            self.ticks = range(household.day_start, household.day_end, household.dt)  # the reference stops at 1430
         else:
             self.person = NetPerson(self)
-            self.ticks = household.ticks
+        self.ticks = day_ticks(household, cfg.protocol)
         self.plan = self.person.plan
         self.ledger = self.person.new_ledger(household, day, evaluated)
         self.events: list[Event] = []
@@ -368,6 +367,15 @@ def run_day(household: Household, day: Day, robot: Robot, user: User, cfg: LoopC
         world.reset()
     rng = rng if rng is not None else np.random.default_rng([cfg.seed, day.index])
     return DaySim(household, day, robot, user, cfg, world, evaluated=act, rng=rng, lines=lines).run(act, retrain_due)
+
+
+def day_ticks(household: Household, protocol: str) -> range:
+    """The ticks of a day (``t`` in minutes from midnight): under the paper protocol from ``day_start`` while
+    ``t < day_end`` (the reference's ``while t < 1440``: 360..1430, 108 ticks), under the net one through
+    ``day_end`` (360..1440, 109 ticks). docs/protocols.md prints these from here."""
+    if protocol == "paper":
+        return range(household.day_start, household.day_end, household.dt)
+    return household.ticks
 
 
 def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),
