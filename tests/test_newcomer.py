@@ -90,3 +90,40 @@ def test_every_miss_reason_the_code_gives_is_explained_in_help_and_output(tmp_pa
     assert given
     for r in given:
         assert f"  {r}: {REASON_MEANINGS[r][:20]}" in out
+
+
+README = __import__("pathlib").Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_the_readmes_python_snippet_prints_a_number_where_it_says_one():
+    import re
+
+    from test_view import toy_results
+
+    text = README.read_text(encoding="utf-8")
+    block = re.search(r"<!-- test: requires initiative.run -->\n```python\n(.*?)```", text, re.S).group(1)
+    prints = re.findall(r"^print\((.*)\)\s*(?:#.*)?$", block, re.M)
+    assert prints, "the README's Python snippet prints nothing"
+    res = toy_results()  # what initiative.run returns, as a dict
+    for expr in prints:
+        value = eval(expr, {"res": res})  # noqa: S307 - the README's own expression
+        assert isinstance(value, float), f"README prints {expr!r}: a {type(value).__name__}, not a number"
+
+
+def test_the_readmes_gymnasium_line_works_with_no_data(tmp_path, monkeypatch):
+    import re
+
+    import gymnasium as gym
+
+    import initiative  # noqa: F401 - registers the environments
+
+    monkeypatch.delenv("INITIATIVE_DATA", raising=False)
+    monkeypatch.setenv("INITIATIVE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("HOME", str(tmp_path))
+    calls = re.findall(r"`(gym\.make\([^`]*\))`", README.read_text(encoding="utf-8"))
+    assert calls, "the README names no gym.make line"
+    for call in calls:
+        env = eval(call, {"gym": gym})  # noqa: S307 - the README's own line
+        obs, _ = env.reset(seed=0)
+        assert obs and env.action_space is not None
+        env.close()
