@@ -82,7 +82,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):  # noqa: ARG0
     skipped = [r for r in terminalreporter.stats.get("skipped", [])
                if DATA_SKIP in str(getattr(r, "longrepr", "") or "")]
     if skipped:
-        args = " ".join(a for a in config.invocation_params.args if not a.startswith("--data"))
+        import shlex
+
+        args = shlex.join(a for a in config.invocation_params.args if not a.startswith("--data"))
         terminalreporter.write_line(
             f"{len(skipped)} tests skipped for want of the HOMER+ data; run them with: "
             f"INITIATIVE_DATA={_suggested_data()} python -m pytest {args}".rstrip(), yellow=True)

@@ -61,7 +61,8 @@ def _inner_pytest(tmp_path: Path, env_data: str | None) -> subprocess.CompletedP
     env["PYTHONPATH"] = str(ROOT / "src")
     if env_data is not None:
         env["INITIATIVE_DATA"] = env_data
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "test_inner.py"],
+    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow",
+                           "test_inner.py"],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
 
 
@@ -80,4 +81,5 @@ def test_the_skip_summary_prints_the_command_that_runs_the_skipped_tests(tmp_pat
     out = r.stdout + r.stderr
     line = next((x for x in out.splitlines() if "skipped for want of the HOMER+ data" in x), None)
     assert line is not None, out
-    assert "run them with: INITIATIVE_DATA=/" in line and "python -m pytest" in line, line
+    assert "run them with: INITIATIVE_DATA=/" in line, line
+    assert line.endswith("python -m pytest -q -p no:cacheprovider -m 'not slow' test_inner.py"), line
