@@ -15,7 +15,6 @@ without being asked to (see :mod:`initiative.llm.validity`); the file is written
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import platform
 import subprocess
@@ -25,17 +24,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .. import __version__
-from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps
+from .._version import __version__
 from ..data.model import Household
 from ..errors import UsageError
 from ..data.paths import load_households, parse_households, resolve_data_root
+from ..report.store import SCHEMA_VERSION as RESULTS_SCHEMA_VERSION
+from ..report.store import strip_private, write_results  # noqa: F401 - their old home; the store owns them
 from ..metrics import aggregate, day_record, spread_ddof, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_model, privileged_days, robot_factory
 from ..sim.loop import LoopConfig, run_stream
 from ..sim.users import USERS, make_user
 
-RESULTS_SCHEMA_VERSION = 1
 
 
 def code_version() -> str:
@@ -196,6 +195,11 @@ def run(spec: RunSpec, progress: bool = True, checkpoint_dir: str | os.PathLike 
     root = resolve_data_root(spec.data, allow_embedded=True).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
+    if spec.loop.protocol == "paper":  # every household's plan checked before any robot runs, not after A's run
+        from ..data.script_lines import load_script_lines
+
+        for h in households:
+            load_script_lines(h)
     for h in households:
         for note in h.notes:
             print(f"initiative: note: accepted {note}", file=sys.stderr)
@@ -264,27 +268,6 @@ def run_validity(stats: dict | None, llm: Any, policy: dict) -> dict:
     return assess(stats, float(getattr(llm, "max_fallback", 0.01)), policy)
 
 
-def strip_private(results: dict) -> dict:
-    """A JSON-ready copy without the in-memory ledgers."""
-    out = dict(results)
-    out["households"] = {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
-                         for k, v in results["households"].items()}
-    return out
-
-
-def write_results(results: dict, out_dir: str | os.PathLike) -> Path:
-    """Write ``results.json`` atomically: a kill or a full disk keeps the previous file whole.
-
-    The per-move ledgers go first to ``ledgers/KEY.jsonl.gz`` (report/ledgers.py), for ``initiative view``.
-    """
-    from ..report.ledgers import write_ledgers
-
-    out = ensure_output_dir(out_dir)
-    remove_stale_temps(out)
-    write_ledgers(out, results)
-    return atomic_write(out / "results.json", json.dumps(strip_private(results), indent=1) + "\n")
-
-
 # ----------------------------------------------------------------------------------------------
 # Checkpoints: `initiative run` saves its state in the run folder after every day, `--resume` goes on from there.
 
@@ -294,6 +277,8 @@ CHECKPOINT_FILE = "checkpoint.pkl"
 
 def checkpoint_fingerprint(spec: RunSpec, root: Path, keys: Sequence[str], households: Sequence[Household]) -> dict:
     """What a checkpoint must match to be resumed: the run's settings, the code and the data."""
+    import json
+
     return {"config": json.loads(json.dumps(spec.config(root, keys), default=str)), "code_version": code_version(),
             "data_version": combined_data_version(households)}
 
@@ -404,6 +389,8 @@ class Checkpoint:
                   f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}); --resume will not be possible",
                   file=sys.stderr)
             return
+        from ..atomic import atomic_write
+
         self.path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(self.path, data)
 
