@@ -8,7 +8,9 @@ A page asks for a generated section with a marker line:
 - ``<!-- generated: results-schema -->``: the core fields of results.json, from docs/reference/results.schema.json;
 - ``<!-- generated: protocols -->``: per protocol (the default first) its tick range, the sd rule of its tables and
   its figures' formulas, from ``sim.loop.day_ticks``, ``metrics.spread_ddof`` and ``metrics.ledger_terms``;
-- ``<!-- generated: data-search-order -->``: where data is looked for, from ``data.paths.SEARCH_ORDER``.
+- ``<!-- generated: data-search-order -->``: where data is looked for, from ``data.paths.SEARCH_ORDER``;
+- ``<!-- generated: miss-reasons -->``: what each reason of `initiative explain` means, from
+  ``cli.explain.REASON_MEANINGS`` (what `explain --help` prints).
 
 Anything missing (the parser-building function renamed, a config class gone) fails the build with a message that
 says what to fix, so the reference cannot silently go stale.
@@ -484,6 +486,13 @@ def protocols_reference() -> str:
     return "\n".join(out)
 
 
+def miss_reasons_reference() -> str:
+    """The miss reasons of `initiative explain` and what each means, from ``cli.explain.REASON_MEANINGS``."""
+    explain = importlib.import_module("initiative.cli.explain")
+    rows = [f"| `{name}` | {_cell(meaning)} |" for name, meaning in explain.REASON_MEANINGS.items()]
+    return "\n".join(["| reason | meaning |", "|---|---|", *rows])
+
+
 def data_search_order_reference() -> str:
     paths = importlib.import_module("initiative.data.paths")
     return "\n".join(f"{i}. {step}" for i, step in enumerate(paths.SEARCH_ORDER, 1))
@@ -492,6 +501,7 @@ def data_search_order_reference() -> str:
 GENERATORS = {
     "protocols": protocols_reference,
     "data-search-order": data_search_order_reference,
+    "miss-reasons": miss_reasons_reference,
     "cli": cli_reference,
     "robot-options": robot_options_reference,
     "sweep-yaml": sweep_reference,

@@ -127,3 +127,14 @@ def test_the_readmes_gymnasium_line_works_with_no_data(tmp_path, monkeypatch):
         obs, _ = env.reset(seed=0)
         assert obs and env.action_space is not None
         env.close()
+
+
+def test_help_names_every_place_data_is_looked_for(capsys):
+    from initiative.data.paths import EMBEDDED_DAYS, SEARCH_ORDER
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "embedded generated household g0000" in text and f"{EMBEDDED_DAYS} days" in text
+    positions = [text.find(" ".join(step.split())) for step in SEARCH_ORDER]
+    assert -1 not in positions and positions == sorted(positions)
