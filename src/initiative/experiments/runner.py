@@ -33,7 +33,8 @@ from ..report.store import strip_private, write_results  # noqa: F401 - their ol
 from ..metrics import aggregate, day_record, spread_ddof, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_model, privileged_days, robot_factory
 from ..sim.loop import LoopConfig, run_stream
-from ..sim.users import USERS, make_user
+from ..sim.protocols import get_protocol
+from ..sim.users import USERS, make_user, user_spec
 
 
 
@@ -153,7 +154,7 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     )
     robot = make_robot(spec.robot, ctx)
     user_opts = dict(spec.user_options)
-    if llm is not None and spec.user in ("llm", "llm-paper"):
+    if llm is not None and _user_needs_llm(spec.user):
         user_opts.setdefault("client", llm)
     user = make_user(spec.user, **user_opts)
     resumed = checkpoint.household_state(household.key) if checkpoint is not None else None
@@ -170,7 +171,7 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     res = summarize(ledgers)
     res["days"] = [day_record(led) for led in ledgers]
     res["data_version"] = household.data_version
-    if spec.loop.protocol == "paper":  # the person's fine plan is part of the data this result depends on
+    if get_protocol(spec.loop.protocol).needs_plan_file:  # the person's fine plan is part of the data this result depends on
         from ..data.script_lines import script_lines_path
 
         res["script_lines_sha256"] = hashlib.sha256(script_lines_path(household).read_bytes()).hexdigest()
@@ -183,6 +184,11 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
         llm_policy_out.update(llm_policy(robot, user))
     res["_ledgers"] = ledgers  # dropped before writing; kept for figures
     return res
+
+
+def _user_needs_llm(name: str) -> bool:
+    spec = user_spec(name)
+    return spec is not None and spec.needs_llm
 
 
 def run(spec: RunSpec, progress: bool = True, checkpoint_dir: str | os.PathLike | None = None,
@@ -240,7 +246,7 @@ def run(spec: RunSpec, progress: bool = True, checkpoint_dir: str | os.PathLike 
         "code_version": code_version(),
         "data_version": combined_data_version(households),
         "protocol": spec.loop.protocol,
-        "shape": spec.loop.shape if spec.loop.protocol == "paper" else None,
+        "shape": spec.loop.shape if get_protocol(spec.loop.protocol).has_shapes else None,
         "households": per,
         # the paper protocol's tables give the sample sd across households, as the reference's do
         "summary": aggregate(per, ddof=spread_ddof(spec.loop.protocol)),

@@ -44,8 +44,8 @@ from .. import yamlio
 from ..atomic import atomic_open, atomic_write, remove_stale_temps
 from ..data.errors import DataError
 from ..errors import UsageError
-from ..metrics import COUNT_KEYS, PAPER_COUNT_KEYS, HEADLINE, aggregate
-from ..sim.loop import DEFAULT_PROTOCOL
+from ..metrics import HEADLINE, aggregate, spread_ddof
+from ..sim.protocols import DEFAULT_PROTOCOL, get_protocol, protocol_of
 
 CELL_FORMAT = 1
 
@@ -145,6 +145,9 @@ class SweepConfig:
             # the protocol always explicit in the cell, so that a cell's id and its tables never depend on
             # which default an installation had (paper since 0.2; docs/protocols.md)
             loop = {"protocol": DEFAULT_PROTOCOL, **self.loop, "seed": int(seed)}
+            observations = get_protocol(loop["protocol"]).observations
+            if len(observations) > 1:  # explicit too where the protocol has a choice (its default changed in 0.3)
+                loop.setdefault("observe", observations[0])
             cell = {
                 "robot": robot,
                 "user": user,
@@ -397,7 +400,7 @@ def _cell_problem(rec: Any, cid: str) -> tuple[str | None, str] | None:
         return "cell.id", f"expected {cid!r} (the file's name), got {cell.get('id')!r}"
     optional_cell = {"days": _INT} if cell.get("days") is not None else {}
     optional_top = {"wall_seconds": _NUMBER} if rec.get("wall_seconds") is not None else {}
-    count_keys = PAPER_COUNT_KEYS if (cell.get("loop") or {}).get("protocol") == "paper" else COUNT_KEYS
+    count_keys = protocol_of(cell).count_keys
     problem = (check(cell, "cell.", _CELL_FIELDS) or check(cell, "cell.", optional_cell)
                or check(res, "result.", _RESULT_FIELDS) or check(res, "result.", _OPTIONAL_RESULT_FIELDS, True)
                or check(res["counts"], "result.counts.", {k: _INT for k in count_keys})
@@ -512,7 +515,7 @@ def group_results(records: Iterable[dict]) -> list[dict]:
     for g in groups.values():
         g["households"] = dict(sorted(g["households"].items()))
         # the paper protocol's tables give the sample sd, as the reference's do (docs/protocols.md)
-        g["summary"] = aggregate(g["households"], HEADLINE, ddof=1 if (g["loop"] or {}).get("protocol") == "paper" else 0)
+        g["summary"] = aggregate(g["households"], HEADLINE, ddof=spread_ddof(protocol_of(g).name))
         rows.append(g)
     return rows
 
