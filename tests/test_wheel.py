@@ -5,6 +5,7 @@ and runs the quick start from it.)"""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -24,8 +25,12 @@ def _data_files() -> set[str]:
 @pytest.mark.slow
 def test_the_wheel_holds_every_data_file_of_the_package(tmp_path):
     pytest.importorskip("build")
-    r = subprocess.run([sys.executable, "-m", "build", "--wheel", "--no-isolation", "--skip-dependency-check", "--outdir", str(tmp_path),
-                        str(ROOT)], capture_output=True, text=True, timeout=600)
+    tree = tmp_path / "tree"  # a copy: setuptools writes build/ and *.egg-info beside the sources
+    shutil.copytree(ROOT / "src", tree / "src", ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
+        shutil.copy(ROOT / name, tree / name)
+    r = subprocess.run([sys.executable, "-m", "build", "--wheel", "--no-isolation", "--skip-dependency-check",
+                        "--outdir", str(tmp_path), str(tree)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     (wheel,) = tmp_path.glob("initiative-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
