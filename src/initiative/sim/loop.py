@@ -236,21 +236,37 @@ def run_day(household: Household, day: Day, robot: Robot, user: User, cfg: LoopC
     return DaySim(household, day, robot, user, cfg, world, evaluated=act, rng=rng, lines=lines).run(act, retrain_due)
 
 
+def day_ticks(household: Household, protocol: str) -> range:
+    """The ticks of a day (``t`` in minutes from midnight): under the paper protocol from ``day_start`` while
+    ``t < day_end`` (the reference's ``while t < 1440``: 360..1430, 108 ticks), under the net one through
+    ``day_end`` (360..1440, 109 ticks): the protocol's ``ticks`` (sim/protocols/). docs/protocols.md prints
+    these from here."""
+    return get_protocol(protocol).ticks(household)
+
+
 def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig = LoopConfig(),
                progress: Callable[[Iterable], Iterable] | None = None,
-               on_day: Callable[[L.DayLedger], None] | None = None) -> list[L.DayLedger]:
+               on_day: Callable[[L.DayLedger], None] | None = None,
+               resume_from: tuple[World, list[L.DayLedger]] | None = None,
+               after_day: Callable[[World, list[L.DayLedger]], None] | None = None) -> list[L.DayLedger]:
     """Run the household's whole day stream in order; warm-up days are observed only.
 
     The protocol's schedule (LoopConfig.schedule) says, per day, whether the robot acts, whether it
-    retrains after the day, and whether the world is reset at the day's start.
+    retrains after the day, and whether the world is reset at the day's start. ``resume_from`` (the world and
+    the ledgers of the days done, from a checkpoint) starts at the next day; ``after_day`` is called after each
+    day with both, to write that checkpoint (experiments/runner.py, ``initiative run --resume``).
     """
     world = World(household)
     prepared: Prepared = get_protocol(cfg.protocol).prepare(household)
     prepared.apply(world)
     ledgers = []
+    if resume_from is not None:
+        world, ledgers = resume_from[0], list(resume_from[1])
     days: Sequence[Day] = household.days
     plan = cfg.schedule(len(days))
     for pos, day in enumerate(progress(days) if progress else days):
+        if pos < len(ledgers):  # done before the checkpoint
+            continue
         act, retrain_due, reset = plan[pos]
         rng = np.random.default_rng([cfg.seed, pos])
         led = run_day(household, day, robot, user, cfg, act=act, retrain_due=retrain_due, world=world, rng=rng,
@@ -258,6 +274,8 @@ def run_stream(household: Household, robot: Robot, user: User, cfg: LoopConfig =
         ledgers.append(led)
         if on_day:
             on_day(led)
+        if after_day:
+            after_day(world, ledgers)
     return ledgers
 
 
