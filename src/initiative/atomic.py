@@ -147,7 +147,7 @@ def check_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
                 raise UsageError(f"{option} {p}: {what}")
             if parent == p:
                 try:
-                    probe = p / f".write-test.tmp{os.getpid()}"
+                    probe = temp_path(p / "write-test")  # a killed run's probe is a stale temp like any other
                     probe.write_bytes(b"")
                     probe.unlink()
                 except OSError as exc:
