@@ -103,7 +103,9 @@ def new_run_dir(base: str | os.PathLike) -> Path:
 def add_loop_options(p: argparse.ArgumentParser) -> None:
     d = LoopConfig()
     g = p.add_argument_group("closed loop")
-    g.add_argument("--seed", type=int, default=d.seed, metavar="S", help=f"random seed (default {d.seed})")
+    g.add_argument("--seed", type=_seed_list, default=[d.seed], metavar="S",
+                   help=f"random seed of the robot and of a stochastic user (default {d.seed}); a list 0,1,2 or "
+                   "a range 0-4 runs once per seed (see --seeds)")
     g.add_argument("--warmup-days", type=int, default=d.warmup_days, metavar="N", help=f"days observed without acting (default {d.warmup_days})")
     g.add_argument("--n-retrain", type=int, default=d.n_retrain, metavar="N",
                    help=f"learned robots retrain every N days, at the end of the day (default {d.n_retrain}, as the paper)")
@@ -142,10 +144,21 @@ def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
     return out
 
 
+def _seed_list(text: str) -> list[int]:
+    from ..experiments.seeds import parse_seed_list
+
+    try:
+        return parse_seed_list(text)
+    except UsageError as exc:
+        raise argparse.ArgumentTypeError(str(exc).partition(": ")[2] or str(exc)) from None
+
+
 def loop_config(args: argparse.Namespace) -> LoopConfig:
     """The loop settings of the command line; a value out of range is a UsageError naming the option."""
     options = {"warmup_days": "warmup_days", "n_retrain": "n_retrain", "max_moves": "max_moves_per_tick",
                "window": "window", "seed": "seed"}
+    if isinstance(args.seed, list):  # --seed LIST: the loop runs one seed at a time (experiments/seeds.py)
+        args = argparse.Namespace(**{**vars(args), "seed": args.seed[0]})
     for attr, setting in options.items():
         low = LoopConfig.MINIMUM[setting]
         if getattr(args, attr) < low:

@@ -37,6 +37,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--paper-core", action="store_true",
                    help="the paper protocol's core only (Oracle, Markov and GAP, scripted user; act-reset Oracle): "
                    "a faster run; --quick implies it")
+    p.add_argument("--seeds", type=int, metavar="N", help="seeds of every learned robot in the headline tables "
+                   "(the paper protocol's Table II under both users and its act-reset table; deterministic robots "
+                   "run once): default 3, --quick and --paper-core 1")
+    p.add_argument("--verify", action="store_true", help="rerun cells and compare each with the committed "
+                   "results.csv (--against): deterministic robots exactly, learned ones within the published seed "
+                   "spread; one line per cell, non-zero exit on a miss (docs/reproducing.md)")
+    p.add_argument("--cells", metavar="SUBSET", help="with --verify: the cells, EXPERIMENT[:ROBOT[:USER[:HOUSEHOLD]]] "
+                   "comma-separated, or `ci` (the CI subset); default every seed-0 cell of results.csv")
+    p.add_argument("--against", metavar="CSV", default="docs/results/results.csv",
+                   help="with --verify: the published results.csv (default docs/results/results.csv)")
     p.add_argument("--paper-full", action="store_true", help=argparse.SUPPRESS)  # the default since 0.2
     add_data_option(p)
     add_llm_options(p)
@@ -52,17 +62,28 @@ def main(args: argparse.Namespace) -> int:
         from ..errors import UsageError
 
         raise UsageError(f"--generated must be >= 0, got {args.generated}")
+    if args.cells and not args.verify:
+        from ..errors import UsageError
+
+        raise UsageError("--cells: only with --verify")
+    import shlex
+    import sys
+
+    command = "initiative " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["reproduce"] \
+        else None
+    if args.verify:
+        from ..experiments.verify import verify_main
+
+        return verify_main(args)
     opts = ReproduceOptions(out=Path(args.out), data=args.data, quick=args.quick, jobs=resolve_jobs(args.jobs),
                             backend=args.backend, ray_address=args.ray_address, households=args.households,
                             days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
                             llm=llm_settings(args), generated=args.generated, protocol=args.protocol,
-                            paper_core=args.paper_core)
+                            paper_core=args.paper_core, seeds=args.seeds, command=command)
     rep = reproduce(opts)
     print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
     validity = rep.get("validity") or {}
     if validity.get("invalid_cells"):
-        import sys
-
         from ..llm.validity import invalid_cells_line
         from .common import EXIT_INVALID
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ..atomic import lock_output_dir
+from ..errors import UsageError
 from ..robots import canonical
 from ..experiments.runner import RunSpec, run, write_results
 from ..experiments.tables import run_table
@@ -33,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--user-opt", action="append", metavar="KEY=VALUE", help="user option, repeatable (e.g. noise=0.1)")
     p.add_argument("--days", type=int, metavar="N", help="only the first N days of each household (quick runs)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--seeds", type=int, metavar="N", help="run with N seeds (--seed, default 0, and the N-1 after "
+                   "it): OUT/seed-S/results.json each and OUT/summary.json, the mean ± sd over seeds of the "
+                   "across-household mean with a 95 %% stratified-bootstrap interval")
     add_loop_options(p)
     add_llm_options(p)
     p.set_defaults(func=main)
@@ -50,7 +55,12 @@ def main(args: argparse.Namespace) -> int:
         days=args.days,
         llm=llm_settings(args),
     )
+    from ..experiments.seeds import resolve_seeds
+
+    seeds = resolve_seeds(args.seed, args.seeds)
     check_run_out(args.out, args.overwrite)  # before any work: a bad --out must not cost a whole run
+    if len(seeds) > 1:
+        return main_seeds(args, spec, seeds)
     if args.out:
         lock_output_dir(args.out)  # one writer at a time (released when the command ends)
     results = run(spec, progress=not args.quiet)
@@ -91,6 +101,52 @@ def main(args: argparse.Namespace) -> int:
               f"valid: false to {path}", file=sys.stderr)
         return EXIT_INVALID
     return 0
+
+
+def main_seeds(args: argparse.Namespace, spec: RunSpec, seeds: list[int]) -> int:
+    """One run per seed (OUT/seed-S/results.json) and OUT/summary.json over households x seeds."""
+    from ..experiments.seeds import COLUMNS, is_learned, run_seeds, seed_dir, write_seeds_summary
+
+    if args.out:
+        check_run_out(str(seed_dir(args.out, seeds[0])), args.overwrite)
+        if not args.overwrite and (Path(args.out) / "summary.json").exists():
+            raise UsageError(f"--out {args.out}: already holds summary.json of an earlier run; pass --overwrite")
+        lock_output_dir(args.out)
+    per_seed = run_seeds(spec, seeds, progress=not args.quiet)
+    out = Path(args.out) if args.out else new_run_dir(default_run_base(args) + f"-{len(seeds)}seeds")
+    lock_output_dir(out)
+    invalid = []
+    for s, results in per_seed.items():
+        path = write_results(results, seed_dir(out, s))
+        print(f"seed {s}: " + "  ".join(f"{name} {results['summary'][k]['mean']:.{1 if pct else 3}f}"
+                                        for k, name, pct in COLUMNS) + f"  ({path})")
+        if not results.get("valid", True):
+            invalid.append(f"seed {s}: {'; '.join(results['invalid_reasons'])}")
+    path, summary = write_seeds_summary(per_seed, out)
+    s = summary["summary"]
+    cfg = summary["config"]
+    note = "" if is_learned(cfg["robot"]) or summary["user_stochastic"] else \
+        "  (a deterministic robot and user: every seed gives the same figures)"
+    print(f"robot={cfg['robot']}  user={cfg['user']}  households={','.join(s['households'])}  "
+          f"seeds={','.join(map(str, seeds))}{note}")
+    print(run_seeds_table(s))
+    print(f"95 % interval: {s['interval']}")
+    print(f"summary: {path}")
+    if invalid:
+        print(f"initiative: error: invalid run(s): {'; '.join(invalid)}", file=sys.stderr)
+        return EXIT_INVALID
+    return 0
+
+
+def run_seeds_table(s: dict) -> str:
+    from ..experiments.seeds import COLUMNS, fmt_seeds
+    from ..experiments.tables import markdown_table
+
+    header = ["", *[f"{name}" for _, name, _ in COLUMNS]]
+    rows = [["mean ± sd over seeds [95 %]", *[fmt_seeds(s[k], pct) for k, _, pct in COLUMNS]]]
+    for i, seed in enumerate(s["seeds"]):
+        rows.append([f"seed {seed}", *[f"{s[k]['seed_means'][i]:.{1 if pct else 3}f}" for k, _, pct in COLUMNS]])
+    return markdown_table(header, rows)
 
 
 def default_run_base(args: argparse.Namespace) -> str:

@@ -24,7 +24,9 @@ from ..metrics import HEADLINE, aggregate, figures
 from ..robots import ROBOTS
 from ..sim.users import USERS
 from . import paper
+from .fingerprint import group_sets
 from .runner import code_version, combined_data_version, make_llm_client
+from .seeds import add_seed_sweeps, estimate_seconds, spread_markdown, spread_tables
 from .sweep import SweepConfig, group_results, run_cells
 from .tables import markdown_table
 
@@ -63,6 +65,8 @@ class ReproduceOptions:
     generated: int = 0  # N > 0: also every method on N generated households and around a routine shift
     protocol: str = "both"  # net: our loop only; paper: the authors' harness only; both (default)
     paper_core: bool = False  # paper protocol: its core only (Oracle, Markov, GAP, scripted; --quick implies it)
+    seeds: int | None = None  # seeds of the learned robots in the headline tables (default 3; --quick/--paper-core 1)
+    command: str | None = None  # the command line, for the report's header
 
 
 def _fmt(mean: float, std: float, pct: bool) -> str:
@@ -250,6 +254,8 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         raise UsageError(f"--timeline-day {opts.timeline_day}: must be a day index in 0..{n_days - 1}")
     llm = make_llm_client(opts.llm)
     plan = Plan(opts, keys, n_days, have_llm=llm is not None)
+    n_seeds = reproduce_seeds(opts)
+    seed_sweeps = add_seed_sweeps(plan.sweeps, n_seeds)
     ensure_output_dir(out)
     for d in (out, out / "figures", out / "offline"):
         remove_stale_temps(d)
@@ -264,6 +270,11 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     jobs = opts.jobs if opts.jobs else (os.cpu_count() or 1)
     log(f"reproduce: {len(pool)} closed-loop cells over households {','.join(keys)} ({n_days} days each), "
         f"{jobs} worker(s); results in {out}")
+    if seed_sweeps:
+        _log_seed_cost(out, by_exp, seed_sweeps, versions, code, n_seeds, jobs, log)
+    from .sweep import finished_cells
+
+    reused = set(finished_cells(out, versions, code)) & set(pool)
     records = run_cells(_order(list(pool.values())), out, jobs=jobs, backend=opts.backend,
                         ray_address=opts.ray_address, progress=opts.progress, data_versions=versions, code=code,
                         log=lambda line: log(f"reproduce: {line}"))
@@ -279,6 +290,8 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         report = _base_report(plan, households, records, rows)
     if plan.paper:  # the default protocol's tables first, then the net protocol's
         md, report["paper_protocol"] = _assemble_paper(plan, rows)
+        report["seed_spread"] = spread_tables(rows, METHOD_NAMES)
+        md += spread_markdown(report["seed_spread"], n_seeds)
         net = ["## The net-move protocol (`--protocol net`)", "", NET_PARAGRAPH, ""] if plan.net else []
         report["markdown"] = md + net + list(report["markdown"])
     report["protocol"] = opts.protocol
@@ -286,6 +299,13 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     report["wall_seconds_closed_loop"] = wall_cells
     report["worker_seconds"] = _worker_seconds(by_exp, records)
     report["jobs"] = jobs
+    report["seeds"] = n_seeds
+    report["command"] = opts.command or "initiative reproduce" + (" --quick" if opts.quick else "")
+    # the cells' own compute time: a resumed reproduce's wall time is only what this invocation computed
+    report["compute_seconds"] = sum(float(r.get("wall_seconds") or 0.0) for r in records.values())
+    report["cells_computed_now"] = len(set(records) - set(reused))
+    report["cells_total"] = len(records)
+    write_fingerprints(out, by_exp, records)
     from ..llm.validity import invalid_cells
 
     # cells where an LLM role fell back beyond --llm-max-fallback (cell id -> reasons)
@@ -907,6 +927,73 @@ def _public_row(r: dict) -> dict:
                        for hk, h in r["households"].items()}}
 
 
+DEFAULT_SEEDS = 3  # the headline tables' learned robots: at least 3 seeds (issue 36)
+
+
+def reproduce_seeds(opts: ReproduceOptions) -> int:
+    """Seeds of the headline tables' learned robots: ``--seeds N``, else 3 (1 for --quick and --paper-core)."""
+    if opts.seeds is not None:
+        if isinstance(opts.seeds, bool) or not isinstance(opts.seeds, int) or opts.seeds < 1:
+            raise UsageError(f"--seeds {opts.seeds!r}: must be an integer >= 1")
+        return opts.seeds
+    return 1 if (opts.quick or opts.paper_core) else DEFAULT_SEEDS
+
+
+def _log_seed_cost(out: Path, by_exp: dict, seed_sweeps: list[str], versions: dict, code: str, n_seeds: int,
+                   jobs: int, log) -> None:
+    """Say what the extra seeds cost, from the same cells' seed-0 times where an earlier run left them."""
+    from .sweep import finished_cells
+
+    done = finished_cells(out, versions, code)
+    extra = [c for n in seed_sweeps for c in by_exp.get(n, [])]
+    base = [c for n in seed_sweeps for c in by_exp.get(n[: -len("__seeds")], [])]
+    todo = [c for c in extra if c["id"] not in done]
+    est = estimate_seconds(done, base, extra)
+    known = "" if not todo else (f", about {est / 60:.0f} min of worker time ({est / jobs / 60:.0f} min on "
+                                 f"{jobs} worker(s)) by their seed-0 cells' times" if est else
+                                 " (no seed-0 times yet to estimate their cost)")
+    log(f"reproduce: {n_seeds} seeds for the headline tables' learned robots: {len(extra)} extra cell(s), "
+        f"{len(todo)} to compute{known}")
+
+
+def write_fingerprints(out: Path, by_exp: dict, records: dict) -> Path:
+    """``OUT/fingerprints.json``: per cell (by name), the package files it imported and their sha256, so that
+    ``scripts/release_check.py`` can name the cells a source change makes stale."""
+    files: dict[str, str] = {}
+    cells: dict[str, list[str]] = {}
+    for name, cc in by_exp.items():
+        for c in cc:
+            rec = records.get(c["id"])
+            fp = (rec or {}).get("fingerprint")
+            if not isinstance(fp, dict):
+                continue
+            files.update(fp)
+            cells[cell_label(name, c)] = sorted(fp)
+    body = {"format": 1, "package": "src/initiative", "files": dict(sorted(files.items())), **group_sets(cells)}
+    return atomic_write(out / "fingerprints.json", json.dumps(body, indent=0, sort_keys=True) + "\n")
+
+
+def cell_label(experiment: str, cell: dict) -> str:
+    """A cell's name in the report: ``experiment/robot/user[/options]/household/seedS``."""
+    opts = ",".join(f"{k}={v}" for k, v in sorted(cell["robot_options"].items()))
+    return "/".join([experiment, cell["robot"], cell["user"], *([opts] if opts else []), cell["household"],
+                     f"seed{cell['seed']}"])
+
+
+def _time_lines(rep: dict) -> list[str]:
+    """This invocation's wall time and the cells' compute time (a resumed run computes only what is missing)."""
+    wall = rep["wall_seconds"]
+    line = (f"- wall time: {wall:.0f} s ({wall / 60:.1f} min) with {rep['jobs']} worker process(es) on "
+            f"{rep['environment']['cpus']} CPU(s)")
+    if "compute_seconds" in rep:
+        comp = rep["compute_seconds"]
+        line += (f"; the closed-loop cells' compute time: {comp:.0f} s of worker time (about "
+                 f"{comp / max(1, rep['jobs']) / 60:.1f} min on {rep['jobs']} worker(s)), "
+                 f"{rep.get('cells_computed_now', 0)} of {rep.get('cells_total', 0)} cells computed by this "
+                 "invocation, the rest reused")
+    return [line]
+
+
 def _table2_time(rep: dict) -> list[str]:
     ws = rep.get("worker_seconds", {})
     t2 = sum(v for k, v in ws.items() if k.startswith("table2"))
@@ -921,16 +1008,15 @@ def _write_report(rep: dict, out: Path) -> None:
     import csv
 
     head = ["# initiative: reproduction report", "",
-            f"- command: `initiative reproduce{' --quick' if rep['quick'] else ''}`",
+            f"- command: `{rep.get('command') or 'initiative reproduce' + (' --quick' if rep['quick'] else '')}`",
             f"- households: {', '.join(rep['households'])}; days per household: {rep['days']}",
-            f"- wall time: {rep['wall_seconds']:.0f} s ({rep['wall_seconds'] / 60:.1f} min) with {rep['jobs']} "
-            f"worker process(es) on {rep['environment']['cpus']} CPU(s)",
+            *_time_lines(rep),
             *_table2_time(rep),
             f"- code version: {rep['code_version']}; data version: {rep['data_version']}",
             f"- closed-loop cells computed by code version(s): {', '.join(rep['cell_code_versions'])}"
-            + (" — MIXED: cells were reused from earlier code; delete OUT/cells to recompute"
-               if len(rep["cell_code_versions"]) > 1 else ""),
-            f"- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
+            + (" — cells reused from earlier code versions: every package file each of them imported is "
+               "unchanged (its fingerprint, OUT/fingerprints.json)" if len(rep["cell_code_versions"]) > 1 else ""),
+            "- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
             "unless stated", ""]
     bad = (rep.get("validity") or {}).get("invalid_cells")
     if bad:  # an LLM role fell back beyond --llm-max-fallback: those figures measure the fallback, not the LLM
@@ -943,13 +1029,15 @@ def _write_report(rep: dict, out: Path) -> None:
     atomic_write(out / "results.json", json.dumps(public, indent=1, default=str) + "\n")
     with atomic_open(out / "results.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["experiment", "robot", "user", "robot_options", "warmup_days", "household", *HEADLINE])
+        w.writerow(["experiment", "robot", "user", "robot_options", "warmup_days", "household", *HEADLINE, "seed"])
         for name, rr in rep["sweeps"].items():
             for r in rr:
                 if r["loop"].get("shape") == "act-reset":  # its warm-up is all but the acting days
                     r = {**r, "loop": {**r["loop"], "warmup_days": LoopConfig(**r["loop"]).warmup_for(rep["days"])}}
                 for hk, h in r["households"].items():
                     w.writerow([name, r["robot"], r["user"], json.dumps(r["robot_options"], sort_keys=True),
-                                r["loop"].get("warmup_days", 5), hk, *[f"{h[k]:.6g}" for k in HEADLINE]])
+                                r["loop"].get("warmup_days", 5), hk, *[f"{h[k]:.6g}" for k in HEADLINE],
+                                r.get("seed", 0)])
                 w.writerow([name, r["robot"], r["user"], json.dumps(r["robot_options"], sort_keys=True),
-                            r["loop"].get("warmup_days", 5), "mean", *[f"{r['summary'][k]['mean']:.6g}" for k in HEADLINE]])
+                            r["loop"].get("warmup_days", 5), "mean", *[f"{r['summary'][k]['mean']:.6g}" for k in HEADLINE],
+                            r.get("seed", 0)])

@@ -148,6 +148,10 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
         privileged_source=household.path if needs_model(name) else None,
     )
     robot = make_robot(spec.robot, ctx)
+    from .fingerprint import deterministic_torch
+    from .seeds import is_learned
+
+    deterministic_torch(load=is_learned(name))  # learned robots: torch's deterministic kernels (docs/reproducing.md)
     user_opts = dict(spec.user_options)
     if llm is not None and spec.user in ("llm", "llm-paper"):
         user_opts.setdefault("client", llm)
@@ -209,13 +213,33 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
         # the paper protocol's tables give the sample sd across households, as the reference's do
         "summary": aggregate(per, ddof=spread_ddof(spec.loop.protocol)),
         "summary_std": "sample" if spread_ddof(spec.loop.protocol) else "population",
-        "environment": {"python": platform.python_version(), "platform": platform.platform()},
+        "environment": run_environment(),
         "wall_seconds": time.perf_counter() - t0,
     }
+    results.update(run_provenance(spec))
     if llm is not None and hasattr(llm, "stats"):
         results["llm"] = llm.stats()
     results.update(run_validity(results.get("llm"), llm, policy))
     return results
+
+
+def run_environment() -> dict:
+    """The libraries and machine facts a learned robot's floating point depends on (experiments/fingerprint.py)."""
+    from .fingerprint import environment
+
+    return {"python": platform.python_version(), "platform": platform.platform(), **environment()}
+
+
+def run_provenance(spec: RunSpec) -> dict:
+    """The seeds a run used (the robot's; the user's where it draws) and a ``module:factory`` robot's source hash."""
+    from .fingerprint import factory_source_sha256
+    from .seeds import seed_record
+
+    out: dict = {"seeds": seed_record(spec.robot, spec.user, spec.user_options, spec.loop.seed)}
+    src = factory_source_sha256(spec.robot)
+    if src is not None:
+        out["robot_source"] = src
+    return out
 
 
 def llm_policy(*parts: Any) -> dict:

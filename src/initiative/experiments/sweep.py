@@ -201,6 +201,9 @@ def cell_id(cell: dict) -> str:
 def run_cell(cell: dict, out_dir: str) -> dict:
     """Run one cell in this process and write its file; the unit of work of every backend."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from .fingerprint import environment, fingerprint, fresh_robot_modules
+
+    fresh_robot_modules()  # this cell's fingerprint lists the robot modules it imports, not an earlier cell's
     try:
         import torch
 
@@ -231,6 +234,9 @@ def run_cell(cell: dict, out_dir: str) -> dict:
         "result": res,
         "wall_seconds": time.perf_counter() - t0,
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        # every package file imported while it ran, hashed: the cell is reused while they are unchanged
+        "fingerprint": fingerprint(),
+        "environment": environment(),
     }
     if llm is not None and hasattr(llm, "stats"):
         record["llm"] = llm.stats()
@@ -270,12 +276,33 @@ def finished_cells(out_dir: str | os.PathLike, data_versions: dict[str, str] | N
             if stale is not None:
                 stale.append(f"{p.stem}: household {hh} data {rec.get('data_version')} != {data_versions[hh]}")
             continue
-        if code is not None and rec.get("code_version") != code:
-            if stale is not None:
-                stale.append(f"{p.stem}: code {rec.get('code_version')} != {code}")
-            continue
+        if code is not None:
+            why = stale_code(rec, code)
+            if why:
+                if stale is not None:
+                    stale.append(f"{p.stem}: {why}")
+                continue
         found[p.stem] = rec
     return found
+
+
+def stale_code(rec: dict, code: str) -> str | None:
+    """Why a finished cell's code is not the installed code (None when it may be reused).
+
+    A cell with a fingerprint (experiments/fingerprint.py) is stale only when a package file it imported changed;
+    an older cell without one is stale when its code version differs.
+    """
+    fp = rec.get("fingerprint")
+    if isinstance(fp, dict) and fp and all(isinstance(v, str) for v in fp.values()):
+        from .fingerprint import changed_files
+
+        changed = changed_files(fp)
+        if changed:
+            return f"changed since it ran: {', '.join(changed[:3])}{' ...' if len(changed) > 3 else ''}"
+        return None
+    if rec.get("code_version") != code:
+        return f"code {rec.get('code_version')} != {code}"
+    return None
 
 
 # the fields of a cell file that the sweep's summaries and the reproduction report read: (field, type, wanted)

@@ -1,0 +1,168 @@
+"""``initiative reproduce --verify``: rerun published cells here and compare them with results.csv.
+
+A deterministic robot (with a user that draws nothing) must give the published figures exactly (to the six
+significant digits results.csv keeps). A learned robot's figures move between machines (floating point differs
+between CPUs and libraries, and the closed loop amplifies it; issue 36), so a rerun is accepted when each figure
+lies inside the published seed spread of that household, widened by one sd over seeds on each side:
+``[min - sd, max + sd]`` of the published seeds (``EXPERIMENT`` and ``EXPERIMENT__seeds`` rows). Where
+results.csv has no other seed for a cell, the output says so and the fallback tolerance ``FALLBACK`` applies
+around the published figure: rounded up from the largest cross-machine differences issue 36 lists for one
+household at one seed (1.0 point of net saved, 2.4 of perturbed).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UsageError
+from .seeds import SEED_SUFFIX, is_learned, user_is_stochastic
+
+METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
+FALLBACK = {"net_saved_pct": 2.0, "perturbed_pct": 3.0, "f1": 0.03}
+# the CI subset: the Oracle under both protocols, Markov and one GAP cell (net protocol: figures that the
+# paper protocol's observation changes leave as they are), household A; about 2-3 min on 2 cores
+CI_CELLS = ("paper_table2:oracle:scripted:A", "paper_table2:oracle:adaptive:A", "table2:oracle:scripted:A",
+            "table2:markov:scripted:A", "table2:gap:scripted:A")
+
+
+def read_published(path: str | Path) -> list[dict]:
+    p = Path(path)
+    try:
+        rows = list(csv.DictReader(p.open(encoding="utf-8")))
+    except OSError as exc:
+        raise UsageError(f"--against {p}: cannot read ({exc.strerror or exc})") from None
+    need = {"experiment", "robot", "user", "robot_options", "household", *(m for m, _ in METRICS)}
+    if not rows or not need <= set(rows[0]):
+        raise UsageError(f"--against {p}: not a reproduce results.csv (needs columns {', '.join(sorted(need))})")
+    for r in rows:
+        r["seed"] = int(r.get("seed") or 0)
+        try:
+            r["robot_options"] = json.loads(r["robot_options"])
+        except ValueError:
+            raise UsageError(f"--against {p}: robot_options {r['robot_options']!r} is not JSON") from None
+    return rows
+
+
+def select(rows: list[dict], subset: str | None) -> list[dict]:
+    """The seed-0 household rows that ``subset`` names (EXPERIMENT[:ROBOT[:USER[:HOUSEHOLD]]], or ``ci``)."""
+    base = [r for r in rows if r["household"] != "mean" and r["seed"] == 0
+            and not r["experiment"].endswith(SEED_SUFFIX)]
+    if not subset:
+        return base
+    parts = CI_CELLS if subset.strip() == "ci" else [s.strip() for s in subset.split(",") if s.strip()]
+    out: list[dict] = []
+    for sel in parts:
+        f = sel.split(":")
+        if len(f) > 4:
+            raise UsageError(f"--cells {sel!r}: give EXPERIMENT[:ROBOT[:USER[:HOUSEHOLD]]]")
+        hit = [r for r in base if all(v in ("", "*") or r[k] == v
+                                      for k, v in zip(("experiment", "robot", "user", "household"), f))]
+        if not hit:
+            raise UsageError(f"--cells {sel!r}: no such cell in the published results.csv")
+        out += [r for r in hit if r not in out]
+    return out
+
+
+def published_seeds(rows: list[dict], r: dict) -> dict[int, dict]:
+    """Every published seed of the cell ``r`` (its experiment and EXPERIMENT__seeds): seed -> row."""
+    same = lambda x: (x["experiment"] in (r["experiment"], r["experiment"] + SEED_SUFFIX)  # noqa: E731
+                      and x["robot"] == r["robot"] and x["user"] == r["user"] and x["household"] == r["household"]
+                      and x["robot_options"] == r["robot_options"])
+    return {x["seed"]: x for x in rows if same(x)}
+
+
+def judge(row: dict, seeds: dict[int, dict], got: dict, exact: bool) -> tuple[bool, str]:
+    """(passed, the figures and the tolerance applied) for one rerun cell."""
+    parts, ok = [], True
+    if exact:
+        for m, d in METRICS:
+            same = f"{float(got[m]):.6g}" == row[m]
+            ok &= same
+            parts.append(f"{m} {float(got[m]):.6g} {'==' if same else '!='} {row[m]}")
+        return ok, "exact (deterministic): " + ", ".join(parts)
+    if len(seeds) >= 2:
+        for m, d in METRICS:
+            v = np.array([float(x[m]) for x in seeds.values()])
+            sd = float(v.std(ddof=1))
+            lo, hi = float(v.min()) - sd, float(v.max()) + sd
+            inside = lo - 1e-9 <= float(got[m]) <= hi + 1e-9
+            ok &= inside
+            parts.append(f"{m} {float(got[m]):.{d}f} in [{lo:.{d}f}, {hi:.{d}f}]" + ("" if inside else " MISS"))
+        return ok, f"seed spread of {len(seeds)} published seeds ± 1 sd: " + ", ".join(parts)
+    for m, d in METRICS:
+        pub, tol = float(row[m]), FALLBACK[m]
+        inside = abs(float(got[m]) - pub) <= tol + 1e-9
+        ok &= inside
+        parts.append(f"{m} {float(got[m]):.{d}f} vs {pub:.{d}f} ± {tol:g}" + ("" if inside else " MISS"))
+    return ok, "no published seed spread for this cell: fallback tolerance " + ", ".join(parts)
+
+
+def verify(args: Any, log=print) -> int:
+    from ..data.paths import load_households, parse_households, resolve_data_root
+    from .reproduce import Plan, ReproduceOptions
+    from .runner import code_version, make_llm_client
+    from .sweep import run_cells
+
+    rows = read_published(args.against)
+    chosen = select(rows, args.cells)
+    root = resolve_data_root(args.data, allow_embedded=True).resolve()
+    keys = sorted({r["household"] for r in rows if r["household"] != "mean"})
+    parse_households(",".join(keys), root)
+    households = load_households(keys, root)
+    n_days = min(len(h.days) for h in households)
+    if args.days:
+        n_days = min(n_days, args.days)
+
+    opts = ReproduceOptions(data=args.data, days=args.days, households=",".join(keys), llm={})
+    plan = Plan(opts, keys, n_days, have_llm=make_llm_client({}) is not None)
+    by_exp = plan.cells(str(root))
+    cells, missing = [], []
+    for r in chosen:
+        match = [c for c in by_exp.get(r["experiment"], []) if c["robot"] == r["robot"] and c["user"] == r["user"]
+                 and c["household"] == r["household"] and c["seed"] == 0 and c["robot_options"] == r["robot_options"]]
+        if match:
+            cells.append((r, match[0]))
+        else:
+            missing.append(r)
+    out = Path(args.out) if args.out != "report" else Path(tempfile.mkdtemp(prefix="initiative-verify-"))
+    log(f"verify: {len(cells)} cell(s) against {args.against}; rerun cells in {out}")
+    records = run_cells([c for _, c in cells], out, jobs=args.jobs_resolved, progress=not args.quiet,
+                        data_versions={h.key: h.data_version for h in households}, code=code_version(),
+                        log=lambda line: log(f"verify: {line}"))
+    misses = 0
+    for r, c in cells:
+        name = f"{r['experiment']}:{r['robot']}:{r['user']}:{r['household']}" + (
+            f" {json.dumps(r['robot_options'], sort_keys=True)}" if r["robot_options"] else "")
+        rec = records.get(c["id"])
+        if rec is None:
+            misses += 1
+            log(f"MISS  {name}: the rerun did not finish")
+            continue
+        exact = not is_learned(r["robot"]) and not user_is_stochastic(r["user"], c["user_options"])
+        ok, text = judge(r, published_seeds(rows, r), rec["result"], exact)
+        misses += not ok
+        log(f"{'ok   ' if ok else 'MISS '} {name}: {text}")
+    for r in missing:
+        misses += 1
+        log(f"MISS  {r['experiment']}:{r['robot']}:{r['user']}:{r['household']}: this installation's reproduce "
+            "has no such cell (robot or experiment missing)")
+    verdict = "PASS" if not misses else "FAIL"
+    log(f"verify: {verdict}: {len(cells) + len(missing) - misses} of {len(cells) + len(missing)} cell(s) reproduce "
+        f"the published figures (deterministic: exactly; learned: within the published seed spread ± 1 sd, or "
+        f"the fallback {', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no spread is published)")
+    return 0 if not misses else 1
+
+
+def verify_main(args: Any) -> int:
+    from ..cli.common import resolve_jobs
+
+    args.jobs_resolved = resolve_jobs(args.jobs)
+    return verify(args, log=lambda line: print(line, flush=True) if not line.startswith("verify: recomputing")
+                  else print(line, file=sys.stderr))
