@@ -65,3 +65,55 @@ def test_a_report_without_the_version_line(repo):
     (repo / "docs" / "results").mkdir(parents=True)
     (repo / "docs" / "results" / "report.md").write_text("# report\n")
     assert release_check.check(repo)[0] == 2
+
+
+def write_fingerprints(repo: Path, cells: dict[str, list[str]]) -> None:
+    import hashlib
+    import json
+
+    pkg = repo / "src" / "initiative"
+    files = {rel: hashlib.sha256((pkg / rel).read_bytes()).hexdigest() for fs in cells.values() for rel in fs}
+    sets, index, names = [], {}, {}
+    for name, fs in cells.items():
+        key = tuple(sorted(fs))
+        index.setdefault(key, len(sets))
+        if len(sets) == index[key]:
+            sets.append(list(key))
+        names[name] = index[key]
+    d = repo / "docs" / "results"
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "fingerprints.json").write_text(json.dumps({"format": 1, "package": "src/initiative", "files": files,
+                                                     "sets": sets, "cells": names}))
+
+
+@pytest.fixture
+def fp_repo(repo):
+    pkg = repo / "src" / "initiative" / "robots"
+    pkg.mkdir(parents=True)
+    for name in ("loop.py", "robots/oracle.py", "robots/gap.py", "robots/unused.py"):
+        (repo / "src" / "initiative" / name).write_text(f"# {name}\n")
+    git(repo, "add", ".")
+    git(repo, "commit", "-qm", "package")
+    write_report(repo, "0.1.0+g0123456789ab")  # a commit this repository lacks: the fingerprints decide
+    write_fingerprints(repo, {"paper_table2/oracle/scripted/A/seed0": ["loop.py", "robots/oracle.py"],
+                              "paper_table2/gap/scripted/A/seed0": ["loop.py", "robots/gap.py"],
+                              "paper_table2/gap/scripted/A/seed1": ["loop.py", "robots/gap.py"]})
+    return repo
+
+
+def test_fingerprints_name_the_stale_cells(fp_repo):
+    pkg = fp_repo / "src" / "initiative"
+    assert release_check.check(fp_repo)[0] == 0
+    (pkg / "robots" / "unused.py").write_text("# changed, imported by no cell\n")
+    git(fp_repo, "commit", "-qam", "unused")
+    status, line = release_check.check(fp_repo)
+    assert status == 0 and "results current" in line
+    (pkg / "robots" / "gap.py").write_text("# changed\n")
+    status, line = release_check.check(fp_repo)
+    assert status == 1 and "2 of 3 cell(s) stale" in line and "robots/gap.py" in line
+    assert "paper_table2/gap/scripted (A seed0, A seed1)" in line and "oracle" not in line
+
+
+def test_a_broken_fingerprints_file_cannot_tell(fp_repo):
+    (fp_repo / "docs" / "results" / "fingerprints.json").write_text("{")
+    assert release_check.check(fp_repo)[0] == 2

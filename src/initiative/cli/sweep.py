@@ -35,6 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ray-address", metavar="ADDR", help="address of an existing Ray cluster (e.g. auto or ray://host:10001); "
                    "without it Ray starts locally")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--seeds", type=int, metavar="N", help="run every cell with seeds 0..N-1 (replaces the file's "
+                   "seeds); summary.json and the printed table give the mean ± sd over seeds of the across-household "
+                   "mean with a 95 %% stratified-bootstrap interval")
+    p.add_argument("--seed", metavar="LIST", help="the seeds, e.g. 0,1,2 or 0-4 (replaces the file's seeds)")
     add_data_option(p)
     add_protocol_options(p, default=None)  # overrides the YAML's loop.protocol / loop.shape
     add_llm_options(p)
@@ -50,6 +54,10 @@ def main(args: argparse.Namespace) -> int:
     if protocol_settings(args):
         cfg.loop = {**cfg.loop, **protocol_settings(args)}
         LoopConfig(**cfg.loop)  # a bad combination fails here
+    if args.seeds is not None or args.seed is not None:
+        from ..experiments.seeds import parse_seed_list, resolve_seeds
+
+        cfg.seeds = resolve_seeds(parse_seed_list(args.seed) if args.seed is not None else [0], args.seeds)
     cfg.llm = {**llm_settings(args), **cfg.llm}
     out = lock_output_dir(args.out or f"sweeps/{cfg.name}")  # one writer at a time
     root = resolve_data_root(args.data, allow_embedded=True).resolve()
@@ -79,6 +87,13 @@ def main(args: argparse.Namespace) -> int:
     atomic_write(out / "config.json", json.dumps({"config": public, "cells": len(cells)}, indent=1, default=str))
     csv_path, md_path = write_summary(rows, out)
     print(md_path.read_text(), end="")
+    if len(set(cfg.seeds)) > 1:
+        from ..experiments.seeds import write_sweep_seeds
+
+        seeds_path, table = write_sweep_seeds(rows, out)
+        print(f"over seeds {','.join(map(str, cfg.seeds))} (95 % stratified bootstrap over households and seeds):")
+        print(table)
+        print(f"{seeds_path}")
     print(f"{len(records)}/{len(cells)} cells in {out} ({time.perf_counter() - t0:.1f}s); {csv_path}")
     from ..llm.validity import invalid_cells, invalid_cells_line
 

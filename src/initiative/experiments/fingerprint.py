@@ -6,7 +6,9 @@ files, is what the installed files hash to now. A change to a file the cell neve
 figures, so the cell is kept; a change to one that it imported recomputes it. The list is conservative: a
 module imported but not used counts too. A worker process runs many cells, so before each cell the robot
 modules an earlier cell imported are dropped from ``sys.modules`` (:func:`fresh_robot_modules`); otherwise a
-Markov cell run after a GAP cell in the same worker would list GAP's files and go stale with them.
+Markov cell run after a GAP cell in the same worker would list GAP's files and go stale with them. Cells run
+in the calling process (``--jobs 1``) keep its modules (others hold them), so their lists may be supersets:
+still conservative, only less selective.
 """
 
 from __future__ import annotations

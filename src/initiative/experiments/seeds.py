@@ -317,3 +317,44 @@ def estimate_seconds(records: Mapping[str, dict], base_cells: Iterable[dict], ex
 
     t0 = {key(c): float(records[c["id"]].get("wall_seconds") or 0.0) for c in base_cells if c["id"] in records}
     return sum(t0.get(key(c), 0.0) for c in extra_cells if c["id"] not in records)
+
+
+def seed_groups(rows: Iterable[dict]) -> list[dict]:
+    """Sweep rows (experiments/sweep.group_results) that differ only by seed, grouped: per group its robot, user,
+    options, loop (without the seed) and ``summarize_seeds`` over the seeds it ran with."""
+    groups: dict[str, dict] = {}
+    for r in rows:
+        loop = {k: v for k, v in (r["loop"] or {}).items() if k != "seed"}
+        key = json.dumps([r["robot"], r["user"], r["robot_options"], r["user_options"], loop, r["days"]],
+                         sort_keys=True, default=str)
+        g = groups.setdefault(key, {"robot": r["robot"], "user": r["user"], "robot_options": r["robot_options"],
+                                    "user_options": r["user_options"], "loop": loop, "days": r["days"],
+                                    "per_seed": {}})
+        g["per_seed"][int(r["seed"])] = r["households"]
+    out = []
+    for g in groups.values():
+        per_seed = g.pop("per_seed")
+        out.append({**g, "learned": is_learned(g["robot"]),
+                    "user_stochastic": user_is_stochastic(g["user"], g["user_options"]),
+                    "summary": summarize_seeds(per_seed)})
+    return out
+
+
+def write_sweep_seeds(rows: Iterable[dict], out: str | os.PathLike) -> tuple[Path, str]:
+    """A sweep over several seeds: ``OUT/summary.json`` (per group the spread over households x seeds) and the
+    markdown table it prints."""
+    from ..atomic import atomic_write
+    from .tables import markdown_table
+
+    groups = seed_groups(rows)
+    varying = sorted({k for g in groups for k in g["robot_options"]})
+    body = []
+    for g in groups:
+        s = g["summary"]
+        body.append([g["robot"], g["user"], *[str(g["robot_options"].get(k, "")) for k in varying],
+                     str(s["n_seeds"]) + ("" if g["learned"] or g["user_stochastic"] else " (deterministic)"),
+                     *[fmt_seeds(s[k], pct) for k, _, pct in COLUMNS]])
+    header = ["robot", "user", *varying, "seeds",
+              *[f"{name}: mean ± sd over seeds [95 %]" for _, name, _ in COLUMNS]]
+    path = atomic_write(Path(out) / "summary.json", json.dumps({"groups": groups}, indent=1, default=str) + "\n")
+    return path, markdown_table(header, body)

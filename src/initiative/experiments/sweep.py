@@ -198,12 +198,18 @@ def cell_id(cell: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def run_cell(cell: dict, out_dir: str) -> dict:
-    """Run one cell in this process and write its file; the unit of work of every backend."""
+def run_cell(cell: dict, out_dir: str, fresh: bool = True) -> dict:
+    """Run one cell in this process and write its file; the unit of work of every backend.
+
+    ``fresh``: drop the robot modules an earlier cell of this worker imported first, so that the fingerprint lists
+    only this cell's (experiments/fingerprint.py); run_cells passes False when the cells run in the calling
+    process, whose modules others hold (the fingerprint is then a superset: conservative).
+    """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from .fingerprint import environment, fingerprint, fresh_robot_modules
 
-    fresh_robot_modules()  # this cell's fingerprint lists the robot modules it imports, not an earlier cell's
+    if fresh:
+        fresh_robot_modules()  # this cell's fingerprint lists the robot modules it imports, not an earlier cell's
     try:
         import torch
 
@@ -390,7 +396,8 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
             raise UsageError(f"unknown backend {backend!r} (choose loky or ray)")
         with backend_ctx, tqdm(total=len(todo), desc="cells", unit="cell", disable=None if progress else True) as bar:
             par = joblib.Parallel(n_jobs=n_jobs, return_as=return_as)
-            for info in par(joblib.delayed(run_cell)(c, str(out)) for c in todo):
+            in_process = backend in ("threading", "sequential") or jobs == 1
+            for info in par(joblib.delayed(run_cell)(c, str(out), not in_process) for c in todo):
                 bar.update(1)
                 if on_done:
                     on_done(info)

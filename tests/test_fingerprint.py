@@ -1,0 +1,126 @@
+"""Cell fingerprints: a cell lists the package files it imported; it is stale when one of them changes and only
+then (tested on a copy of the package, so that no test edits the source it runs)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from initiative.experiments import fingerprint as F
+from initiative.experiments.sweep import SweepConfig, finished_cells, run_cells
+
+TINY = {"name": "fp", "users": ["scripted"], "households": ["A"], "days": 7,
+        "loop": {"warmup_days": 2, "protocol": "net"}}
+
+
+@pytest.fixture
+def cells(tmp_path, data_root):
+    """A Markov, an Oracle and a do-nothing cell, run by one worker process (Markov first, then the Oracle)."""
+    cfg = SweepConfig.from_dict({**TINY, "robots": ["markov", "oracle", "nothing"]})
+    cc = {c["robot"]: c for c in cfg.cells(str(data_root))}
+    out = tmp_path / "sw"
+    # one worker-like process runs the three in order, as a loky worker of a reproduce does
+    code = ("import json, sys; from initiative.experiments.sweep import run_cell; "
+            "[run_cell(c, sys.argv[1]) for c in json.loads(sys.argv[2])]")
+    subprocess.run([sys.executable, "-c", code, str(out), json.dumps(list(cc.values()))], check=True,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    recs = run_cells(list(cc.values()), out, jobs=1, progress=False)  # all finished: read back
+    return out, {r: recs[c["id"]] for r, c in cc.items()}
+
+
+@pytest.fixture
+def package_copy(tmp_path, monkeypatch):
+    """A copy of the installed package that the fingerprint checks read instead of the real one."""
+    copy = tmp_path / "pkg"
+    shutil.copytree(F.PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(F, "PACKAGE_DIR", copy)
+    return copy
+
+
+def reusable(out) -> dict[str, str]:
+    stale: list[str] = []
+    kept = finished_cells(out, code="another-code-version", stale=stale)
+    return {**{rec["cell"]["robot"]: "kept" for rec in kept.values()},
+            **{_robot_of(out, line.split(":", 1)[0]): line for line in stale}}
+
+
+def _robot_of(out, cid: str) -> str:
+    import json
+
+    return json.loads((out / "cells" / f"{cid}.json").read_text())["cell"]["robot"]
+
+
+def test_a_cell_lists_what_it_imported_and_not_an_earlier_cells_robot(cells):
+    _, recs = cells
+    oracle, markov = recs["oracle"]["fingerprint"], recs["markov"]["fingerprint"]
+    assert "robots/oracle.py" in oracle and "sim/loop.py" in oracle and "experiments/runner.py" in oracle
+    assert "robots/simple.py" in markov
+    # the Markov cell ran first in this process: its module was dropped before the Oracle's cell
+    assert "robots/simple.py" not in oracle and "robots/gap/robot.py" not in oracle
+    assert all(len(v) == 64 for v in oracle.values())
+    assert recs["oracle"]["environment"]["numpy"]
+
+
+def test_changing_an_imported_file_makes_the_cell_stale_and_an_unimported_one_does_not(cells, package_copy):
+    out, _ = cells
+    assert reusable(out) == {"oracle": "kept", "markov": "kept", "nothing": "kept"}  # other code version, same files
+    gap = package_copy / "robots" / "gap" / "robot.py"
+    gap.write_text(gap.read_text() + "\n# an edit no cell imported\n")
+    assert reusable(out) == {"oracle": "kept", "markov": "kept", "nothing": "kept"}
+    loop = package_copy / "sim" / "loop.py"
+    loop.write_text(loop.read_text() + "\n# every cell imported this\n")
+    got = reusable(out)
+    assert all("changed since it ran: sim/loop.py" in got[r] for r in ("oracle", "markov", "nothing"))
+
+
+def test_changing_one_robots_module_marks_only_its_cells_stale(cells, package_copy):
+    out, _ = cells
+    simple = package_copy / "robots" / "simple.py"
+    simple.write_text(simple.read_text() + "\n# Markov's module\n")
+    got = reusable(out)
+    assert got["oracle"] == "kept" and got["nothing"] == "kept"
+    assert "robots/simple.py" in got["markov"]
+
+
+def test_a_cell_without_a_fingerprint_falls_back_to_the_code_version(cells):
+    import json
+
+    out, recs = cells
+    p = out / "cells" / f"{recs['oracle']['cell']['id']}.json"
+    rec = json.loads(p.read_text())
+    del rec["fingerprint"]
+    p.write_text(json.dumps(rec))
+    stale: list[str] = []
+    finished_cells(out, code="another", stale=stale)
+    assert any(s.startswith(recs["oracle"]["cell"]["id"]) and "code " in s for s in stale)
+
+
+def test_module_factory_robot_source_is_hashed(tmp_path, data_root, monkeypatch):
+    import hashlib
+    import json
+
+    from initiative.cli import main
+
+    (tmp_path / "myrobot.py").write_text("from initiative.robots.nothing import make\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "r"
+    assert main(["run", "--robot", "myrobot:make", "--households", "A", "--days", "3", "--warmup-days", "1",
+                 "--protocol", "net", "--data", str(data_root), "--quiet", "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    want = hashlib.sha256((tmp_path / "myrobot.py").read_bytes()).hexdigest()
+    assert res["robot_source"] == {"module": "myrobot", "file": str((tmp_path / "myrobot.py").resolve()),
+                                   "sha256": want}
+    sys.modules.pop("myrobot", None)
+
+
+def test_environment_names_the_cpu_and_libraries(tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nmodel name\t: Test CPU 9000\nflags\t\t: fpu sse4_2 avx avx2 fma\n")
+    assert F._cpu(str(info)) == {"cpu_model": "Test CPU 9000", "cpu_flags": ["sse4_2", "avx", "avx2", "fma"]}
+    env = F.environment()
+    assert {"python", "platform", "numpy", "blas", "cpu_model"} <= set(env)
