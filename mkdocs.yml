@@ -59,6 +59,7 @@ nav:
       - Generated households and scenarios: howto/generated-households.md
       - Sweeps on a Ray cluster: howto/ray-sweeps.md
       - Save and load checkpoints: howto/checkpoints.md
+      - Check a published figure (seeds, verify): howto/reproduce-a-figure.md
   - Explanation:
       - The closed loop and its protocols: loop.md
       - Metrics: metrics.md

@@ -122,3 +122,30 @@ def test_differences_outside_the_spread():
     text = " ".join(S.differences({"A": a, "B": b, "C": c}))
     assert "outside the seed spread (95 % intervals apart): A − C +9.5; A − B +10.0." in text
     assert "Within it" in text and "C − B +0.5" in text
+
+
+@pytest.mark.slow
+# a `--protocol paper` reproduce writes no net Table II, which the schema requires (as before this test)
+@pytest.mark.results_schema_exempt
+def test_reproduce_with_seeds_reports_the_spread(tmp_path, data_root):
+    out = tmp_path / "report"
+    argv = ["reproduce", "--quick", "--days", "6", "--protocol", "paper", "--seeds", "2", "--jobs", "2", "--quiet",
+            "--data", str(data_root), "--out", str(out)]
+    assert main(argv) == 0
+    md = (out / "report.md").read_text()
+    assert f"- command: `initiative {' '.join(argv)}`" in md
+    assert "the closed-loop cells' compute time:" in md and "cells computed by this invocation" in md
+    assert "The headline tables over seeds" in md and "1 (deterministic)" in md
+    rows = (out / "results.csv").read_text().splitlines()
+    assert rows[0].endswith(",seed")
+    assert any(r.startswith("paper_table2__seeds,gap,scripted,") and r.endswith(",1") for r in rows)
+    rep = json.loads((out / "results.json").read_text())
+    gap = rep["seed_spread"]["Table II, scripted user"]["GAP"]
+    assert gap["seeds"] == [0, 1] and gap["learned"]
+    assert rep["seed_spread"]["Table II, scripted user"]["Oracle"]["seeds"] == [0]
+    fp = json.loads((out / "fingerprints.json").read_text())
+    assert "paper_table2__seeds/gap/scripted/A/seed1" in fp["cells"]
+    assert "robots/oracle.py" in fp["sets"][fp["cells"]["paper_table2/oracle/scripted/A/seed0"]]
+    # resumed: nothing recomputed, and the header says so
+    assert main(argv) == 0
+    assert "0 of" in (out / "report.md").read_text().split("cells computed by this invocation")[0].rsplit(";", 1)[1]

@@ -85,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     args, extra = parser.parse_known_args(argv)
     if extra:
         _unrecognized(parser, sys.argv[1:] if argv is None else list(argv), extra)
+    args.argv = sys.argv[1:] if argv is None else list(argv)  # the command line, for reports that record it
     try:
         return int(args.func(args) or 0)
     except UsageError as exc:  # a bad option or name: exit 2, like argparse's own usage errors

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..experiments.reproduce import ReproduceOptions, reproduce
@@ -42,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "run once): default 3, --quick and --paper-core 1")
     p.add_argument("--verify", action="store_true", help="rerun cells and compare each with the committed "
                    "results.csv (--against): deterministic robots exactly, learned ones within the published seed "
-                   "spread; one line per cell, non-zero exit on a miss (docs/reproducing.md)")
+                   "spread; one line per cell, non-zero exit on a miss (docs/howto/reproduce-a-figure.md)")
     p.add_argument("--cells", metavar="SUBSET", help="with --verify: the cells, EXPERIMENT[:ROBOT[:USER[:HOUSEHOLD]]] "
                    "comma-separated, or `ci` (the CI subset); default every seed-0 cell of results.csv")
     p.add_argument("--against", metavar="CSV", default="docs/results/results.csv",
@@ -67,10 +68,9 @@ def main(args: argparse.Namespace) -> int:
 
         raise UsageError("--cells: only with --verify")
     import shlex
-    import sys
 
-    command = "initiative " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["reproduce"] \
-        else None
+    argv = getattr(args, "argv", None)
+    command = "initiative " + " ".join(shlex.quote(a) for a in argv) if argv else None
     if args.verify:
         from ..experiments.verify import verify_main
 

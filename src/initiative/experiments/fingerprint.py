@@ -150,7 +150,7 @@ def _cpu(path: str = "/proc/cpuinfo") -> dict:
 
 
 def deterministic_torch(load: bool = False) -> None:
-    """Ask torch for its deterministic kernels (CPU: the same kernels, measured at no cost, docs/reproducing.md;
+    """Ask torch for its deterministic kernels (on CPU the same kernels: docs/howto/reproduce-a-figure.md;
     warn_only so that an op without a deterministic version still runs). Without ``load`` only where torch is
     loaded already, so that a run of the Oracle never imports it."""
     torch = sys.modules.get("torch")

@@ -151,7 +151,7 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     from .fingerprint import deterministic_torch
     from .seeds import is_learned
 
-    deterministic_torch(load=is_learned(name))  # learned robots: torch's deterministic kernels (docs/reproducing.md)
+    deterministic_torch(load=is_learned(name))  # learned robots: deterministic kernels (docs/howto/reproduce-a-figure.md)
     user_opts = dict(spec.user_options)
     if llm is not None and spec.user in ("llm", "llm-paper"):
         user_opts.setdefault("client", llm)
