@@ -143,7 +143,7 @@ def verify(args: Any, log=print) -> int:
         rec = records.get(c["id"])
         if rec is None:
             misses += 1
-            log(f"MISS  {name}: the rerun did not finish")
+            log(f"MISS  {name}: {_why_missing(out, c['id'])}")
             continue
         exact = not is_learned(r["robot"]) and not user_is_stochastic(r["user"], c["user_options"])
         ok, text = judge(r, published_seeds(rows, r), rec["result"], exact)
@@ -158,6 +158,20 @@ def verify(args: Any, log=print) -> int:
         f"the published figures (deterministic: exactly; learned: within the published seed spread ± 1 sd, or "
         f"the fallback {', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no spread is published)")
     return 0 if not misses else 1
+
+
+def _why_missing(out: Path, cid: str) -> str:
+    """Why a rerun cell has no usable record: not finished, or computed by code that changed meanwhile."""
+    from .runner import code_version
+    from .sweep import stale_code
+
+    try:
+        rec = json.loads((out / "cells" / f"{cid}.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return "the rerun did not finish"
+    why = stale_code(rec, code_version())
+    return f"the rerun is stale, a package file changed while verify ran ({why}); run it again" if why else \
+        "the rerun's cell file is not a well-formed finished cell"
 
 
 def verify_main(args: Any) -> int:
