@@ -124,3 +124,30 @@ def test_environment_names_the_cpu_and_libraries(tmp_path):
     assert F._cpu(str(info)) == {"cpu_model": "Test CPU 9000", "cpu_flags": ["sse4_2", "avx", "avx2", "fma"]}
     env = F.environment()
     assert {"python", "platform", "numpy", "blas", "cpu_model"} <= set(env)
+
+
+def _timeless(obj):
+    """results.json without what measures time (wall_seconds, robot_report.seconds, retrain timings)."""
+    if isinstance(obj, dict):
+        return {k: _timeless(v) for k, v in obj.items()
+                if not (k in ("wall_seconds", "seconds", "environment") or k.endswith("_seconds") or k == "s")}
+    if isinstance(obj, list):
+        return [_timeless(v) for v in obj]
+    return obj
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["oracle", "markov", "fremen", "nothing", "nopa", "slatepro", "streak", "gap"])
+def test_same_seed_same_results_for_every_robot(robot, data_root):
+    """Same machine, same seed: the same results.json apart from timings (plain-llm needs an LLM endpoint and
+    routine-oracle a generated household's person model; both are covered by their own tests)."""
+    from initiative.experiments.runner import RunSpec, run, strip_private
+    from initiative.robots import ROBOTS
+    from initiative.sim.loop import LoopConfig
+
+    assert set(ROBOTS) - {"plain-llm", "routine-oracle"} == {"oracle", "markov", "fremen", "nothing", "nopa",
+                                                             "slatepro", "streak", "gap"}  # a new robot joins here
+    spec = RunSpec(robot=robot, households=["A"], days=8, data=data_root,
+                   loop=LoopConfig(warmup_days=5, n_retrain=2, seed=3))
+    a, b = (_timeless(strip_private(run(spec, progress=False))) for _ in range(2))
+    assert a == b
