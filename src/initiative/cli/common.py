@@ -21,6 +21,7 @@ from .. import yamlio
 
 from ..errors import UsageError
 from ..sim.loop import LoopConfig
+from ..sim.protocols import DEFAULT_PROTOCOL, PROTOCOLS, get_protocol
 
 
 def deprecated(old: str, new: str) -> None:
@@ -119,28 +120,42 @@ def add_loop_options(p: argparse.ArgumentParser) -> None:
 def add_protocol_options(p, default: str | None = None) -> None:
     """``--protocol`` and ``--shape`` (docs/protocols.md); ``default=None`` leaves them unset, so LoopConfig's
     default (paper) or a sweep file's ``loop.protocol`` applies."""
-    from ..sim.loop import DEFAULT_PROTOCOL, PROTOCOLS, SHAPES
+    from ..sim.loop import SHAPES
 
-    p.add_argument("--protocol", choices=PROTOCOLS, default=default,
+    p.add_argument("--protocol", choices=list(PROTOCOLS), default=default,
                    help=f"default {DEFAULT_PROTOCOL}. paper: the authors' harness (the person's fine script lines, "
                    "its per-line outcomes and effort ledger, sample sd; needs the household's script_lines.json); "
                    "net: our net-move loop (every move claimable, population sd; docs/protocols.md)")
     p.add_argument("--shape", choices=SHAPES, default=None,
                    help="paper protocol only: retrain (default: 5 warm-up days, retrain every 5, no reset between "
                    "days) or act-reset (observe all but the last 10 days, train once, reset every day)")
+    observations = list(dict.fromkeys(o for proto in PROTOCOLS.values() for o in proto.observations))
+    p.add_argument("--observe", choices=observations, default=None,
+                   help="what a robot observes: ticks (the default: each object's net change over a tick, what the "
+                   "reference's robots see) or lines (paper protocol only: every script line the person executes)")
 
 
 def protocol_settings(args: argparse.Namespace) -> dict[str, str]:
     """The LoopConfig fields of ``--protocol``/``--shape``; a shape without the paper protocol is a usage error."""
     protocol = getattr(args, "protocol", None)
     shape = getattr(args, "shape", None)
-    if shape is not None and protocol == "net":
-        raise UsageError(f"--shape {shape}: needs --protocol paper (the net protocol has one shape)")
+    observe = getattr(args, "observe", None)
+    if observe is not None and observe not in get_protocol(protocol or DEFAULT_PROTOCOL).observations:
+        having = [name for name, p in PROTOCOLS.items() if observe in p.observations]
+        raise UsageError(f"--observe {observe}: needs --protocol {' or '.join(having)} (the "
+                         f"{protocol or DEFAULT_PROTOCOL} protocol observes "
+                         f"{' or '.join(get_protocol(protocol or DEFAULT_PROTOCOL).observations)})")
+    if shape is not None and protocol is not None and shape not in get_protocol(protocol).shapes:
+        having = [name for name, p in PROTOCOLS.items() if shape in p.shapes]
+        raise UsageError(f"--shape {shape}: needs --protocol {' or '.join(having)} (the {protocol} protocol has "
+                         f"{'one shape' if len(get_protocol(protocol).shapes) == 1 else 'other shapes'})")
     out = {}
     if protocol is not None:
         out["protocol"] = protocol
     if shape is not None:
         out["shape"] = shape
+    if observe is not None:
+        out["observe"] = observe
     return out
 
 
@@ -185,7 +200,7 @@ def add_llm_options(p: argparse.ArgumentParser) -> None:
     environment ($OPENAI_API_KEY), so it never lands in shell history, process lists or results."""
     g = p.add_argument_group("LLM (for --user llm, --robot plain-llm and LLM-based methods)")
     g.add_argument("--llm-model", metavar="NAME", help="chat model (default $INITIATIVE_LLM_MODEL, else gpt-4o-mini)")
-    g.add_argument("--llm-base-url", metavar="URL",
+    g.add_argument("--llm-base-url", metavar="URL", type=_base_url,
                    help="OpenAI-compatible endpoint, e.g. http://localhost:11434/v1 for Ollama "
                    "(default $OPENAI_BASE_URL, else OpenAI when $OPENAI_API_KEY is set)")
     g.add_argument("--llm-cache", metavar="DIR",
@@ -201,6 +216,16 @@ def add_llm_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--llm-max-tokens", type=int, metavar="N",
                    help="output-token cap of every chat request (default $INITIATIVE_LLM_MAX_TOKENS, else per "
                    "purpose: 300 for the simulated person's decision, 1500 for Plain LLM, 6000 for GAP's curator)")
+
+
+def _base_url(text: str) -> str:
+    """``--llm-base-url`` checked when the command line is parsed: an http(s) URL with a host."""
+    from ..llm.client import check_base_url
+
+    try:
+        return check_base_url(text, "")
+    except UsageError as exc:
+        raise argparse.ArgumentTypeError(str(exc).lstrip(" :")) from None
 
 
 def llm_settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -228,12 +253,13 @@ def robot_options(robot: str, items: Sequence[str] | None) -> dict[str, Any]:
     results record the name in use; one deprecation line."""
     from ..options import RENAMED_OPTIONS, renamed
     from ..robots import canonical
-    from ..robots.registry import ROBOT_CONFIGS
     from ..robots.registry import robot_options as options_of
+    from ..robots.spec import robot_spec
 
     opts = parse_kv(items, "--robot-opt")
     name = canonical(robot)
-    if name in ROBOT_CONFIGS and any(k in opts for k in RENAMED_OPTIONS):
+    spec = robot_spec(name)
+    if spec is not None and spec.config and any(k in opts for k in RENAMED_OPTIONS):
         what = "GAP" if name == "gap" else f"robot {name!r}"
         opts = renamed(opts, [o.name for o in options_of(name)], what)
     return opts

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..data.errors import DataError
 from ..errors import InitiativeError  # not a usage error: exit 1
+from ..sim.protocols import protocol_of
 
 REASON_FIELDS = ("missed_by_reason", "missed_first_of_day_by_reason")
 
@@ -25,16 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def load_results(path: str) -> tuple[Path, dict]:
-    p = Path(path)
-    f = p / "results.json" if p.is_dir() else p
-    if not f.is_file():
-        raise InitiativeError(f"{f}: no results.json here (run `initiative run ... --out {path}` first)")
-    try:
-        res = json.loads(f.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:  # ValueError: not JSON, or not UTF-8
-        raise InitiativeError(f"{f}: not a readable results file ({exc})") from None
-    if not isinstance(res, dict) or not isinstance(res.get("households"), dict):
-        raise InitiativeError(f"{f}: field 'households' missing; not a results.json of `initiative run`")
+    """results.json read and checked as untrusted input (report/store.py), then the fields explain reads."""
+    from ..report.store import RESULTS_NAME, load
+
+    res, folder = load(path)
+    f = folder / RESULTS_NAME if Path(path).is_dir() else Path(path)
     check_results(f, res)
     return f, res
 
@@ -125,7 +121,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = res.get("config", {})
     print(f"{f}: robot={cfg.get('robot')} user={cfg.get('user')}  "
           + "  ".join(f"{k}: recall {h.get('recall', 0):.3f}" for k, h in hh.items()))
-    unit = "script lines" if res.get("protocol", cfg.get("protocol")) == "paper" else "planned moves"
+    unit = protocol_of(res).unit_name
     print(f"{unit} done as-is, by why the robot missed them: count (of which an object's first move of the "
           "day) and share of the household's as-is moves")
     print(miss_table(res))

@@ -11,7 +11,8 @@ from ..atomic import atomic_write, lock_output_dir, remove_stale_temps
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..errors import UsageError
 from ..experiments.runner import code_version, public_llm_settings
-from ..experiments.sweep import SweepConfig, group_results, run_cells, write_summary
+from ..experiments.sweep import (MAX_CELLS, SweepConfig, check_cell_count, check_keep_days, group_results,
+                                 run_cells, write_summary)
 from ..robots import robot_factory
 from ..sim.loop import LoopConfig
 from ..sim.users import USERS, make_user
@@ -39,6 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "seeds); summary.json and the printed table give the mean ± sd over seeds of the across-household "
                    "mean with a 95 %% stratified-bootstrap interval")
     p.add_argument("--seed", metavar="LIST", help="the seeds, e.g. 0,1,2 or 0-4 (replaces the file's seeds)")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a grid of more than {MAX_CELLS} cells (without it such a sweep stops before any work)")
     add_data_option(p)
     add_protocol_options(p, default=None)  # overrides the YAML's loop.protocol / loop.shape
     add_llm_options(p)
@@ -59,12 +62,19 @@ def main(args: argparse.Namespace) -> int:
 
         cfg.seeds = resolve_seeds(parse_seed_list(args.seed) if args.seed is not None else [0], args.seeds)
     cfg.llm = {**llm_settings(args), **cfg.llm}
+    if cfg.households != ["all"]:
+        check_cell_count(cfg, getattr(args, "yes", False), args.config)  # a 2M-cell grid is refused before any work
     out = lock_output_dir(args.out or f"sweeps/{cfg.name}")  # one writer at a time
     root = resolve_data_root(args.data, allow_embedded=True).resolve()
     # Validate the data here, before any worker starts, and learn the versions a reused cell must match.
     # households: all = every household of the data (e.g. 200 generated ones)
     keys = parse_households(None if cfg.households == ["all"] else cfg.households, root)
     households = load_households(keys, root)
+    if LoopConfig(**cfg.loop).protocol == "paper":  # each household's plan, before any worker starts
+        from ..data.script_lines import load_script_lines
+
+        for h in households:
+            load_script_lines(h)
     for h in households:
         if cfg.days is None and LoopConfig(**cfg.loop).warmup_for(len(h.days)) >= len(h.days):
             raise UsageError(f"{args.config}: loop.warmup_days leaves none of the {len(h.days)} days of household "
@@ -75,6 +85,8 @@ def main(args: argparse.Namespace) -> int:
         if user not in USERS:
             make_user(user)
     cfg.households = keys
+    check_cell_count(cfg, getattr(args, "yes", False), args.config)  # again with the households "all" stands for
+    check_keep_days(cfg, {h.key: min(cfg.days or len(h.days), len(h.days)) for h in households}, args.config)
     cells = cfg.cells(str(root))
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temps(out)

@@ -58,7 +58,13 @@ def imported_files(modules: Mapping[str, object] | None = None) -> list[str]:
 def fingerprint(modules: Mapping[str, object] | None = None) -> dict[str, str]:
     """``{package-relative path: sha256}`` of every imported package source file and the package's data files."""
     files = imported_files(modules) + [f for f in DATA_FILES if (PACKAGE_DIR / f).is_file()]
-    return {rel: file_sha256(PACKAGE_DIR / rel) for rel in sorted(set(files))}
+    out = {}
+    for rel in sorted(set(files)):
+        try:
+            out[rel] = file_sha256(PACKAGE_DIR / rel)
+        except OSError:  # replaced while the cell ran (a checkout moved): no hash matches it, so it is stale
+            out[rel] = "gone"
+    return out
 
 
 def changed_files(recorded: Mapping[str, str], root: str | os.PathLike | None = None) -> list[str]:

@@ -19,10 +19,15 @@ from typing import Any, Callable
 from ..atomic import atomic_open, atomic_write, ensure_output_dir, lock_output_dir, remove_stale_temps
 from ..errors import UsageError
 from ..sim.loop import LoopConfig
+from ..sim.protocols.net import NET as _NET
+from ..sim.protocols.paper import PAPER as _PAPER
+
+NET, PAPER = _NET.name, _PAPER.name  # the report's two parts: our loop's tables, the authors' harness's
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..metrics import HEADLINE, aggregate, figures
 from ..robots import ROBOTS
-from ..sim.users import USERS
+from ..robots.spec import ROBOT_SPECS, paper_table2, robot_spec
+from ..sim.users import USERS, user_spec
 from . import paper
 from .fingerprint import group_sets
 from .runner import code_version, combined_data_version, make_llm_client
@@ -30,7 +35,8 @@ from .seeds import add_seed_sweeps, estimate_seconds, spread_markdown, spread_ta
 from .sweep import SweepConfig, group_results, run_cells
 from .tables import markdown_table
 
-TABLE2_METHODS = ("slatepro", "streak", "plain-llm", "nopa", "gap", "markov", "fremen", "oracle", "nothing")
+# what describes a robot is its spec (robots/spec.py): Table II's rows and order, the LLM it needs, its title
+TABLE2_METHODS = paper_table2()
 # the paper protocol's rows (docs/protocols.md); GAP with the reference's knobs is the `gap` preset `harness`
 PAPER_METHODS = ("oracle", "markov", "slatepro", "streak", "nopa", "gap")
 PAPER_C_THRESH_GRID = (0.0, 0.1, 0.2, 0.3, 0.5)
@@ -41,12 +47,9 @@ PAPER_CORE_SCRIPTED = ("oracle", "markov", "gap")
 PAPER_ABLATIONS = {"no_pf": ("no particle filter", {"n_particles": 1}),
                    "no_precedence": ("no precedence gate", {"precedence_factor": 1.0}),
                    "no_prep": ("no prep branch", {"future_horizon": 0})}
-NEEDS_LLM_ROBOTS = {"plain-llm"}
 C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
-STREAK_SAFEGUARDS = {"max_moves": 2, "guard_children": True}
-METHOD_NAMES = {"slatepro": "SLaTe-PRO", "streak": "STREAK", "plain-llm": "Plain LLM", "nopa": "NOPA", "gap": "GAP",
-                "oracle": "Oracle", "nothing": "do nothing", "markov": "time-of-day Markov", "fremen": "FreMEn",
-                "routine-oracle": "Routine oracle (privileged)"}
+STREAK_SAFEGUARDS = dict(robot_spec("streak").variants["guarded"])  # type: ignore[union-attr]
+METHOD_NAMES = {s.name: s.title for s in ROBOT_SPECS}
 
 
 @dataclass
@@ -90,10 +93,12 @@ class Plan:
             self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
         self.sweeps: dict[str, SweepConfig] = {}
         self.cthresh_default: float | None = None
-        if opts.protocol not in ("net", "paper", "both"):
-            raise UsageError(f"--protocol {opts.protocol!r}: must be net, paper or both")
-        self.net = opts.protocol in ("net", "both")
-        self.paper = opts.protocol in ("paper", "both")
+        # the report has one part per protocol it runs (PROTOCOLS' keys name them); "both": every part
+        self.protocols = {"both": (NET, PAPER)}.get(opts.protocol, (opts.protocol,))
+        if any(p not in (NET, PAPER) for p in self.protocols):
+            raise UsageError(f"--protocol {opts.protocol!r}: must be {NET}, {PAPER} or both")
+        self.net = NET in self.protocols
+        self.paper = PAPER in self.protocols
         if self.paper:
             self._paper_sweeps(opts, households)
         if not self.net:
@@ -136,14 +141,14 @@ class Plan:
             self.skipped.append("c_thresh sweep, GAP split, accepted-only ablation: the `gap` robot is not installed")
         for name, cfg in self.sweeps.items():  # the net tables say so (paper is the loop's default)
             if not name.startswith("paper_"):
-                cfg.loop = {"protocol": "net", **cfg.loop}
+                cfg.loop = {"protocol": NET, **cfg.loop}
 
     def _paper_sweeps(self, opts: ReproduceOptions, households: list[str]) -> None:
         """The paper protocol's experiments (docs/protocols.md), beside the reference harness's own figures."""
         base = dict(households=households, days=opts.days, llm=opts.llm)
         robots = [m for m in PAPER_METHODS if m in ROBOTS]
         users = [u for u in ("scripted", "adaptive") if u in USERS]
-        paper_loop = {"protocol": "paper"}
+        paper_loop = {"protocol": PAPER}
         full = not (opts.paper_core or opts.quick)
         if full:
             # STREAK meets a reacting user with the footnote safeguards, as the reference's LLM-user cell does
@@ -181,7 +186,7 @@ class Plan:
             self.skipped.append("paper protocol, GAP with the reference's knobs (`--robot-opt preset=harness`): "
                                 "this installation's GAP has no such preset")
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
-                                                     loop={"protocol": "paper", "shape": "act-reset"}, **base)
+                                                     loop={"protocol": PAPER, "shape": "act-reset"}, **base)
         if "gap" in robots and full:
             from ..robots.gap.config import GapConfig
 
@@ -198,7 +203,7 @@ class Plan:
         if m not in ROBOTS:
             self.skipped.append(f"{METHOD_NAMES.get(m, m)}: robot `{m}` is not installed")
             return False
-        if m in NEEDS_LLM_ROBOTS and not self.have_llm:
+        if robot_spec(m).needs_llm and not self.have_llm:  # type: ignore[union-attr]
             self.skipped.append(f"{METHOD_NAMES.get(m, m)}: needs an LLM endpoint or a filled cache (--llm-*)")
             return False
         return True
@@ -207,7 +212,7 @@ class Plan:
         if u not in USERS:
             self.skipped.append(f"user `{u}` is not installed")
             return False
-        if u == "llm" and not self.have_llm:
+        if user_spec(u).needs_llm and not self.have_llm:  # type: ignore[union-attr]
             self.skipped.append("LLM user: needs an LLM endpoint or a filled cache (--llm-*); the rule-based "
                                 "`adaptive` user stands in for it")
             return False
@@ -227,8 +232,11 @@ def _gap_has_preset(name: str) -> bool:
 
 def _order(cells: list[dict]) -> list[dict]:
     """Longest first, so that parallel workers finish together."""
-    cost = {"slatepro": 0, "gap": 1, "streak": 2, "plain-llm": 3}
-    return sorted(cells, key=lambda c: (cost.get(c["robot"], 9), c["user"], c["household"]))
+    def cost(robot: str) -> int:
+        spec = robot_spec(robot)
+        return spec.cost if spec is not None else 9
+
+    return sorted(cells, key=lambda c: (cost(c["robot"]), c["user"], c["household"]))
 
 
 def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dict:
@@ -362,7 +370,7 @@ def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> 
     return out
 
 
-OFFLINE_METHODS = ("slatepro", "streak", "markov", "fremen")
+OFFLINE_METHODS = tuple(m for m in TABLE2_METHODS if robot_spec(m).offline)  # type: ignore[union-attr]
 
 
 def _offline_one(method: str, household: str, data: str, days: int | None, path: str,
@@ -798,7 +806,8 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     keys = ("net_saved_pct", "perturbed_pct", "f1")
     md = ["## The paper protocol (the default: the authors' harness)", "", PROTOCOLS_PARAGRAPH, "",
           "`initiative run` (docs/protocols.md). Mean ± sample sd across households "
-          f"{', '.join(plan.households)}.", ""]
+          f"{', '.join(plan.households)}. Every table's robots observe what the reference's robots observe, "
+          "their own moves and each object's net change per tick (`--observe ticks`, the default).", ""]
     rep: dict[str, Any] = {}
     t2_names = ("paper_table2", "paper_table2_adaptive", "paper_table2_streak", "paper_table2_streak_guarded")
     t2 = [r for n in t2_names for r in rows.get(n, [])] + rows.get("paper_table2_gap_harness", [])
@@ -856,7 +865,7 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
             body.append([METHOD_NAMES.get(m, m), *[_fmt(s[k]["mean"], s[k]["std"], k != "f1") for k in keys],
                          " / ".join(_pm(ref[k], k != "f1") for k in keys) if ref else "–"])
         rep["act_reset"] = t
-        cfg = LoopConfig(protocol="paper", shape="act-reset")
+        cfg = LoopConfig(protocol=PAPER, shape="act-reset")
         warm = cfg.warmup_for(plan.n_days)
         md += [f"### Distribution shift at test time only (act-reset: observe {warm} days, train once, act on the "
                f"last {plan.n_days - warm} days, reset every day; scripted user)", "",

@@ -15,7 +15,6 @@ without being asked to (see :mod:`initiative.llm.validity`); the file is written
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import platform
 import subprocess
@@ -25,17 +24,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from .. import __version__
-from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps
+from .._version import __version__
 from ..data.model import Household
 from ..errors import UsageError
 from ..data.paths import load_households, parse_households, resolve_data_root
+from ..report.store import SCHEMA_VERSION as RESULTS_SCHEMA_VERSION
+from ..report.store import strip_private, write_results  # noqa: F401 - their old home; the store owns them
 from ..metrics import aggregate, day_record, spread_ddof, summarize
 from ..robots import RobotContext, canonical, make_robot, needs_model, privileged_days, robot_factory
 from ..sim.loop import LoopConfig, run_stream
-from ..sim.users import USERS, make_user
+from ..sim.protocols import get_protocol
+from ..sim.users import USERS, make_user, user_spec
 
-RESULTS_SCHEMA_VERSION = 1
 
 
 def code_version() -> str:
@@ -127,10 +127,13 @@ def make_llm_client(settings: dict[str, Any]) -> Any:
 
 
 def run_household(spec: RunSpec, household: Household, progress: Callable[[Iterable], Iterable] | None = None,
-                  on_day: Callable | None = None, llm: Any = None, llm_policy_out: dict | None = None) -> dict:
+                  on_day: Callable | None = None, llm: Any = None, llm_policy_out: dict | None = None,
+                  horizon_ticks: int | None = None) -> dict:
     """Run one household's stream and return its section of ``results.json``.
 
     ``llm_policy_out``, when given, receives the robot's and the user's ``llm_policy()`` (for the validity check).
+    ``horizon_ticks``: the acting ticks of the whole run ``llm`` serves (default: this household's), which
+    bounds the LLM roles' queries (:func:`bound_llm_queries`).
     """
     if spec.days is not None:
         household = household.subset(range(min(spec.days, len(household.days))))
@@ -153,16 +156,19 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
 
     deterministic_torch(load=is_learned(name))  # learned robots: deterministic kernels (docs/howto/reproduce-a-figure.md)
     user_opts = dict(spec.user_options)
-    if llm is not None and spec.user in ("llm", "llm-paper"):
+    if llm is not None and _user_needs_llm(spec.user):
         user_opts.setdefault("client", llm)
     user = make_user(spec.user, **user_opts)
+    if llm is not None:
+        bound_llm_queries(llm, llm_policy(robot, user), spec.loop,
+                          acting_ticks(household, spec.loop) if horizon_ticks is None else horizon_ticks)
     t0 = time.perf_counter()
     ledgers = run_stream(household, robot, user, spec.loop, progress=progress, on_day=on_day)
     wall = time.perf_counter() - t0
     res = summarize(ledgers)
     res["days"] = [day_record(led) for led in ledgers]
     res["data_version"] = household.data_version
-    if spec.loop.protocol == "paper":  # the person's fine plan is part of the data this result depends on
+    if get_protocol(spec.loop.protocol).needs_plan_file:  # the person's fine plan is part of the data this result depends on
         from ..data.script_lines import script_lines_path
 
         res["script_lines_sha256"] = hashlib.sha256(script_lines_path(household).read_bytes()).hexdigest()
@@ -177,6 +183,11 @@ def run_household(spec: RunSpec, household: Household, progress: Callable[[Itera
     return res
 
 
+def _user_needs_llm(name: str) -> bool:
+    spec = user_spec(name)
+    return spec is not None and spec.needs_llm
+
+
 def run(spec: RunSpec, progress: bool = True) -> dict:
     """Run the experiment on every household of the spec; return the results dict."""
     from tqdm import tqdm
@@ -187,6 +198,11 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     root = resolve_data_root(spec.data, allow_embedded=True).resolve()
     keys = parse_households(spec.households, root)
     households = load_households(keys, root)
+    if spec.loop.protocol == "paper":  # every household's plan checked before any robot runs, not after A's run
+        from ..data.script_lines import load_script_lines
+
+        for h in households:
+            load_script_lines(h)
     for h in households:
         for note in h.notes:
             print(f"initiative: note: accepted {note}", file=sys.stderr)
@@ -195,12 +211,14 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
     per: dict[str, dict] = {}
     policy: dict = {}
     total = sum(min(spec.days or len(h.days), len(h.days)) for h in households)
+    ticks = sum(acting_ticks(h, spec.loop, spec.days) for h in households)  # one client serves every household
     with tqdm(total=total, desc=f"{canonical(spec.robot)} / {spec.user}", unit="day",
               disable=None if progress else True,
               dynamic_ncols=True) as bar:
         for h in households:
             bar.set_postfix_str(f"household {h.key}")
-            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm, llm_policy_out=policy)
+            per[h.key] = run_household(spec, h, on_day=lambda _l: bar.update(1), llm=llm, llm_policy_out=policy,
+                                       horizon_ticks=ticks)
             per[h.key]["_household"] = h  # dropped before writing; names the nodes in ledgers/ (report/ledgers.py)
     results = {
         "schema_version": RESULTS_SCHEMA_VERSION,
@@ -208,7 +226,7 @@ def run(spec: RunSpec, progress: bool = True) -> dict:
         "code_version": code_version(),
         "data_version": combined_data_version(households),
         "protocol": spec.loop.protocol,
-        "shape": spec.loop.shape if spec.loop.protocol == "paper" else None,
+        "shape": spec.loop.shape if get_protocol(spec.loop.protocol).has_shapes else None,
         "households": per,
         # the paper protocol's tables give the sample sd across households, as the reference's do
         "summary": aggregate(per, ddof=spread_ddof(spec.loop.protocol)),
@@ -242,6 +260,32 @@ def run_provenance(spec: RunSpec) -> dict:
     return out
 
 
+def acting_ticks(household: Household, loop: LoopConfig, days: int | None = None) -> int:
+    """Ticks at which the robot acts in the household's stream (its first ``days`` days) under ``loop``."""
+    n = len(household.days) if days is None else min(days, len(household.days))
+    per_day = (len(range(household.day_start, household.day_end, household.dt)) if loop.protocol == "paper"
+               else len(household.ticks))  # as sim.loop.DaySim
+    return per_day * sum(1 for act, _retrain, _reset in loop.schedule(n) if act)
+
+
+def bound_llm_queries(llm: Any, policy: dict, loop: LoopConfig, ticks: int) -> None:
+    """Tell the client the most queries each LLM role makes in a run of ``ticks`` acting ticks, so that it stops
+    calling a failing endpoint once the fallback share can no longer come back under ``--llm-max-fallback``
+    (:meth:`LLMClient.bound_queries`). Roles whose fallback was asked for, or whose queries are not bounded
+    (GAP's curator, the LLM user under the paper protocol, which has no per-tick move cap), are left alone."""
+    bound = getattr(llm, "bound_queries", None)
+    if not callable(bound):
+        return
+    for purpose, decl in policy.items():
+        if decl.get("accepted"):
+            continue
+        per_tick = decl.get("per_tick")
+        if per_tick is None and decl.get("per_move"):
+            per_tick = loop.harness_cap
+        if isinstance(per_tick, int) and not isinstance(per_tick, bool) and per_tick >= 0:
+            bound(purpose, per_tick * ticks)
+
+
 def llm_policy(*parts: Any) -> dict:
     """Purpose -> {"role", "accepted"} as the robot and the user declare them (``llm_policy()``)."""
     out: dict = {}
@@ -260,24 +304,3 @@ def run_validity(stats: dict | None, llm: Any, policy: dict) -> dict:
     except ImportError:  # pragma: no cover - the LLM layer is part of the package
         return {"valid": True, "invalid_reasons": []}
     return assess(stats, float(getattr(llm, "max_fallback", 0.01)), policy)
-
-
-def strip_private(results: dict) -> dict:
-    """A JSON-ready copy without the in-memory ledgers."""
-    out = dict(results)
-    out["households"] = {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
-                         for k, v in results["households"].items()}
-    return out
-
-
-def write_results(results: dict, out_dir: str | os.PathLike) -> Path:
-    """Write ``results.json`` atomically: a kill or a full disk keeps the previous file whole.
-
-    The per-move ledgers go first to ``ledgers/KEY.jsonl.gz`` (report/ledgers.py), for ``initiative view``.
-    """
-    from ..report.ledgers import write_ledgers
-
-    out = ensure_output_dir(out_dir)
-    remove_stale_temps(out)
-    write_ledgers(out, results)
-    return atomic_write(out / "results.json", json.dumps(strip_private(results), indent=1) + "\n")

@@ -164,7 +164,7 @@ class GapConfig:
     # multiplicative reject_backoff
     precedence: str = "soft"  # soft (precedence_factor per unsatisfied prerequisite) | graph (the reference's
     # factor Π_B [1 - P(B on path)(1 - P(B done))] over same-object ancestors B that come earlier in the goal)
-    max_moves: int | None = None  # moves per tick, at most the loop's cap (default: the loop's cap, 8)
+    max_moves: int | None = None  # moves per tick, at most the loop's cap (None: the loop's, 8; sim.protocols.tick_cap)
 
     # -- routine priors (not in the paper; routine.py, docs/gap.md "Beyond the paper") ----------
     routine: bool = False  # propose moves from per-object time-of-day routine priors
@@ -238,10 +238,13 @@ class GapConfig:
         if self.train_window is not None and self.train_window < 1:
             raise UsageError(f"GAP option train_window must be a number of days >= 1, got {self.train_window!r}")
         non_negative = ("pf_seed", "val_days", "patience", "future_horizon", "reject_window", "link_gap")
-        for name in non_negative + ("seed", "max_moves"):
+        for name in non_negative + ("seed",):
             v = getattr(self, name)
             if v is not None and v < 0:
                 raise UsageError(f"GAP option {name} must be >= 0, got {v!r}")
+        if self.max_moves is not None and self.max_moves < 1:
+            raise UsageError(f"GAP option max_moves must be >= 1 (leave it unset for the loop's cap), got "
+                             f"{self.max_moves!r}")
         if not self.time_periods_h or any(not p > 0 for p in self.time_periods_h):
             raise UsageError(f"GAP option time_periods_h must be periods in hours, each > 0, got {self.time_periods_h!r}")
         if self.laplace_alpha <= 0:
@@ -326,5 +329,26 @@ def _coerce(name: str, value: Any, hint: Any) -> Any:
     return value  # pragma: no cover - every field has one of the types above
 
 
+# Where defaults were chosen beyond what the field comments and the presets say, for `initiative robots gap` and
+# the options reference (docs/gap.md "Provenance"): option -> a note ("" = no claim: a compute or bookkeeping
+# setting, not a hyperparameter); "*" is every option not named, not in the shipped preset and not marked "not
+# given in the paper" in its comment.
+PROVENANCE: dict[str, str] = {
+    "*": "the paper (appendix hyperparameters)",
+    **{k: "first chosen on HOMER+ A–C development runs, re-checked on generated tuning seed 0 (docs/gap.md)"
+       for k in ("link_gap", "link_affinity", "link_same_room", "excursion_gap", "goal_match", "goal_merge")},
+    **{k: "set by reasoning, some checked on HOMER+ A–C development runs (docs/gap.md)"
+       for k in ("retime_robot_moves", "reject_window", "end_close_p", "future_max_goals", "precedence_factor",
+                 "beam_width", "max_epochs", "batch_days", "idle_tau", "stale_minutes")},
+    "warm_patience": "ours: chosen with warm_start, for speed (docs/gap.md)",
+    "curator": "ours: the offline curator stands in for the paper's LLM curator",
+    "embedder": "ours: MiniLM offline; the paper's OpenAI embedding with the LLM curator",
+    **{k: "" for k in ("torch_threads", "openai_embedding_model", "llm_max_unassigned", "llm_temperature", "pf_seed",
+                       "max_moves")},
+    **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
+       for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence")},
+}
+
+
 __all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "PRESETS",
-           "DEFAULT_PRESET"]
+           "DEFAULT_PRESET", "PROVENANCE"]
