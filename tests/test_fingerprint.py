@@ -26,7 +26,7 @@ def cells(tmp_path, data_root):
     out = tmp_path / "sw"
     # one worker-like process runs the three in order, as a loky worker of a reproduce does
     code = ("import json, sys; from initiative.experiments.sweep import run_cell; "
-            "[run_cell(c, sys.argv[1]) for c in json.loads(sys.argv[2])]")
+            "[run_cell(c, sys.argv[1], None, True) for c in json.loads(sys.argv[2])]")
     subprocess.run([sys.executable, "-c", code, str(out), json.dumps(list(cc.values()))], check=True,
                    env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     recs = run_cells(list(cc.values()), out, jobs=1, progress=False)  # all finished: read back

@@ -51,13 +51,14 @@ def test_one_seed_is_a_point_and_a_deterministic_robot_is_marked():
 
 
 def test_is_learned_reads_the_registry_attribute_first(monkeypatch):
-    from initiative import robots as R
+    from dataclasses import replace
 
-    class Spec(str):
-        learned = True
+    from initiative.robots import spec as RS
 
-    monkeypatch.setitem(R.ROBOTS, "markov", Spec(R.ROBOTS["markov"]))
-    assert S.is_learned("markov")
+    assert S.is_learned("nopa")
+    monkeypatch.setattr(RS, "robot_spec", lambda name, _orig=RS.robot_spec: replace(_orig(name), learned=False)
+                        if name == "nopa" else _orig(name))
+    assert not S.is_learned("nopa")
 
 
 def test_user_seed_only_for_a_stochastic_user():

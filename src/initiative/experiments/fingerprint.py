@@ -25,8 +25,11 @@ PACKAGE = "initiative"
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 # data files every cell may read (not modules, so not in sys.modules)
 DATA_FILES = ("data/generator/activities.yaml",)
-# modules every robot package builds on; the rest of initiative.robots.* is dropped before a cell
-ROBOT_BASE = {"initiative.robots", "initiative.robots.base"}
+# robot implementation modules (those the registry names, and their subpackages) are dropped before a cell; the
+# shared ones stay (base, predict, spec, registry, models ...: other modules hold their classes, e.g. offline's
+# Rollout, and a second copy would fail isinstance checks), so they count for every later cell: conservative
+ROBOT_IMPLEMENTATIONS = ("gap", "nopa", "nothing", "oracle", "plain_llm", "simple", "slatepro", "streak",
+                         "routine_oracle", "graphnet")
 
 
 def file_sha256(path: str | os.PathLike) -> str:
@@ -84,7 +87,8 @@ def changed_files(recorded: Mapping[str, str], root: str | os.PathLike | None = 
 def fresh_robot_modules() -> None:
     """Drop the robot modules an earlier cell of this process imported, so that the next cell's fingerprint lists
     only what it imports itself (the base robot modules stay: every robot imports them)."""
-    for name in [n for n in sys.modules if n.startswith("initiative.robots.") and n not in ROBOT_BASE]:
+    prefixes = tuple(f"initiative.robots.{m}" for m in ROBOT_IMPLEMENTATIONS)
+    for name in [n for n in sys.modules if n in prefixes or n.startswith(tuple(p + "." for p in prefixes))]:
         del sys.modules[name]
 
 

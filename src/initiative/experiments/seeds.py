@@ -27,21 +27,33 @@ BOOTSTRAP_SEED = 0
 BOOTSTRAP_RESAMPLES = 2000
 LEVEL = 0.95
 MAX_SEEDS = 1000
-# Robots whose figures do not depend on the seed (counting or privileged rules, no random draw): run once and
-# marked as such. Read through is_learned() only: the robot registry's own ``learned`` attribute wins where it
-# has one (RobotSpec), this set is the fallback for a registry without it.
-DETERMINISTIC = frozenset({"oracle", "markov", "fremen", "nothing"})
+# Robots whose figures do not depend on the seed: deterministic rules or privileged knowledge (the registry's
+# ``learned=False``) and the counting models that learn without a random draw (time-of-day Markov, FreMEn: their
+# published cells reproduce exactly on another machine, issue 36). Run once and marked as such.
+SEED_FREE = frozenset({"markov", "fremen"})
+DETERMINISTIC = frozenset({"oracle", "nothing", "routine-oracle"}) | SEED_FREE  # a registry without RobotSpec
 
 
 def is_learned(robot: str) -> bool:
-    """Whether ``robot``'s figures depend on its seed (a trained or sampling robot): the one place that asks."""
+    """Whether ``robot``'s figures depend on its seed (a trained or sampling robot): the one place that asks.
+
+    Reads the robot registry's ``learned`` (RobotSpec) where it has one, less the seed-free counting models.
+    """
     from .. import robots as R
 
     name = R.canonical(robot)
-    spec = R.ROBOTS.get(name)
+    spec = None
+    try:
+        from ..robots.spec import robot_spec
+
+        spec = robot_spec(name)
+    except ImportError:  # pragma: no cover - a registry without RobotSpec
+        spec = R.ROBOTS.get(name)
     learned = getattr(spec, "learned", None)
     if isinstance(learned, bool):
-        return learned
+        return learned and name not in SEED_FREE
+    if spec is not None and not isinstance(spec, str):
+        return name not in DETERMINISTIC
     return name not in DETERMINISTIC  # an unknown (module:factory) robot may draw: treat it as seeded
 
 

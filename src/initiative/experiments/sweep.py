@@ -267,13 +267,14 @@ def _parent_gone(parent: int | None) -> bool:
     return os.getppid() == 1  # reparented to init: our parent is gone even if its pid was reused
 
 
-def run_cell(cell: dict, out_dir: str, parent: int | None = None, fresh: bool = True) -> dict:
+def run_cell(cell: dict, out_dir: str, parent: int | None = None, fresh: bool = False) -> dict:
     """Run one cell in this process and write its file; the unit of work of every backend.
 
     ``parent`` is the sweep's pid: when it has died (killed) the cell is neither started nor written.
     ``fresh``: drop the robot modules an earlier cell of this worker imported first, so that the fingerprint lists
-    only this cell's (experiments/fingerprint.py); run_cells passes False when the cells run in the calling
-    process, whose modules others hold (the fingerprint is then a superset: conservative).
+    only this cell's (experiments/fingerprint.py); run_cells asks for it in worker processes only, not when the
+    cells run in the calling process, whose modules others hold (the fingerprint is then a superset:
+    conservative).
     """
     if _parent_gone(parent):
         return {"id": cell["id"], "wall_seconds": 0.0, "abandoned": True}
