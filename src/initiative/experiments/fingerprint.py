@@ -6,9 +6,10 @@ files, is what the installed files hash to now. A change to a file the cell neve
 figures, so the cell is kept; a change to one that it imported recomputes it. The list is conservative: a
 module imported but not used counts too. A worker process runs many cells, so before each cell the robot
 modules an earlier cell imported are dropped from ``sys.modules`` (:func:`fresh_robot_modules`); otherwise a
-Markov cell run after a GAP cell in the same worker would list GAP's files and go stale with them. Cells run
-in the calling process (``--jobs 1``) keep its modules (others hold them), so their lists may be supersets:
-still conservative, only less selective.
+Markov cell run after a GAP cell in the same worker would list GAP's files and go stale with them. Hidden, not
+unloaded: importing one again gives back the same module object. Cells run in the calling process
+(``--jobs 1``) keep its modules as they are, so their lists may be supersets: still conservative, only less
+selective.
 """
 
 from __future__ import annotations
@@ -25,9 +26,8 @@ PACKAGE = "initiative"
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 # data files every cell may read (not modules, so not in sys.modules)
 DATA_FILES = ("data/generator/activities.yaml",)
-# robot implementation modules (those the registry names, and their subpackages) are dropped before a cell; the
-# shared ones stay (base, predict, spec, registry, models ...: other modules hold their classes, e.g. offline's
-# Rollout, and a second copy would fail isinstance checks), so they count for every later cell: conservative
+# robot implementation modules (those the registry names, and their subpackages) are hidden before a cell; the
+# shared ones (base, predict, spec, registry, models ...) stay, so they count for every later cell: conservative
 ROBOT_IMPLEMENTATIONS = ("gap", "nopa", "nothing", "oracle", "plain_llm", "simple", "slatepro", "streak",
                          "routine_oracle", "graphnet")
 
@@ -84,12 +84,45 @@ def changed_files(recorded: Mapping[str, str], root: str | os.PathLike | None = 
     return out
 
 
+class _Stash:
+    """A meta-path finder that gives back a hidden module object when it is imported again: the same object, so its
+    caches (GAP's sentence model) and the identity of its classes survive, while ``sys.modules`` after a cell
+    lists only what that cell imported."""
+
+    def __init__(self) -> None:
+        self.modules: dict[str, object] = {}
+
+    def find_spec(self, name, path=None, target=None):
+        mod = self.modules.pop(name, None)
+        if mod is None:
+            return None
+        import importlib.util
+
+        return importlib.util.spec_from_loader(name, _Restore(mod), is_package=hasattr(mod, "__path__"))
+
+
+class _Restore:
+    def __init__(self, mod) -> None:
+        self.mod = mod
+
+    def create_module(self, spec):
+        return self.mod
+
+    def exec_module(self, module) -> None:  # already executed, once, when first imported
+        pass
+
+
+_STASH = _Stash()
+
+
 def fresh_robot_modules() -> None:
-    """Drop the robot modules an earlier cell of this process imported, so that the next cell's fingerprint lists
-    only what it imports itself (the base robot modules stay: every robot imports them)."""
+    """Hide the robot implementation modules an earlier cell of this process imported, so that the next cell's
+    fingerprint lists only those it imports itself; an import gives back the same module object (``_Stash``)."""
+    if _STASH not in sys.meta_path:
+        sys.meta_path.insert(0, _STASH)
     prefixes = tuple(f"initiative.robots.{m}" for m in ROBOT_IMPLEMENTATIONS)
     for name in [n for n in sys.modules if n in prefixes or n.startswith(tuple(p + "." for p in prefixes))]:
-        del sys.modules[name]
+        _STASH.modules[name] = sys.modules.pop(name)
 
 
 def factory_source_sha256(robot: str) -> dict | None:
