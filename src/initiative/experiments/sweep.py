@@ -267,14 +267,22 @@ def _parent_gone(parent: int | None) -> bool:
     return os.getppid() == 1  # reparented to init: our parent is gone even if its pid was reused
 
 
-def run_cell(cell: dict, out_dir: str, parent: int | None = None) -> dict:
+def run_cell(cell: dict, out_dir: str, parent: int | None = None, fresh: bool = False) -> dict:
     """Run one cell in this process and write its file; the unit of work of every backend.
 
     ``parent`` is the sweep's pid: when it has died (killed) the cell is neither started nor written.
+    ``fresh``: drop the robot modules an earlier cell of this worker imported first, so that the fingerprint lists
+    only this cell's (experiments/fingerprint.py); run_cells asks for it in worker processes only, not when the
+    cells run in the calling process, whose modules others hold (the fingerprint is then a superset:
+    conservative).
     """
     if _parent_gone(parent):
         return {"id": cell["id"], "wall_seconds": 0.0, "abandoned": True}
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from .fingerprint import environment, fingerprint, fresh_robot_modules
+
+    if fresh:
+        fresh_robot_modules()  # this cell's fingerprint lists the robot modules it imports, not an earlier cell's
     try:
         import torch
 
@@ -305,6 +313,9 @@ def run_cell(cell: dict, out_dir: str, parent: int | None = None) -> dict:
         "result": res,
         "wall_seconds": time.perf_counter() - t0,
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        # every package file imported while it ran, hashed: the cell is reused while they are unchanged
+        "fingerprint": fingerprint(),
+        "environment": environment(),
     }
     if llm is not None and hasattr(llm, "stats"):
         record["llm"] = llm.stats()
@@ -351,12 +362,33 @@ def finished_cells(out_dir: str | os.PathLike, data_versions: dict[str, str] | N
             if stale is not None:
                 stale.append(f"{p.stem}: household {hh} data {rec.get('data_version')} != {data_versions[hh]}")
             continue
-        if code is not None and rec.get("code_version") != code:
-            if stale is not None:
-                stale.append(f"{p.stem}: code {rec.get('code_version')} != {code}")
-            continue
+        if code is not None:
+            why = stale_code(rec, code)
+            if why:
+                if stale is not None:
+                    stale.append(f"{p.stem}: {why}")
+                continue
         found[p.stem] = rec
     return found
+
+
+def stale_code(rec: dict, code: str) -> str | None:
+    """Why a finished cell's code is not the installed code (None when it may be reused).
+
+    A cell with a fingerprint (experiments/fingerprint.py) is stale only when a package file it imported changed;
+    an older cell without one is stale when its code version differs.
+    """
+    fp = rec.get("fingerprint")
+    if isinstance(fp, dict) and fp and all(isinstance(v, str) for v in fp.values()):
+        from .fingerprint import changed_files
+
+        changed = changed_files(fp)
+        if changed:
+            return f"changed since it ran: {', '.join(changed[:3])}{' ...' if len(changed) > 3 else ''}"
+        return None
+    if rec.get("code_version") != code:
+        return f"code {rec.get('code_version')} != {code}"
+    return None
 
 
 # the fields of a cell file that the sweep's summaries and the reproduction report read: (field, type, wanted)
@@ -475,7 +507,8 @@ def run_cells(cells: Sequence[dict], out_dir: str | os.PathLike, jobs: int = 1, 
         with backend_ctx, tqdm(total=len(todo), desc="cells", unit="cell", disable=None if progress else True) as bar:
             par = joblib.Parallel(n_jobs=n_jobs, return_as=return_as)
             parent = None if backend == "ray" else os.getpid()  # Ray workers may run on other hosts
-            for info in par(joblib.delayed(run_cell)(c, str(out), parent) for c in todo):
+            in_process = backend in ("threading", "sequential") or jobs == 1
+            for info in par(joblib.delayed(run_cell)(c, str(out), parent, not in_process) for c in todo):
                 bar.update(1)
                 if on_done:
                     on_done(info)
