@@ -45,7 +45,7 @@ def main(argv=None) -> int:
     var = reproduce_variance(robots, dict(METHOD_NAMES), vh, vd, out, args.jobs, progress=not args.quiet,
                              seeds=args.seeds)
     wall = time.perf_counter() - t0
-    md = [f"# Adaptation and variance over the person (generated held-out households)", "",
+    md = ["# Adaptation and variance over the person (generated held-out households)", "",
           f"Written by `python benchmarks/beyond_paper.py --households {args.households} --days {args.days} "
           f"--robots {args.robots} --seeds {args.seeds} --variance-households {vh} --variance-days {vd}` in "
           f"{wall / 60:.1f} min "

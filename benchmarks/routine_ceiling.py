@@ -61,7 +61,7 @@ def main(argv=None) -> int:
                   f"perturbed {s['perturbed_pct']['mean']:.1f}  F1 {s['f1']['mean']:.3f}  moves {moves}  "
                   f"({rows[-1][3]:.0f} s)", flush=True)
     best = max(rows, key=lambda r: (round(r[1]["net_saved_pct"]["mean"], 1), -r[2]))
-    lines = [f"# Routine oracle: settings on generated tuning households", "",
+    lines = ["# Routine oracle: settings on generated tuning households", "",
              f"Written by `python benchmarks/routine_ceiling.py --seed {args.seed} --households {args.households} "
              f"--days {args.days} --grid {' '.join(args.grid)}` (scripted user, net-move protocol; tuning seed, "
              "not held out). Mean ± std across households.", "",

@@ -11,7 +11,7 @@ from initiative.data.model import HOME_ID
 from initiative.data.toy import node_id, periodic_household
 from initiative.errors import UsageError
 from initiative.experiments.offline import feed_training_days
-from initiative.robots import ROBOTS, make_robot
+from initiative.robots import make_robot
 from initiative.robots.base import RobotContext
 from initiative.sim.robot import Robot
 from initiative.robots.predict import supports_prediction

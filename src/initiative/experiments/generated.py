@@ -17,7 +17,6 @@ path, and generated households of two sets share keys (g0000, ...).
 from __future__ import annotations
 
 import json
-import statistics
 from pathlib import Path
 from typing import Any, Callable
 
@@ -132,7 +131,7 @@ def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: 
     srows = group_results(srecs[c["id"]] for c in scells if c["id"] in srecs)
 
     windows = [("before (10 days)", k - 10, k), ("days 0-4 after", k, k + 5), ("days 5-14 after", k + 5, k + 15),
-               (f"day 15 to the end", k + 15, n_days)]
+               ("day 15 to the end", k + 15, n_days)]
     order = {mm: i for i, mm in enumerate(names)}
     body = []
     shift_json = {}
