@@ -116,55 +116,104 @@ def household_dirs(root: Path) -> dict[str, Path]:
 
 
 def load_household(path: Path | str, key: str | None = None) -> Household:
-    """Load and validate one household directory (``.../householdA``)."""
+    """Load and validate one household directory (``.../householdA``).
+
+    The checks run in the file's order (format, time grid, nodes, trees, activities, days), so the first
+    problem in reading order is the one reported; each is a small named function below.
+    """
     path = Path(path)
     hasher = hashlib.sha256()
     notes: list[str] = []
     meta_path = path / "meta.json"
     meta = _read_json(meta_path, hasher, notes)
+    _check_format(meta, meta_path)
+    ticks = _time_grid(meta, meta_path)
+    name = _get(meta, "household", meta_path, "", str)
+    if "num_ticks" in meta and meta["num_ticks"] != len(ticks):
+        raise DataError(meta_path, "num_ticks", f"says {meta['num_ticks']!r} but the time grid has {len(ticks)} ticks")
+    nodes = _load_nodes(meta, meta_path)
+    static_parent = _load_static_tree(meta, meta_path, nodes)
+    initial = _load_initial_arrangement(meta, meta_path, nodes)
+    parents: dict[int, int | None] = {**static_parent, **initial}
+    _check_no_cycle(parents, nodes, meta_path)
+    activities = _load_activities(meta, meta_path)
+    days = _load_days(meta, meta_path, path, name, nodes, parents, ticks, activities, hasher, notes)
+
+    return Household(
+        name=name,
+        key=key or (name[len("Household"):] if name.startswith("Household") else name),
+        nodes=frozen_mapping(nodes),
+        static_parent=frozen_mapping(static_parent),
+        initial_arrangement=frozen_mapping(initial),
+        activities=activities,
+        days=tuple(days),
+        dt=ticks.step,
+        day_start=ticks.start,
+        day_end=ticks.stop - 1,
+        data_version=f"{FORMAT}-v{FORMAT_VERSION}+sha256:{hasher.hexdigest()[:16]}",
+        path=str(path),
+        notes=tuple(notes),
+    )
+
+
+def _check_format(meta: Any, meta_path: Path) -> None:
     fmt = _get(meta, "format", meta_path, "", str)
     if fmt != FORMAT:
         raise DataError(meta_path, "format", f"expected {FORMAT!r}, got {fmt!r}")
     version = _get(meta, "format_version", meta_path, "", int)
     if version != FORMAT_VERSION:
         raise DataError(meta_path, "format_version", f"unsupported version {version} (this code reads {FORMAT_VERSION})")
+
+
+def _time_grid(meta: dict, meta_path: Path) -> range:
+    """The day's ticks, day_start..day_end inclusive in steps of dt."""
     dt = _get(meta, "dt", meta_path, "", int)
     day_start = _get(meta, "day_start", meta_path, "", int)
     day_end = _get(meta, "day_end", meta_path, "", int)
     if dt <= 0 or day_end <= day_start or (day_end - day_start) % dt:
         raise DataError(meta_path, "dt", f"inconsistent time grid dt={dt}, day_start={day_start}, day_end={day_end}")
-    name = _get(meta, "household", meta_path, "", str)
-    ticks = range(day_start, day_end + 1, dt)
-    if "num_ticks" in meta and meta["num_ticks"] != len(ticks):
-        raise DataError(meta_path, "num_ticks", f"says {meta['num_ticks']!r} but the time grid has {len(ticks)} ticks")
+    return range(day_start, day_end + 1, dt)
 
+
+def _load_nodes(meta: dict, meta_path: Path) -> dict[int, Node]:
     nodes: dict[int, Node] = {}
     for i, n in enumerate(_get(meta, "nodes", meta_path, "", list)):
-        where = f"nodes[{i}]"
-        nid = _get(n, "id", meta_path, where, int)
-        kind = _get(n, "kind", meta_path, where, str)
-        if kind not in NODE_KINDS:
-            raise DataError(meta_path, f"{where}.kind", f"unknown kind {kind!r} (expected one of {NODE_KINDS})")
-        if nid in nodes:
-            raise DataError(meta_path, f"{where}.id", f"duplicate node id {nid}")
-        if not -2**63 <= nid < 2**63:  # ids live in int64 arrays (robots, traces)
-            raise DataError(meta_path, f"{where}.id", f"node id {nid} is outside the 64-bit integer range")
-        room = n.get("room")
-        if room is not None and (not isinstance(room, int) or isinstance(room, bool)):
-            raise DataError(meta_path, f"{where}.room", f"expected a node id or null, got {room!r}")
-        category = n.get("category", "")
-        if not isinstance(category, str):
-            raise DataError(meta_path, f"{where}.category", f"expected str, got {type(category).__name__}")
-        nodes[nid] = Node(
-            id=nid,
-            cls=_get(n, "class", meta_path, where, str),
-            category=category,
-            kind=kind,
-            movable=_get(n, "movable", meta_path, where, bool),
-            room=room if isinstance(room, int) and not isinstance(room, bool) else None,
-        )
+        node = _load_node(n, f"nodes[{i}]", meta_path, nodes)
+        nodes[node.id] = node
     if HOME_ID not in nodes:
         raise DataError(meta_path, "nodes", f"no home root (id {HOME_ID})")
+    _check_node_links(nodes, meta_path)
+    return nodes
+
+
+def _load_node(n: Any, where: str, meta_path: Path, nodes: Mapping[int, Node]) -> Node:
+    """One entry of ``nodes``; ``nodes`` holds the entries before it (for the duplicate check)."""
+    nid = _get(n, "id", meta_path, where, int)
+    kind = _get(n, "kind", meta_path, where, str)
+    if kind not in NODE_KINDS:
+        raise DataError(meta_path, f"{where}.kind", f"unknown kind {kind!r} (expected one of {NODE_KINDS})")
+    if nid in nodes:
+        raise DataError(meta_path, f"{where}.id", f"duplicate node id {nid}")
+    if not -2**63 <= nid < 2**63:  # ids live in int64 arrays (robots, traces)
+        raise DataError(meta_path, f"{where}.id", f"node id {nid} is outside the 64-bit integer range")
+    room = n.get("room")
+    if room is not None and (not isinstance(room, int) or isinstance(room, bool)):
+        raise DataError(meta_path, f"{where}.room", f"expected a node id or null, got {room!r}")
+    category = n.get("category", "")
+    if not isinstance(category, str):
+        raise DataError(meta_path, f"{where}.category", f"expected str, got {type(category).__name__}")
+    return Node(
+        id=nid,
+        cls=_get(n, "class", meta_path, where, str),
+        category=category,
+        kind=kind,
+        movable=_get(n, "movable", meta_path, where, bool),
+        room=room if isinstance(room, int) and not isinstance(room, bool) else None,
+    )
+
+
+def _check_node_links(nodes: Mapping[int, Node], meta_path: Path) -> None:
+    """Only objects move, and a node's room is a room of this household."""
     for i, n in enumerate(nodes.values()):  # dict order is the file's order
         if n.movable and n.kind != "object":
             raise DataError(meta_path, f"nodes[{i}].movable", f"a {n.kind} ({n.cls}, id {n.id}) cannot be movable; "
@@ -173,30 +222,40 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
             what = "an unknown node id" if n.room not in nodes else f"a {nodes[n.room].kind}, not a room"
             raise DataError(meta_path, f"nodes[{i}].room", f"{n.room} is {what}")
 
+
+def _load_static_tree(meta: dict, meta_path: Path, nodes: Mapping[int, Node]) -> dict[int, int | None]:
     static_parent: dict[int, int | None] = {}
     for i, e in enumerate(_get(meta, "static_tree", meta_path, "", list)):
-        where = f"static_tree[{i}]"
-        node = _get(e, "node", meta_path, where, int)
-        parent = e.get("parent") if isinstance(e, dict) else None
-        if parent is not None and (not isinstance(parent, int) or isinstance(parent, bool)):
-            raise DataError(meta_path, f"{where}.parent", f"expected a node id or null, got {parent!r}")
-        if node in static_parent:
-            raise DataError(meta_path, f"{where}.node", f"node {node} has a second parent entry")
-        if node not in nodes:
-            raise DataError(meta_path, f"{where}.node", f"unknown node id {node}")
-        if nodes[node].movable:
-            raise DataError(meta_path, f"{where}.node", f"node {node} ({nodes[node].cls}) is movable, not static")
-        if parent is not None and parent not in nodes:
-            raise DataError(meta_path, f"{where}.parent", f"unknown node id {parent}")
-        if parent is None and node != HOME_ID:  # only home is a root: every other chain must reach it
-            raise DataError(meta_path, f"{where}.parent", f"node {node} ({nodes[node].cls}) has no parent; only "
-                            f"home ({HOME_ID}) is a root")
+        node, parent = _static_entry(e, f"static_tree[{i}]", meta_path, nodes, static_parent)
         static_parent[node] = parent
     static_parent.setdefault(HOME_ID, None)
     for nid, n in nodes.items():
         if not n.movable and nid not in static_parent:
             raise DataError(meta_path, "static_tree", f"static node {nid} ({n.cls}) has no parent entry")
+    return static_parent
 
+
+def _static_entry(e: Any, where: str, meta_path: Path, nodes: Mapping[int, Node],
+                  static_parent: Mapping[int, int | None]) -> tuple[int, int | None]:
+    node = _get(e, "node", meta_path, where, int)
+    parent = e.get("parent") if isinstance(e, dict) else None
+    if parent is not None and (not isinstance(parent, int) or isinstance(parent, bool)):
+        raise DataError(meta_path, f"{where}.parent", f"expected a node id or null, got {parent!r}")
+    if node in static_parent:
+        raise DataError(meta_path, f"{where}.node", f"node {node} has a second parent entry")
+    if node not in nodes:
+        raise DataError(meta_path, f"{where}.node", f"unknown node id {node}")
+    if nodes[node].movable:
+        raise DataError(meta_path, f"{where}.node", f"node {node} ({nodes[node].cls}) is movable, not static")
+    if parent is not None and parent not in nodes:
+        raise DataError(meta_path, f"{where}.parent", f"unknown node id {parent}")
+    if parent is None and node != HOME_ID:  # only home is a root: every other chain must reach it
+        raise DataError(meta_path, f"{where}.parent", f"node {node} ({nodes[node].cls}) has no parent; only "
+                        f"home ({HOME_ID}) is a root")
+    return node, parent
+
+
+def _load_initial_arrangement(meta: dict, meta_path: Path, nodes: Mapping[int, Node]) -> dict[int, int]:
     initial: dict[int, int] = {}
     for i, e in enumerate(_get(meta, "initial_arrangement", meta_path, "", list)):
         where = f"initial_arrangement[{i}]"
@@ -214,13 +273,17 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
     for nid, n in nodes.items():
         if n.movable and nid not in initial:
             raise DataError(meta_path, "initial_arrangement", f"movable object {nid} ({n.cls}) has no initial parent")
+    return initial
 
-    parents: dict[int, int | None] = {**static_parent, **initial}
+
+def _check_no_cycle(parents: Mapping[int, int | None], nodes: Mapping[int, Node], meta_path: Path) -> None:
     cycle = find_cycle(parents)
     if cycle:
         names = " -> ".join(f"{nodes[c].cls}({c})" for c in cycle)
         raise DataError(meta_path, "initial_arrangement", f"cycle in the arrangement: {names}")
 
+
+def _load_activities(meta: dict, meta_path: Path) -> tuple[str, ...]:
     activities = _get(meta, "activities", meta_path, "", list)
     for i, a in enumerate(activities):
         if not isinstance(a, str):
@@ -228,7 +291,16 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
         if a in activities[:i]:
             raise DataError(meta_path, f"activities[{i}]",
                             f"{a!r} is listed twice (also activities[{activities.index(a)}])")
-    activities = tuple(activities)
+    return tuple(activities)
+
+
+def _load_days(meta: dict, meta_path: Path, path: Path, name: str, nodes: Mapping[int, Node],
+               parents: Mapping[int, int | None], ticks: range, activities: Sequence[str],
+               hasher: "hashlib._Hash", notes: list[str]) -> list[Day]:
+    """Every day ``meta.json`` lists, train then test; a day file it does not list is noted, not read.
+
+    Each name is checked just before its file is read, so a bad file is reported before a bad later name.
+    """
     listed = _get(meta, "days", meta_path, "", dict)
     for split in listed:
         if split not in SPLITS:
@@ -240,39 +312,32 @@ def load_household(path: Path | str, key: str | None = None) -> Household:
             raise DataError(meta_path, f"days.{split}", f"expected a list of day names, got {type(names).__name__}")
         seen: set[str] = set()
         for i, idx in enumerate(names):
-            if not isinstance(idx, str) or not DAY_NAME.fullmatch(idx):
-                raise DataError(meta_path, f"days.{split}[{i}]", f"day name {idx!r} is not a number such as '000' "
-                                f"(the file days/{split}/NNN.json)")
-            if idx in seen:
-                raise DataError(meta_path, f"days.{split}[{i}]", f"day {idx!r} is listed twice")
+            _check_day_name(idx, f"days.{split}[{i}]", split, seen, meta_path)
             seen.add(idx)
             day_path = path / "days" / split / f"{idx}.json"
             days.append(_load_day(day_path, len(days), split, int(idx), name, nodes, parents, ticks, activities,
                                   hasher, notes))
-        split_dir = path / "days" / split
-        if split_dir.is_dir():
-            extra = sorted(p.name for p in split_dir.glob("*.json") if p.stem not in seen)
-            if extra:
-                notes.append(f"{split_dir}: {len(extra)} file(s) not listed in meta.json, ignored: "
-                             f"{', '.join(extra[:5])}{' ...' if len(extra) > 5 else ''}")
+        _note_unlisted(path / "days" / split, seen, notes)
     if not days:
         raise DataError(meta_path, "days", "no days listed")
+    return days
 
-    return Household(
-        name=name,
-        key=key or (name[len("Household"):] if name.startswith("Household") else name),
-        nodes=frozen_mapping(nodes),
-        static_parent=frozen_mapping(static_parent),
-        initial_arrangement=frozen_mapping(initial),
-        activities=activities,
-        days=tuple(days),
-        dt=dt,
-        day_start=day_start,
-        day_end=day_end,
-        data_version=f"{FORMAT}-v{FORMAT_VERSION}+sha256:{hasher.hexdigest()[:16]}",
-        path=str(path),
-        notes=tuple(notes),
-    )
+
+def _check_day_name(idx: Any, where: str, split: str, seen: set[str], meta_path: Path) -> None:
+    if not isinstance(idx, str) or not DAY_NAME.fullmatch(idx):
+        raise DataError(meta_path, where, f"day name {idx!r} is not a number such as '000' "
+                        f"(the file days/{split}/NNN.json)")
+    if idx in seen:
+        raise DataError(meta_path, where, f"day {idx!r} is listed twice")
+
+
+def _note_unlisted(split_dir: Path, seen: set[str], notes: list[str]) -> None:
+    """A day file meta.json does not list is ignored, and said so."""
+    if split_dir.is_dir():
+        extra = sorted(p.name for p in split_dir.glob("*.json") if p.stem not in seen)
+        if extra:
+            notes.append(f"{split_dir}: {len(extra)} file(s) not listed in meta.json, ignored: "
+                         f"{', '.join(extra[:5])}{' ...' if len(extra) > 5 else ''}")
 
 
 def _load_day(
@@ -289,93 +354,14 @@ def _load_day(
     notes: list[str],
 ) -> Day:
     d = _read_json(path, hasher, notes)
-    stated = _get(d, "index", path, "", int)
-    if stated != split_index:
-        raise DataError(path, "index", f"says {stated} but the file is day {split_index:03d} of its split")
-    for key, want in (("split", split), ("household", household)):
-        if key in d and d[key] != want:
-            raise DataError(path, key, f"says {d[key]!r} but meta.json lists this file under {want!r}")
+    _check_day_header(d, path, split, split_index, household)
     events = _get(d, "events", path, "", list)
-    state = dict(initial_parents)
-    moves: list[Move] = []
-    last_t = ticks.start
-    seen_at_t: set[tuple[int, int]] = set()
-    for i, e in enumerate(events):
-        where = f"events[{i}]"
-        t = _get(e, "t", path, where, int)
-        obj = _get(e, "obj", path, where, int)
-        src = _get(e, "from", path, where, int)
-        dst = _get(e, "to", path, where, int)
-        if t not in ticks or t == ticks.start:
-            raise DataError(path, f"{where}.t", f"time {t} is off the tick grid or outside the day "
-                            f"(moves happen at {ticks.start + ticks.step}..{ticks.stop - 1} in steps of {ticks.step})")
-        if t < last_t:
-            raise DataError(path, f"{where}.t", f"events out of time order ({t} after {last_t})")
-        last_t = t
-        for fld, nid in (("obj", obj), ("from", src), ("to", dst)):
-            if nid not in nodes:
-                raise DataError(path, f"{where}.{fld}", f"unknown node id {nid}")
-        if not nodes[obj].movable:
-            raise DataError(path, f"{where}.obj", f"node {obj} ({nodes[obj].cls}) is static and cannot move")
-        if dst == HOME_ID or dst == obj:
-            raise DataError(path, f"{where}.to", f"invalid destination {dst} for object {obj}")
-        if state[obj] != src:
-            raise DataError(path, f"{where}.from", f"object {obj} ({nodes[obj].cls}) is at {state[obj]} "
-                            f"({nodes[state[obj]].cls}) when replayed, not at {src}")
-        if dst == src:
-            # Not a move at all: counting it as planned would credit any robot with a skipped move.
-            raise DataError(path, f"{where}.to", f"equals from ({src}): a move of object {obj} to where it already is")
-        if (t, obj) in seen_at_t:
-            raise DataError(path, f"{where}", f"object {obj} moves twice at tick {t}")
-        seen_at_t.add((t, obj))
-        state[obj] = dst
-        if is_ancestor(state, obj, dst):
-            raise DataError(path, f"{where}.to", f"moving {obj} into {dst} makes a cycle in the arrangement")
-        moves.append(Move(t, obj, src, dst))
+    moves = _replay_events(events, path, nodes, initial_parents, ticks)
     if "num_events" in d and (d["num_events"] != len(events) or isinstance(d["num_events"], bool)):
         raise DataError(path, "num_events", f"says {d['num_events']!r} but {len(events)} events are listed")
-    activity = _get(d, "activity", path, "", list)
-    if len(activity) != len(ticks):
-        raise DataError(path, "activity", f"has {len(activity)} labels, expected one per tick ({len(ticks)})")
     known = set(activities)
-    for i, a in enumerate(activity):
-        if not isinstance(a, str) or (known and a not in known):
-            raise DataError(path, f"activity[{i}]", f"{a!r} is not one of the activities listed in meta.json")
-    schedule = []
-    persons: list[int] = []
-    latest = ticks.start + 24 * 60  # an activity may run past midnight, never into the next day's morning
-    entries = d.get("schedule", [])
-    if not isinstance(entries, list):
-        raise DataError(path, "schedule", f"expected list, got {type(entries).__name__}")
-    for i, s in enumerate(entries):
-        where = f"schedule[{i}]"
-        sname = _get(s, "name", path, where, str)
-        if known and sname not in known:
-            raise DataError(path, f"{where}.name", f"{sname!r} is not one of the activities listed in meta.json")
-        times = {}
-        for key in ("start", "end"):
-            v = _get(s, key, path, where, (int, float))
-            if isinstance(v, bool) or v != int(v):
-                raise DataError(path, f"{where}.{key}", f"expected whole minutes, got {v!r}")
-            if not ticks.start <= v <= latest:
-                raise DataError(path, f"{where}.{key}", f"time {v} is outside the day ({ticks.start}..{latest} minutes)")
-            times[key] = int(v)
-        if times["end"] < times["start"]:
-            raise DataError(path, f"{where}.end", f"ends ({times['end']}) before it starts ({times['start']})")
-        if times["end"] == times["start"]:
-            raise DataError(path, f"{where}.end", f"ends when it starts ({times['start']}): a zero-length entry")
-        person = s.get("person", 0)  # generated households with a second person say whose entry it is
-        if isinstance(person, bool) or not isinstance(person, int) or person < 0:
-            raise DataError(path, f"{where}.person", f"expected a person number >= 0, got {person!r}")
-        schedule.append(ScheduleEntry(sname, times["start"], times["end"]))
-        persons.append(person)
-    # one person does one activity at a time: a person's entries may touch (end == next start), never overlap
-    order = sorted(range(len(schedule)), key=lambda k: (persons[k], schedule[k].start, schedule[k].end))
-    for a, b in zip(order, order[1:]):
-        if persons[a] == persons[b] and schedule[b].start < schedule[a].end:
-            raise DataError(path, f"schedule[{b}].start",
-                            f"{schedule[b].name!r} starts at {schedule[b].start}, before schedule[{a}] "
-                            f"({schedule[a].name!r}) ends at {schedule[a].end}: schedule entries overlap")
+    activity = _load_activity_labels(d, path, ticks, known)
+    schedule = _load_schedule(d, path, ticks, known)
     return Day(
         index=index,
         split=split,
@@ -385,6 +371,123 @@ def _load_day(
         schedule=tuple(schedule),
         source=str(path),
     )
+
+
+def _check_day_header(d: Any, path: Path, split: str, split_index: int, household: str) -> None:
+    """The day file says it is the day meta.json lists it as."""
+    stated = _get(d, "index", path, "", int)
+    if stated != split_index:
+        raise DataError(path, "index", f"says {stated} but the file is day {split_index:03d} of its split")
+    for key, want in (("split", split), ("household", household)):
+        if key in d and d[key] != want:
+            raise DataError(path, key, f"says {d[key]!r} but meta.json lists this file under {want!r}")
+
+
+def _replay_events(events: list, path: Path, nodes: Mapping[int, Node], initial_parents: Mapping[int, int | None],
+                   ticks: range) -> list[Move]:
+    """The day's moves, each checked against the arrangement replayed up to it."""
+    state = dict(initial_parents)
+    moves: list[Move] = []
+    last_t = ticks.start
+    seen_at_t: set[tuple[int, int]] = set()
+    for i, e in enumerate(events):
+        move = _replay_event(e, f"events[{i}]", path, nodes, state, ticks, last_t, seen_at_t)
+        last_t = move.t
+        moves.append(move)
+    return moves
+
+
+def _replay_event(e: Any, where: str, path: Path, nodes: Mapping[int, Node], state: dict[int, int | None],
+                  ticks: range, last_t: int, seen_at_t: set[tuple[int, int]]) -> Move:
+    """Check one event and apply it to ``state`` (and ``seen_at_t``)."""
+    t = _get(e, "t", path, where, int)
+    obj = _get(e, "obj", path, where, int)
+    src = _get(e, "from", path, where, int)
+    dst = _get(e, "to", path, where, int)
+    if t not in ticks or t == ticks.start:
+        raise DataError(path, f"{where}.t", f"time {t} is off the tick grid or outside the day "
+                        f"(moves happen at {ticks.start + ticks.step}..{ticks.stop - 1} in steps of {ticks.step})")
+    if t < last_t:
+        raise DataError(path, f"{where}.t", f"events out of time order ({t} after {last_t})")
+    for fld, nid in (("obj", obj), ("from", src), ("to", dst)):
+        if nid not in nodes:
+            raise DataError(path, f"{where}.{fld}", f"unknown node id {nid}")
+    if not nodes[obj].movable:
+        raise DataError(path, f"{where}.obj", f"node {obj} ({nodes[obj].cls}) is static and cannot move")
+    if dst == HOME_ID or dst == obj:
+        raise DataError(path, f"{where}.to", f"invalid destination {dst} for object {obj}")
+    if state[obj] != src:
+        raise DataError(path, f"{where}.from", f"object {obj} ({nodes[obj].cls}) is at {state[obj]} "
+                        f"({nodes[state[obj]].cls}) when replayed, not at {src}")
+    if dst == src:
+        # Not a move at all: counting it as planned would credit any robot with a skipped move.
+        raise DataError(path, f"{where}.to", f"equals from ({src}): a move of object {obj} to where it already is")
+    if (t, obj) in seen_at_t:
+        raise DataError(path, f"{where}", f"object {obj} moves twice at tick {t}")
+    seen_at_t.add((t, obj))
+    state[obj] = dst
+    if is_ancestor(state, obj, dst):
+        raise DataError(path, f"{where}.to", f"moving {obj} into {dst} makes a cycle in the arrangement")
+    return Move(t, obj, src, dst)
+
+
+def _load_activity_labels(d: dict, path: Path, ticks: range, known: set[str]) -> list:
+    """One activity label per tick, each listed in meta.json (when it lists any)."""
+    activity = _get(d, "activity", path, "", list)
+    if len(activity) != len(ticks):
+        raise DataError(path, "activity", f"has {len(activity)} labels, expected one per tick ({len(ticks)})")
+    for i, a in enumerate(activity):
+        if not isinstance(a, str) or (known and a not in known):
+            raise DataError(path, f"activity[{i}]", f"{a!r} is not one of the activities listed in meta.json")
+    return activity
+
+
+def _load_schedule(d: dict, path: Path, ticks: range, known: set[str]) -> list[ScheduleEntry]:
+    entries = d.get("schedule", [])
+    if not isinstance(entries, list):
+        raise DataError(path, "schedule", f"expected list, got {type(entries).__name__}")
+    schedule: list[ScheduleEntry] = []
+    persons: list[int] = []
+    for i, s in enumerate(entries):
+        entry, person = _schedule_entry(s, f"schedule[{i}]", path, ticks, known)
+        schedule.append(entry)
+        persons.append(person)
+    _check_no_overlap(schedule, persons, path)
+    return schedule
+
+
+def _schedule_entry(s: Any, where: str, path: Path, ticks: range, known: set[str]) -> tuple[ScheduleEntry, int]:
+    """One schedule entry and whose it is (person 0 unless it says)."""
+    latest = ticks.start + 24 * 60  # an activity may run past midnight, never into the next day's morning
+    sname = _get(s, "name", path, where, str)
+    if known and sname not in known:
+        raise DataError(path, f"{where}.name", f"{sname!r} is not one of the activities listed in meta.json")
+    times = {}
+    for key in ("start", "end"):
+        v = _get(s, key, path, where, (int, float))
+        if isinstance(v, bool) or v != int(v):
+            raise DataError(path, f"{where}.{key}", f"expected whole minutes, got {v!r}")
+        if not ticks.start <= v <= latest:
+            raise DataError(path, f"{where}.{key}", f"time {v} is outside the day ({ticks.start}..{latest} minutes)")
+        times[key] = int(v)
+    if times["end"] < times["start"]:
+        raise DataError(path, f"{where}.end", f"ends ({times['end']}) before it starts ({times['start']})")
+    if times["end"] == times["start"]:
+        raise DataError(path, f"{where}.end", f"ends when it starts ({times['start']}): a zero-length entry")
+    person = s.get("person", 0)  # generated households with a second person say whose entry it is
+    if isinstance(person, bool) or not isinstance(person, int) or person < 0:
+        raise DataError(path, f"{where}.person", f"expected a person number >= 0, got {person!r}")
+    return ScheduleEntry(sname, times["start"], times["end"]), person
+
+
+def _check_no_overlap(schedule: Sequence[ScheduleEntry], persons: Sequence[int], path: Path) -> None:
+    """One person does one activity at a time: a person's entries may touch (end == next start), never overlap."""
+    order = sorted(range(len(schedule)), key=lambda k: (persons[k], schedule[k].start, schedule[k].end))
+    for a, b in zip(order, order[1:]):
+        if persons[a] == persons[b] and schedule[b].start < schedule[a].end:
+            raise DataError(path, f"schedule[{b}].start",
+                            f"{schedule[b].name!r} starts at {schedule[b].start}, before schedule[{a}] "
+                            f"({schedule[a].name!r}) ends at {schedule[a].end}: schedule entries overlap")
 
 
 def find_cycle(parents: Mapping[int, int | None]) -> list[int]:
