@@ -61,50 +61,69 @@ def validate(instance: Any, schema: Mapping[str, Any], path: str = "$") -> None:
     if unknown:
         raise SchemaError(f"schema at {path} uses unsupported keyword(s) {sorted(unknown)}")
     if "anyOf" in schema:
-        problems = []
-        for sub in schema["anyOf"]:
-            try:
-                validate(instance, sub, path)
-                break
-            except SchemaViolation as exc:
-                problems.append(str(exc))
-        else:
-            raise SchemaViolation(path, "matches none of anyOf: " + "; ".join(problems))
+        _check_any_of(instance, schema["anyOf"], path)
     if "type" in schema:
-        types = schema["type"] if isinstance(schema["type"], list) else [schema["type"]]
-        for t in types:
-            if t not in _TYPES:
-                raise SchemaError(f"schema at {path} has unknown type {t!r}")
-        if not any(_is_type(instance, t) for t in types):
-            raise SchemaViolation(path, f"expected {'/'.join(types)}, got {type(instance).__name__} {_short(instance)}")
+        _check_type(instance, schema["type"], path)
     if "enum" in schema and instance not in schema["enum"]:
         raise SchemaViolation(path, f"{_short(instance)} is not one of the {len(schema['enum'])} allowed values")
     if isinstance(instance, bool):
         return
     if isinstance(instance, (int, float)):
-        if "minimum" in schema and instance < schema["minimum"]:
-            raise SchemaViolation(path, f"{instance} < minimum {schema['minimum']}")
-        if "maximum" in schema and instance > schema["maximum"]:
-            raise SchemaViolation(path, f"{instance} > maximum {schema['maximum']}")
+        _check_range(instance, schema, path)
     if isinstance(instance, dict):
-        props = schema.get("properties", {})
-        for key in schema.get("required", ()):
-            if key not in instance:
-                raise SchemaViolation(path, f"missing required property {key!r}")
-        extra = schema.get("additionalProperties", True)
-        for key, value in instance.items():
-            sub = f"{path}.{key}"
-            if key in props:
-                validate(value, props[key], sub)
-            elif extra is False:
-                raise SchemaViolation(path, f"unexpected property {key!r}")
-            elif isinstance(extra, Mapping):
-                validate(value, extra, sub)
+        _check_object(instance, schema, path)
     if isinstance(instance, list):
-        if "minItems" in schema and len(instance) < schema["minItems"]:
-            raise SchemaViolation(path, f"{len(instance)} items < minItems {schema['minItems']}")
-        if "maxItems" in schema and len(instance) > schema["maxItems"]:
-            raise SchemaViolation(path, f"{len(instance)} items > maxItems {schema['maxItems']}")
-        if "items" in schema:
-            for i, value in enumerate(instance):
-                validate(value, schema["items"], f"{path}[{i}]")
+        _check_array(instance, schema, path)
+
+
+def _check_any_of(instance: Any, options: Any, path: str) -> None:
+    problems = []
+    for sub in options:
+        try:
+            validate(instance, sub, path)
+            return
+        except SchemaViolation as exc:
+            problems.append(str(exc))
+    raise SchemaViolation(path, "matches none of anyOf: " + "; ".join(problems))
+
+
+def _check_type(instance: Any, declared: Any, path: str) -> None:
+    types = declared if isinstance(declared, list) else [declared]
+    for t in types:
+        if t not in _TYPES:
+            raise SchemaError(f"schema at {path} has unknown type {t!r}")
+    if not any(_is_type(instance, t) for t in types):
+        raise SchemaViolation(path, f"expected {'/'.join(types)}, got {type(instance).__name__} {_short(instance)}")
+
+
+def _check_range(instance: int | float, schema: Mapping[str, Any], path: str) -> None:
+    if "minimum" in schema and instance < schema["minimum"]:
+        raise SchemaViolation(path, f"{instance} < minimum {schema['minimum']}")
+    if "maximum" in schema and instance > schema["maximum"]:
+        raise SchemaViolation(path, f"{instance} > maximum {schema['maximum']}")
+
+
+def _check_object(instance: dict, schema: Mapping[str, Any], path: str) -> None:
+    props = schema.get("properties", {})
+    for key in schema.get("required", ()):
+        if key not in instance:
+            raise SchemaViolation(path, f"missing required property {key!r}")
+    extra = schema.get("additionalProperties", True)
+    for key, value in instance.items():
+        sub = f"{path}.{key}"
+        if key in props:
+            validate(value, props[key], sub)
+        elif extra is False:
+            raise SchemaViolation(path, f"unexpected property {key!r}")
+        elif isinstance(extra, Mapping):
+            validate(value, extra, sub)
+
+
+def _check_array(instance: list, schema: Mapping[str, Any], path: str) -> None:
+    if "minItems" in schema and len(instance) < schema["minItems"]:
+        raise SchemaViolation(path, f"{len(instance)} items < minItems {schema['minItems']}")
+    if "maxItems" in schema and len(instance) > schema["maxItems"]:
+        raise SchemaViolation(path, f"{len(instance)} items > maxItems {schema['maxItems']}")
+    if "items" in schema:
+        for i, value in enumerate(instance):
+            validate(value, schema["items"], f"{path}[{i}]")

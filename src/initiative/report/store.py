@@ -326,11 +326,28 @@ def _counts(f: object, field: str, c: object) -> None:
 def validate(res: object, f: object) -> dict:
     """Check what view, explain and compare read from a closed-loop results.json; return it.
 
-    Raises a DataError naming the file and the first field that is not what ``initiative run`` writes.
+    Raises a DataError naming the file and the first field that is not what ``initiative run`` writes
+    (the checks run in the file's order: header, households, summary, ledger hashes).
     """
     from ..data.errors import DataError
 
     headline = _headline()
+    _check_header(res, f)
+    hh = res.get("households")
+    if not isinstance(hh, dict) or not hh:
+        raise DataError(f, "households", "missing or empty; not a results.json of `initiative run`")
+    for k, h in hh.items():
+        check_key(k, f)
+        _check_household(h, f"households.{k}", f, headline)
+    _check_summary(res.get("summary"), f, headline)
+    _check_ledger_hashes(res.get(LEDGERS_KEY), hh, f)
+    return res
+
+
+def _check_header(res: object, f: object) -> None:
+    """A closed-loop results object (not an offline evaluation's) with string versions."""
+    from ..data.errors import DataError
+
     if not isinstance(res, dict):
         raise DataError(f, None, "must be a JSON object (the results of `initiative run`)")
     cfg = res.get("config", {})
@@ -342,41 +359,49 @@ def validate(res: object, f: object) -> dict:
     for name in ("protocol", "code_version", "data_version"):
         if res.get(name) is not None and not isinstance(res[name], str):
             raise DataError(f, name, f"must be a string, got {_shown(res[name])}")
-    hh = res.get("households")
-    if not isinstance(hh, dict) or not hh:
-        raise DataError(f, "households", "missing or empty; not a results.json of `initiative run`")
-    for k, h in hh.items():
-        check_key(k, f)
-        where = f"households.{k}"
-        if not isinstance(h, dict):
-            raise DataError(f, where, f"must be an object, got {_shown(h)}")
-        for m in headline:
-            _finite(f, f"{where}.{m}", h.get(m))
-        _counts(f, f"{where}.counts", h.get("counts", {}))
-        if "evaluated_days" in h:
-            _count(f, f"{where}.evaluated_days", h["evaluated_days"])
-        for field in ("missed_by_reason", "missed_first_of_day_by_reason"):
-            if field in h:
-                _counts(f, f"{where}.{field}", h[field])
-        days = h.get("days", [])
-        if not isinstance(days, list):
-            raise DataError(f, f"{where}.days", "must be a list of day records")
-        for i, d in enumerate(days):
-            at = f"{where}.days[{i}]"
-            if not isinstance(d, dict):
-                raise DataError(f, at, f"must be an object, got {_shown(d)}")
-            if isinstance(d.get("day"), bool) or not isinstance(d.get("day"), int) or abs(d["day"]) > 10**9:
-                raise DataError(f, f"{at}.day", f"must be a day index (an integer), got {_shown(d.get('day'))}")
-            if not isinstance(d.get("evaluated", False), bool):
-                raise DataError(f, f"{at}.evaluated", f"must be true or false, got {_shown(d.get('evaluated'))}")
-            if not isinstance(d.get("name", ""), str):
-                raise DataError(f, f"{at}.name", f"must be a string, got {_shown(d.get('name'))}")
-            for m in ("net_saved_pct", "perturbed_pct", "f1"):
-                _finite(f, f"{at}.{m}", d.get(m))
-            if "counts" not in d:
-                raise DataError(f, f"{at}.counts", "missing")
-            _counts(f, f"{at}.counts", d["counts"])
-    summary = res.get("summary")
+
+
+def _check_household(h: object, where: str, f: object, headline: tuple[str, ...]) -> None:
+    from ..data.errors import DataError
+
+    if not isinstance(h, dict):
+        raise DataError(f, where, f"must be an object, got {_shown(h)}")
+    for m in headline:
+        _finite(f, f"{where}.{m}", h.get(m))
+    _counts(f, f"{where}.counts", h.get("counts", {}))
+    if "evaluated_days" in h:
+        _count(f, f"{where}.evaluated_days", h["evaluated_days"])
+    for field in ("missed_by_reason", "missed_first_of_day_by_reason"):
+        if field in h:
+            _counts(f, f"{where}.{field}", h[field])
+    days = h.get("days", [])
+    if not isinstance(days, list):
+        raise DataError(f, f"{where}.days", "must be a list of day records")
+    for i, d in enumerate(days):
+        _check_day_record(d, f"{where}.days[{i}]", f)
+
+
+def _check_day_record(d: object, at: str, f: object) -> None:
+    from ..data.errors import DataError
+
+    if not isinstance(d, dict):
+        raise DataError(f, at, f"must be an object, got {_shown(d)}")
+    if isinstance(d.get("day"), bool) or not isinstance(d.get("day"), int) or abs(d["day"]) > 10**9:
+        raise DataError(f, f"{at}.day", f"must be a day index (an integer), got {_shown(d.get('day'))}")
+    if not isinstance(d.get("evaluated", False), bool):
+        raise DataError(f, f"{at}.evaluated", f"must be true or false, got {_shown(d.get('evaluated'))}")
+    if not isinstance(d.get("name", ""), str):
+        raise DataError(f, f"{at}.name", f"must be a string, got {_shown(d.get('name'))}")
+    for m in ("net_saved_pct", "perturbed_pct", "f1"):
+        _finite(f, f"{at}.{m}", d.get(m))
+    if "counts" not in d:
+        raise DataError(f, f"{at}.counts", "missing")
+    _counts(f, f"{at}.counts", d["counts"])
+
+
+def _check_summary(summary: object, f: object, headline: tuple[str, ...]) -> None:
+    from ..data.errors import DataError
+
     if not isinstance(summary, dict):
         raise DataError(f, "summary", "must hold mean and std of " + ", ".join(headline))
     for m in headline:
@@ -385,16 +410,21 @@ def validate(res: object, f: object) -> dict:
             raise DataError(f, f"summary.{m}", f"must be an object with mean and std, got {_shown(s)}")
         for part in ("mean", "std"):
             _finite(f, f"summary.{m}.{part}", s.get(part))
-    owned = res.get(LEDGERS_KEY)
-    if owned is not None:
-        if not isinstance(owned, dict):
-            raise DataError(f, LEDGERS_KEY, f"must be an object of household: sha256, got {_shown(owned)}")
-        for k, sha in owned.items():
-            if k not in hh:
-                raise DataError(f, f"{LEDGERS_KEY}.{check_key(k, f, LEDGERS_KEY)}", "names a household the run has not")
-            if not isinstance(sha, str) or len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
-                raise DataError(f, f"{LEDGERS_KEY}.{k}", f"must be a SHA-256 in hex, got {_shown(sha)}")
-    return res
+
+
+def _check_ledger_hashes(owned: object, hh: dict, f: object) -> None:
+    """The run's own ledger hashes, when the file lists them: one SHA-256 per household of the run."""
+    from ..data.errors import DataError
+
+    if owned is None:
+        return
+    if not isinstance(owned, dict):
+        raise DataError(f, LEDGERS_KEY, f"must be an object of household: sha256, got {_shown(owned)}")
+    for k, sha in owned.items():
+        if k not in hh:
+            raise DataError(f, f"{LEDGERS_KEY}.{check_key(k, f, LEDGERS_KEY)}", "names a household the run has not")
+        if not isinstance(sha, str) or len(sha) != 64 or any(c not in "0123456789abcdef" for c in sha):
+            raise DataError(f, f"{LEDGERS_KEY}.{k}", f"must be a SHA-256 in hex, got {_shown(sha)}")
 
 
 def results_file(path: str | os.PathLike) -> Path:
