@@ -4,7 +4,7 @@ Usage: PYTHONPATH=src python benchmarks/gap_generalisation.py [--households N] [
            [--days D] [--methods gap,markov,slatepro,nopa,oracle] [--robot-opt key=value ...] [--out DIR]
 
 ``--seed S --households N``: households 0..N-1 of generator seed S. ``--seeds A-B``: household 0 of each
-seed A..B (one household per seed). Seeds 0-999 are for tuning; 9000-9999 are held out (DESIGN.md):
+seed A..B (one household per seed). Seeds 0-999 are for tuning; 9000-9999 are held out (docs/generated.md):
 run them only with the defaults fixed. ``--robot-opt`` applies to GAP only (e.g. preset=paper). The
 households are generated into a temporary folder (or ``--gen-dir``) and removed afterwards.
 Prints one line per method, the per-household figures with ``--per-household``, and GAP's net saved

@@ -6,7 +6,7 @@ Usage: PYTHONPATH=src python benchmarks/nopa_tuning.py [--seed 0] [--households 
 
 Each ``--grid key=v1,v2`` is one sweep around the current defaults (one option varied at a time).
 Prints net saved / perturbed / F1 (mean ± std over the households) per value. Seeds 0-999 are the
-tuning range (DESIGN.md); the held-out seeds 9000-9999 and HOMER+ A–C are never used here.
+tuning range (docs/generated.md); the held-out seeds 9000-9999 and HOMER+ A–C are never used here.
 """
 
 from __future__ import annotations

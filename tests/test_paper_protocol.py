@@ -196,7 +196,7 @@ def test_missing_or_bad_script_lines_are_clear_errors(tmp_path):
 
 
 def test_the_reference_oracle_counts_on_homer_plus(households):
-    """The reference's results_final/oracle_scripted counts, to the line (reference-harness.md section 3)."""
+    """The reference's results_final/oracle_scripted counts, to the line (docs/protocols.md, "The Oracle, against the reference's raw counts")."""
     want = {"A": (2699, 449, 563, 103, 2325, 919), "B": (2243, 367, 423, 13, 2050, 869),
             "C": (2259, 238, 344, 0, 2027, 891)}
     keys = ("skipped", "skipped_repeated", "corrected", "corrected_repeated", "done_as_is", "no_need_to_move")

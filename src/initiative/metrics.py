@@ -1,4 +1,4 @@
-"""Closed-loop metrics (paper §4.1.2, DESIGN.md), over the evaluated days (after warm-up).
+"""Closed-loop metrics (paper §4.1.2, docs/metrics.md), over the evaluated days (after warm-up).
 
 - net saved %  = (skipped - undo) / baseline moves x 100
 - perturbed %  = corrected / baseline moves x 100

@@ -52,15 +52,15 @@ SHAPES = tuple(dict.fromkeys(s for p in PROTOCOLS.values() for s in p.shapes))
 
 @dataclass(frozen=True)
 class LoopConfig:
-    """Settings shared by every method so that results are comparable (DESIGN.md)."""
+    """Settings shared by every method so that results are comparable (docs/loop.md)."""
 
     warmup_days: int = 5  # the robot observes but does not act on the first days
     n_retrain: int = 5  # log.retrain_due on every n-th day
     max_moves_per_tick: int = DEFAULT_MAX_MOVES
     window: int = 120  # the adaptive user's predictive window, minutes
     seed: int = 0
-    # how the plan is read, steps resolved and scored, and whether the world carries over (DESIGN "Two
-    # protocols"; sim/protocols/): "paper" (the default: the authors' harness; it needs the household's
+    # how the plan is read, steps resolved and scored, and whether the world carries over (docs/protocols.md;
+    # sim/protocols/): "paper" (the default: the authors' harness; it needs the household's
     # script_lines.json) or "net" (our net-move loop, which needs only the day records)
     protocol: str = DEFAULT_PROTOCOL
     shape: str = "retrain"  # a shape of the protocol's (the paper protocol: "retrain" or "act-reset")

@@ -1,6 +1,6 @@
 """What GAP learns from: the moves it saw (user's and its own), and how the user answered its moves.
 
-Everything here uses only what a robot may see (DESIGN.md): events with their actor, in
+Everything here uses only what a robot may see (docs/isolation.md): events with their actor, in
 order. In particular the fate of a robot placement is *inferred* from the user's next
 move of that object, never read from the ledger:
 

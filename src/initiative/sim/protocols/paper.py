@@ -1,7 +1,7 @@
 """The paper protocol: the authors' harness (``Maithili/GAP``) reproduced as one swappable part of the loop.
 
-The loop (sim/loop.py) is shared; :class:`PaperPerson` is what changes, with :class:`PaperProtocol`'s rules (DESIGN "Two protocols",
-shared/notes/reference-harness.md; docs/protocols.md has the user-facing account):
+The loop (sim/loop.py) is shared; :class:`PaperPerson` is what changes, with :class:`PaperProtocol`'s rules
+(docs/protocols.md sets them beside the reference's harness; docs/loop.md has the loop they plug into):
 
 - The plan is the day's fine script lines (``script_lines.json``). At tick ``t`` the person runs every
   line with timestamp <= ``t``, in script order (the reference's last tick is 1430).
