@@ -87,8 +87,9 @@ REFERENCE_ABLATIONS = {  # GAP, scripted, retrain (results_final/ablation_*, rec
 }
 
 
-# The most likely cause of each method's difference from the reference under the paper protocol (the report
-# prints it under the measured difference; docs/protocols.md gives the evidence for each).
+# What differs between each method and the reference's cell, for a run without the measured chain: where the
+# reproduce has measured a method's chain (experiments/chain.py), the report prints the line generated from it
+# instead (docs/protocols.md gives the evidence for each).
 PAPER_CAUSES = {
     "oracle": "none: the same harness and the same rule; every count of every 5-day window equals the reference's",
     "gap": "our GAP with its shipped knobs (lead-time gate, our acceptance estimate and precedence factor, the "
@@ -98,11 +99,16 @@ PAPER_CAUSES = {
                    "gpt-4o), our next-goal model trained on the loop's own observations, and candidate scores "
                    "that multiply path probabilities where the reference sums a decayed beam score "
                    "(docs/gap-harness.md)",
-    "slatepro": "a re-implementation trained on the loop's own observations with our threshold and the loop's cap "
-                "of 8 moves per tick; the reference fine-tunes a pretrained SLaTe-PRO checkpoint on AB100 "
-                "world-state tensors and emits every candidate above its threshold",
-    "streak": "the reference's scripted-user STREAK floods moves (its 'keep rejected' training data, no cap) and "
-              "its spread says the cell is unstable; ours proposes far fewer moves, capped at 8 per tick",
+    "slatepro": "a re-implementation trained on the loop's own observations (a first fit, then 5 warm-started "
+                "epochs per round), acting 6 ticks ahead at confidence > 0.5 with no activity input; the reference "
+                "reads only the architecture from its checkpoint (no weights) and trains a fresh model each round "
+                "(up to 450 epochs, patience 40), acts one tick ahead at confidence >= 0 with the schedule's "
+                "activity as input, and emits every candidate (no per-tick cap applies to either under the paper "
+                "protocol)",
+    "streak": "ours acts one tick ahead at confidence > 0.5, with EWC and rehearsal, early stopping and batch 256; "
+              "the reference acts three ticks ahead at confidence >= 0, learns with L2 on each new 5-day window for "
+              "500 epochs at batch 1, and floods self-churning moves on B and C (no per-tick cap applies to either "
+              "under the paper protocol)",
     "nopa": "our NOPA segments episodes itself and keeps one destination per object (docs/nopa.md); the "
             "reference cuts episodes at the data set's activity boundaries and counts realised moves",
     "markov": "no reference counterpart",

@@ -176,6 +176,11 @@ class Plan:
         elif "gap" in robots:
             self.skipped.append("paper protocol, GAP with the reference's knobs (`--robot-opt preset=harness`): "
                                 "this installation's GAP has no such preset")
+        if full:  # the measured chain from each shipped learned robot to its preset=harness (experiments/chain.py)
+            from . import chain
+
+            self.sweeps.update(chain.chain_sweeps(households, opts.days, opts.llm,
+                                                  [m for m in chain.METHODS if m in robots], self.sweeps))
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
                                                      loop={"protocol": "paper", "shape": "act-reset"}, **base)
         if "gap" in robots and full:
@@ -822,7 +827,11 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
            "endpoint); read it beside the reference's LLM column for direction only. STREAK meets the adaptive "
            f"user with the footnote safeguards ({', '.join(f'{k}={v}' for k, v in STREAK_SAFEGUARDS.items())}), "
            "as the reference's LLM-user cell does.", ""]
-    md += _paper_differences(table)
+    from . import chain
+
+    chain_md, causes = chain.chain_section(rows)
+    rep["chain_causes"] = causes
+    md += _paper_differences(table, causes) + chain_md
     ar = rows.get("paper_act_reset", [])
     if ar:
         body, t = [], {}
@@ -883,16 +892,18 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     return md, rep
 
 
-def _paper_differences(table: dict) -> list[str]:
-    """Each method's difference from the reference's scripted cell, measured, with its most likely cause."""
+def _paper_differences(table: dict, causes: dict | None = None) -> list[str]:
+    """Each method's difference from the reference's scripted cell, measured, with its cause: the line generated
+    from the method's measured chain (experiments/chain.py) where the run has one, else paper.PAPER_CAUSES."""
     keys = (("net_saved_pct", "net saved", 1), ("perturbed_pct", "perturbed", 1), ("f1", "F1", 3))
-    out = ["**Each method against the reference (scripted user; ours − reference) and the most likely cause:**", ""]
+    causes = causes or {}
+    out = ["**Each method against the reference (scripted user; ours − reference) and its cause:**", ""]
     for key, per_user in table.items():
         robot = "gap" if key == "gap-harness" else key
         ref = paper.REFERENCE_TABLE2.get(robot, {}).get("scripted")
         ours = per_user.get("scripted")
         name = {"gap": "GAP (shipped)", "gap-harness": "GAP (`preset=harness`)"}.get(key, METHOD_NAMES.get(key, key))
-        cause = paper.PAPER_CAUSES.get(key, "not analysed")
+        cause = causes.get(key) or paper.PAPER_CAUSES.get(key, "not analysed")
         if ref is None or ours is None:
             out.append(f"- **{name}**: {cause}.")
             continue
@@ -930,7 +941,7 @@ def _write_report(rep: dict, out: Path) -> None:
             f"- closed-loop cells computed by code version(s): {', '.join(rep['cell_code_versions'])}"
             + (" — MIXED: cells were reused from earlier code; delete OUT/cells to recompute"
                if len(rep["cell_code_versions"]) > 1 else ""),
-            f"- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
+            "- stand-ins: user models and curators as listed per table; GAP runs with its default offline curator "
             "unless stated", ""]
     bad = (rep.get("validity") or {}).get("invalid_cells")
     if bad:  # an LLM role fell back beyond --llm-max-fallback: those figures measure the fallback, not the LLM

@@ -40,8 +40,28 @@ def needs_privileged(name: str, options: dict | None = None) -> bool:
     name = canonical(name)
     if name in PRIVILEGED:
         return True
-    options = options or {}
-    return (name == "gap" and options.get("curator") == "label") or (name == "nopa" and options.get("episodes") == "labels")
+    options = resolved_options(name, options)
+    return ((name == "gap" and options.get("curator") == "label") or (name == "nopa" and options.get("episodes") == "labels")
+            or (name == "slatepro" and bool(options.get("activity_input"))))
+
+
+def resolved_options(name: str, options: dict | None) -> dict:
+    """``options`` with the values of the preset they name merged under them (STREAK, SLaTe-PRO and NOPA declare
+    ``PRESETS`` beside their config class); other robots' options as given."""
+    options = dict(options or {})
+    name = canonical(name)
+    if name not in ("streak", "slatepro", "nopa"):
+        return options
+    from importlib import import_module
+
+    from .predict import with_preset
+
+    mod = import_module(f"{__name__}.{name}")
+    cls = {"streak": "StreakConfig", "slatepro": "SlateProConfig", "nopa": "NopaConfig"}[name]
+    try:
+        return with_preset(getattr(mod, cls), options, name)
+    except Exception:  # an unknown preset is reported by the robot itself, with its own message
+        return options
 
 
 def needs_model(name: str) -> bool:
@@ -106,4 +126,4 @@ def make_robot(name: str, ctx: RobotContext) -> Robot:
 
 
 __all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "PRIVILEGED", "PRIVILEGED_MODEL", "make_robot", "needs_model",
-           "needs_privileged", "privileged_days", "robot_factory", "robot_names"]
+           "needs_privileged", "privileged_days", "resolved_options", "robot_factory", "robot_names"]

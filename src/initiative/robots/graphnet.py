@@ -127,6 +127,18 @@ class GraphSpace:
         self._pairs = None
         return True
 
+    def keep_only(self, parents: Sequence[np.ndarray]) -> None:
+        """Make the candidates exactly the parents seen in ``parents`` (arrays [..., O] of node ids) plus the
+        initial arrangement: a windowed retraining forgets the pairs only older days used ("all": no change)."""
+        if self.mode == "all":
+            return
+        self.cands = [set() for _ in range(self.O)]
+        self._member[:] = False
+        self._pairs = None
+        self.add(np.array([[self.info.initial_arrangement[o] for o in self.objects]]))
+        for p in parents:
+            self.add(p)
+
     def restore(self, cands: Sequence[Sequence[int]]) -> None:
         """Add a checkpoint's candidate destinations (what the saved model was trained to score)."""
         if len(cands) != self.O:

@@ -36,7 +36,7 @@ import difflib
 import math
 import time
 from dataclasses import dataclass, fields
-from typing import Any, Mapping, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
@@ -49,6 +49,26 @@ EPISODE_RULES = ("gap", "labels")
 NO_ACTIVITY = ("idle", "unknown", "")
 REACTION_WINDOW = 20  # minutes: a person's move returning a robot placement this soon is an undo (the reference's)
 CLOCK_PERIODS = (1440.0, 720.0, 360.0, 180.0)
+
+
+# ``--robot-opt preset=NAME``: the values a preset changes from the dataclass defaults (as GAP's PRESETS).
+# "harness" is the reference harness's NOPA cell (Maithili/GAP at the commit of shared/notes/reference-harness.md:
+# run_benchmark_nopa.sh, config/base.yaml robot.nopa, agents/robot_policy_nopa.py); docs/baselines-harness.md
+# maps every value to its flag or file.
+PRESETS: dict[str, dict[str, Any]] = {
+    "shipped": {},
+    "harness": {
+        "w_m": 5.0,  # policy.w_m: 5.0 (run_benchmark_nopa.sh)
+        "lm_units": "steps",  # policy.lm_units: steps (the predicate's position in the particle's plan)
+        "L_max": 100.0,  # policy.L_max: 100, L_M of a predicate beyond the plan's first T_prop steps
+        "lm_reduce": "min",  # L_M = min over the particles that hold the predicate
+        "L_H": 1.0,  # L_H == 1 for every edge (their _value)
+        "episodes": "labels",  # task_episodes: true (GT activity segments): PRIVILEGED
+        "replenish": False,  # particles are resampled only when every one is rejected (or after T_prop steps)
+        "hidden": 256,  # a larger goal network (theirs ~279k parameters) ...
+        "weighted": True,  # ... trained with a weighted cross-entropy
+    },
+}
 
 
 @dataclass
@@ -64,6 +84,8 @@ class NopaConfig:
     closed-loop figures.
     """
 
+    PRESETS: ClassVar[Mapping[str, Mapping[str, Any]]] = PRESETS
+    preset: str = "shipped"  # which preset the other values started from (PRESETS)
     episodes: str = "gap"  # gap: our idle-gap rule; labels: the data set's activity labels (privileged ablation)
     episode_gap: int = 1  # idle ticks (no move of the person) that close an episode (tuned: 1 of 1, 2, 3)
     K: int = 20  # particles (the reference's K)
@@ -73,6 +95,12 @@ class NopaConfig:
     w_m: float = 0.25  # weight of the disturbance ΔD (off / back to the episode-start place; tuned, reference 5)
     min_value: float = 0.0  # act only when V exceeds this (NOPA's idle action has value 0)
     L_max: float = 6.0  # cap on L_M, in ticks (beyond the plan's horizon, as NOPA's L_max)
+    # L_M's unit: "ticks" until the particle expects the person to make the move (ours); "steps": the predicate's
+    # position in the particle's plan, 1 for its next step, L_max beyond the first T_prop (the reference's)
+    lm_units: str = "ticks"
+    lm_reduce: str = "mean"  # over the particles that hold the predicate: "mean" (ours) or "min" (the reference's)
+    L_H: float = 0.0  # the helper's cost to reach the edge (0: our robot's move lands first; the reference's 1)
+    weighted: bool = False  # goal network loss: weight each target column by its inverse frequency
     restore: bool = True  # candidate edges that put back the robot's own placements no particle wants
     replenish: bool = True  # refill rejected particles with fresh proposals (false: only when all are rejected)
     hold: bool = False  # never move the robot's own placement again (but to put it back) until the person has
@@ -101,6 +129,11 @@ class NopaConfig:
         for name in ("w_r", "w_c", "w_m", "sigma_floor"):
             if getattr(self, name) < 0:
                 raise UsageError(f"nopa option {name}={getattr(self, name)!r}: must be >= 0")
+        if self.lm_units not in ("ticks", "steps") or self.lm_reduce not in ("mean", "min"):
+            raise UsageError(f"nopa options lm_units={self.lm_units!r}, lm_reduce={self.lm_reduce!r}: choose "
+                             "ticks|steps and mean|min")
+        if self.L_H < 0:
+            raise UsageError(f"nopa option L_H={self.L_H!r}: must be >= 0")
         if not self.lr > 0 or not self.L_max > 0:
             raise UsageError(f"nopa options lr={self.lr!r}, L_max={self.L_max!r}: must be > 0")
 
@@ -440,9 +473,18 @@ class NopaRobot(PredictiveRobot):
         net = _gpn(x.shape[1], vocab.P + vocab.G, cfg.hidden)
         opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
 
+        col_w = None
+        if cfg.weighted:  # inverse frequency of each target column in the training rows, mean weight 1
+            counts = torch.bincount(y.reshape(-1), minlength=vocab.P + vocab.G).float()
+            col_w = torch.where(counts > 0, counts.sum() / (counts.clamp(min=1) * int((counts > 0).sum())),
+                                torch.zeros_like(counts))
+
         def nll(xb, mb, yb):
-            logp = group_log_softmax(net(xb), mb, vocab.col_group, vocab.G)
-            return -logp.gather(1, yb).mean()
+            logp = group_log_softmax(net(xb), mb, vocab.col_group, vocab.G).gather(1, yb)
+            if col_w is None:
+                return -logp.mean()
+            w = col_w[yb]
+            return -(logp * w).sum() / w.sum().clamp(min=1e-9)
 
         best, best_state, since, epochs = float("inf"), None, 0, 0
         for epoch in range(cfg.epochs):
@@ -612,18 +654,27 @@ class NopaRobot(PredictiveRobot):
             return []
         support: dict[tuple[int, int], int] = {}
         lm: dict[tuple[int, int], float] = {}
+        steps = cfg.lm_units == "steps"
         for p in self._particles:
+            rank = {o: r for r, o in enumerate(sorted(p.tau, key=lambda o: p.tau[o]))} if steps else {}
             for o, tau in p.tau.items():
                 key = (o, p.goal[o])
                 support[key] = support.get(key, 0) + 1
-                # ticks until the person is expected to have made it, this tick counting as one
-                lm[key] = lm.get(key, 0.0) + max(tau - t, 0.0) / self.household.dt + 1.0
+                if steps:  # the predicate's plan step (1 = next), L_max beyond the checked prefix
+                    v = float(rank[o] + 1) if rank[o] < cfg.T_prop else cfg.L_max
+                else:  # ticks until the person is expected to have made it, this tick counting as one
+                    v = max(tau - t, 0.0) / self.household.dt + 1.0
+                if cfg.lm_reduce == "min":
+                    lm[key] = min(lm.get(key, math.inf), v)
+                else:
+                    lm[key] = lm.get(key, 0.0) + v
         out = []
         held = self._tracker.robot_placed if cfg.hold else {}
         for (o, d), c in support.items():
             if state[o] == d or o in held:
                 continue
-            p_e, l_m = c / n, lm[(o, d)] / c  # L_M: the mean over the particles that hold e
+            # L_M: the mean (or the minimum) over the particles that hold e
+            p_e, l_m = c / n, (lm[(o, d)] if cfg.lm_reduce == "min" else lm[(o, d)] / c)
             dd = 1.0 if state[o] == ep.s0[o] else (-1.0 if d == ep.s0[o] else 0.0)
             out.append((self._value(p_e, l_m, dd), o, d, "goal", p_e, l_m))
         if cfg.restore:
@@ -635,11 +686,12 @@ class NopaRobot(PredictiveRobot):
         return out
 
     def _value(self, p_e: float, l_m: float, dd: float) -> float:
-        """V = w_r·p(e)·|L_M − L_H|+ − w_c·L_H − w_m·ΔD. L_H = 0: in our loop the robot's move lands before
+        """V = w_r·p(e)·|L_M − L_H|+ − w_c·L_H − w_m·ΔD. L_H = 0 by default: in our loop the robot's move lands before
         the person's turn in the same tick and costs no travel, so help never loses the race that |·|+
         guards against, and the helper-cost term is the same for every move (w_c is inert, as in the
         reference, where L_H ≡ 1)."""
-        cfg, l_h = self.cfg, 0.0
+        cfg = self.cfg
+        l_h = cfg.L_H
         return cfg.w_r * p_e * max(0.0, min(l_m, cfg.L_max) - l_h) - cfg.w_c * l_h - cfg.w_m * dd
 
     def act(self, t: int, view: View) -> Sequence[Any]:

@@ -165,10 +165,26 @@ class TraceBuilder:
 # Options
 
 
+def with_preset(cls: type, options: Mapping[str, Any] | None, robot: str) -> dict[str, Any]:
+    """``options`` on top of the preset they name (``preset=NAME``, default ``shipped``), as GAP's
+    ``GapConfig.from_options`` does: a config class declares its presets as ``cls.PRESETS`` (name ->
+    the values that preset changes from the dataclass defaults); explicit options win over the preset.
+    The result names the preset, so a report says which one a run started from."""
+    options = dict(options or {})
+    presets: Mapping[str, Mapping[str, Any]] = getattr(cls, "PRESETS", None) or {}
+    if not presets:
+        return options
+    name = options.pop("preset", "shipped")
+    if name not in presets:
+        raise UsageError(f"robot {robot!r} option preset={name!r}: choose one of {', '.join(presets)}")
+    return {**presets[name], **options, "preset": name}
+
+
 def parse_options(cls: type, options: Mapping[str, Any], robot: str) -> Any:
-    """The robot's typed config from ``--robot-opt`` values (unknown keys and wrong types are
-    UsageErrors, see :func:`initiative.options.config_from_options`), then its own ``check()``."""
-    cfg = config_from_options(cls, options, f"robot {robot!r}")
+    """The robot's typed config from ``--robot-opt`` values on top of its preset (:func:`with_preset`;
+    unknown keys and wrong types are UsageErrors, see :func:`initiative.options.config_from_options`),
+    then its own ``check()``."""
+    cfg = config_from_options(cls, with_preset(cls, options, robot), f"robot {robot!r}")
     if isinstance(cfg, ActConfig):
         check_act_config(cfg, robot)
     check = getattr(cfg, "check", None)

@@ -38,7 +38,7 @@ model can predict from the first tick; the inert latent-similarity loss is left 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -55,8 +55,27 @@ from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, check
 UNKNOWN = -1  # activity id of masked / unknown ticks (ignored by every activity loss)
 
 
+# ``--robot-opt preset=NAME``: the values a preset changes from the dataclass defaults (as GAP's PRESETS).
+# "harness" is the reference harness's scripted-user SLaTe-PRO cell (Maithili/GAP at the commit of
+# shared/notes/reference-harness.md, agents/robot_policy_slatepro.py; docs/baselines-harness.md maps each value).
+PRESETS: dict[str, dict[str, Any]] = {
+    "shipped": {},
+    "harness": {
+        "fresh": True,  # train() builds a new model every round (_load_model_only_cfg: no weights are loaded)
+        "max_epochs": 450,  # up to 450 epochs ...
+        "patience": 40,  # ... with early-stopping patience 40
+        "horizon": 1,  # look1
+        "threshold": 0.0,  # confidence >= 0.0: every candidate (ours acts strictly above 0.0: the same moves)
+        "max_moves": 0,  # "emit every valid relocation": no cap of its own (the paper protocol's loop has none)
+        "activity_input": True,  # world_state['activity'] in training and at act time: PRIVILEGED
+    },
+}
+
+
 @dataclass
 class SlateProConfig(CheckpointConfig):
+    PRESETS: ClassVar[Mapping[str, Mapping[str, Any]]] = PRESETS
+    preset: str = "shipped"  # which preset the other values started from (PRESETS)
     encoder: str = "deepsets"  # or "transformer" (the paper's: 1 encoder + 3 decoder layers)
     ff: int = 64  # feed-forward width of the transformer layers (PyTorch's default, used by SLaTe-PRO: 2048)
     token_hidden: int = 148
@@ -92,6 +111,15 @@ class SlateProConfig(CheckpointConfig):
     # after early stopping, retrain from the initial weights on all days (the validation days too) for the
     # number of epochs early stopping selected: the newest days are then learnt from, not only used to select
     refit: bool = False
+    # every retraining starts from fresh weights with the full schedule (max_epochs, patience), as the reference
+    # harness's SLaTe-PRO does; false (ours): the first fit from scratch, then warm_epochs from the last weights
+    fresh: bool = False
+    # closed loop: feed the data set's activity label of every tick in training and at act time. PRIVILEGED
+    # (no robot of ours sees labels in the closed loop); marked so in robot_report and every table
+    activity_input: bool = False
+    # a windowed retraining (train_window shorter than the days seen) keeps only the window's (object,
+    # destination) pairs as candidates; inactive while the window holds every day (every run up to 75 days)
+    window_candidates: bool = True
     threads: int = 1
 
     def check(self) -> None:
@@ -241,8 +269,19 @@ class SlateProRobot(PredictiveRobot):
         self._lat_day = None
         self._lat: list[torch.Tensor] = []
         self._lr: float | None = None
+        if self.cfg.activity_input:
+            if ctx.privileged_days is None:
+                raise UsageError("slatepro option activity_input=true needs the data set's activity labels, which only "
+                                 "the experiment runner provides (privileged_days); it is privileged")
+            for d in ctx.privileged_days:
+                self.give_privileged_activity(d.index, d.activity)
         if self.cfg.checkpoint:
             self.load_checkpoint(self.cfg.checkpoint)
+
+    @property
+    def privileged(self) -> bool:
+        """True when the closed loop hands this robot the data set's activity labels (``activity_input``)."""
+        return self.cfg.activity_input
 
     # -- checkpoints ------------------------------------------------------------------------
     def checkpoint_state(self) -> dict[str, Any]:
@@ -427,6 +466,15 @@ class SlateProRobot(PredictiveRobot):
     def fit(self, traces: Sequence[DayTrace], warm: bool) -> None:
         cfg = self.cfg
         set_torch_threads(cfg.threads)
+        if cfg.window_candidates and len(traces) < len(self.traces):
+            # a windowed retraining: the candidate space is the window's pairs only (and where every object is
+            # now), not every pair ever seen, so the cost of a round stops growing with the whole history
+            self.space.keep_only([tr.parents for tr in traces] + [self.traces[-1].parents[-1:]])
+        if cfg.fresh and warm:
+            torch.manual_seed(self.ctx.seed * 1000 + len(self.traces))
+            self.net = SlateProNet(self.space.n_feat, self.space.O, self.cfg)
+            self._lr = None
+            warm = False
         self.uses_activity = cfg.activity and any(tr.activity is not None for tr in traces)
         max_epochs, patience, lr_patience = self.schedule()  # before any work: a conflict is a one-line error
         idx, acts = self._tensors(traces)
@@ -540,6 +588,7 @@ class SlateProRobot(PredictiveRobot):
     def report(self) -> dict[str, Any]:
         rep = super().report()
         rep.update({"variant": "slatepro+activity(privileged)" if self.uses_activity else "slatepro (no activity input)",
+                    "privileged": bool(self.cfg.activity_input),
                     "parameters": sum(p.numel() for p in self.net.parameters()),
                     "candidates": sum(len(c) for c in self.space.cands),
                     "config": {k: v for k, v in self.cfg.__dict__.items()},

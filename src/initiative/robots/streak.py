@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -36,8 +36,36 @@ from .graphnet import GraphSpace, GraphTranslator, argmax_per_object, early_stop
 from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, check_training_ranges, parse_options
 
 
+# ``--robot-opt preset=NAME``: the values a preset changes from the dataclass defaults (as GAP's PRESETS).
+# "harness" is the reference harness's scripted-user STREAK cell (Maithili/GAP at the commit of
+# shared/notes/reference-harness.md, folder `streak_noPrivilege_invban_cll2_warmup5_test0_every5_look3_threshold0.0_
+# addedBad100`, agents/robot_policy_streak.py); docs/baselines-harness.md maps every value to its flag or file.
+PRESETS: dict[str, dict[str, Any]] = {
+    "shipped": {},
+    "harness": {
+        "threshold": 0.0,  # threshold0.0 (confidence_threshold; ours acts strictly above it, theirs at >=)
+        "horizon": 3,  # look3 (lookahead_steps)
+        "max_moves": 0,  # no per-tick cap (max_actions None); the paper protocol's loop has none either
+        "candidates": "all",  # any node is a destination (their softmax over every node but static rows)
+        "guard_children": True,  # invban: the containment-ban mask (never X -> Y where Y was seen on/in X)
+        "features": "node",  # node-identity features (nodes = eye(n))
+        "hidden": 20,  # hidden_layer_size=20
+        "cl": "l2",  # cll2: an L2 pull toward the previous round's weights
+        "ewc_lambda": 200.0,  # the L2 variant's default lambda
+        "buffer": 0,  # no rehearsal: each round trains on the new 5-day window only
+        "round_days": 5,  # every5
+        "early_stop": False,  # a fixed number of epochs, no validation split
+        "max_epochs": 500,  # Lightning max_epochs=500 each round
+        "warm_epochs": 500,
+        "batch": 1,  # batch size 1
+    },
+}
+
+
 @dataclass
 class StreakConfig(CheckpointConfig):
+    PRESETS: ClassVar[Mapping[str, Mapping[str, Any]]] = PRESETS
+    preset: str = "shipped"  # which preset the other values started from (PRESETS)
     horizon: int = 1  # Markovian: act on the next state only
     ewc_lambda: float = 100.0
     fisher_samples: int = 256  # transitions used to estimate the Fisher information after each round
@@ -52,11 +80,19 @@ class StreakConfig(CheckpointConfig):
     warm_epochs: int = 60
     warm_patience: int = 3
     round_days: int = 5  # new days per continual-learning round (0: all new days in one round)
+    # continual learning: "ewc" (Fisher-weighted pull toward the previous round, ours) or "l2" (the same pull
+    # with every weight counted alike, the reference's cll2): lambda/2 * sum (theta - theta*)^2
+    cl: str = "ewc"
+    # early stopping on the round's newest day (ours); false: train every round for its full epoch count on all
+    # its days and keep the last weights (the reference's Lightning loop)
+    early_stop: bool = True
     threads: int = 1
 
     def check(self) -> None:
         if self.candidates not in ("observed", "all") or self.features not in ("class", "node"):
             raise UsageError("streak: candidates must be observed|all and features class|node")
+        if self.cl not in ("ewc", "l2"):
+            raise UsageError(f"streak option cl={self.cl!r}: choose ewc or l2")
         if self.buffer < 0 or self.batch < 1 or self.max_epochs < 1 or self.ewc_lambda < 0:
             raise UsageError("streak: buffer >= 0, batch >= 1, max_epochs >= 1, ewc_lambda >= 0")
         check_training_ranges(self, "streak", ("hidden", "warm_epochs", "fisher_samples"),
@@ -145,7 +181,7 @@ class StreakRobot(PredictiveRobot):
         self.space.restore(state["candidates"])
         self.fisher = checked_params("fisher", state["fisher"])
         self.anchor = checked_params("anchor", state["anchor"])
-        if (self.fisher is None) != (self.anchor is None):
+        if self.cfg.cl == "ewc" and (self.fisher is None) != (self.anchor is None):
             raise CheckpointFieldError("fisher" if self.fisher is None else "anchor",
                                        "is empty while the other EWC field is not (both or neither)")
         self.buf_prev, self.buf_cur, self.buf_tick = checked_buffer(state["buffer"])
@@ -174,7 +210,14 @@ class StreakRobot(PredictiveRobot):
         return pair_nll(probs, self.space.target_pairs(cur))
 
     def _penalty(self) -> torch.Tensor:
-        if self.fisher is None or self.anchor is None or self.cfg.ewc_lambda == 0:
+        if self.anchor is None or self.cfg.ewc_lambda == 0:
+            return torch.zeros(())
+        if self.cfg.cl == "l2":
+            total = torch.zeros(())
+            for name, p in self.net.named_parameters():
+                total = total + ((p - self.anchor[name]) ** 2).sum()
+            return 0.5 * self.cfg.ewc_lambda * total
+        if self.fisher is None:
             return torch.zeros(())
         total = torch.zeros(())
         for name, p in self.net.named_parameters():
@@ -232,8 +275,12 @@ class StreakRobot(PredictiveRobot):
         seed = self.ctx.seed * 1000 + n_days
         torch.manual_seed(seed)
         gen = torch.Generator().manual_seed(seed)
-        # validation: the newest day when the round has several, else a random tenth of the transitions
-        if len(new) > 1:
+        # validation: the newest day when the round has several, else a random tenth of the transitions;
+        # none without early stopping (every day of the round is trained on)
+        if not cfg.early_stop:
+            tr_p, tr_c, tr_t = self._transitions(new)
+            va_p, va_c, va_t = tr_p[:0], tr_c[:0], tr_t[:0]
+        elif len(new) > 1:
             tr_p, tr_c, tr_t = self._transitions(new[:-1])
             va_p, va_c, va_t = self._transitions(new[-1:])
         else:
@@ -242,7 +289,6 @@ class StreakRobot(PredictiveRobot):
             nv = max(1, len(t) // 10)
             va, trn = perm[:nv], perm[nv:]
             tr_p, tr_c, tr_t, va_p, va_c, va_t = p[trn], c[trn], t[trn], p[va], c[va], t[va]
-        new_p, new_c, new_t = tr_p, tr_c, tr_t
         if len(self.buf_tick):
             tr_p, tr_c, tr_t = (torch.cat([tr_p, self.buf_prev]), torch.cat([tr_c, self.buf_cur]),
                                 torch.cat([tr_t, self.buf_tick]))
@@ -266,12 +312,18 @@ class StreakRobot(PredictiveRobot):
             self.net.eval()
             return -float(self._nll(va_p, va_c, va_t))
 
-        log = early_stopping_fit(epoch, evaluate, self.net.state_dict, self.net.load_state_dict,
-                                 cfg.warm_epochs if warm else cfg.max_epochs, cfg.warm_patience if warm else cfg.patience)
-        # consolidate: Fisher of this round's data, anchor at the new weights, then rehearse it later
+        n_epochs = cfg.warm_epochs if warm else cfg.max_epochs
+        if cfg.early_stop:
+            log = early_stopping_fit(epoch, evaluate, self.net.state_dict, self.net.load_state_dict,
+                                     n_epochs, cfg.warm_patience if warm else cfg.patience)
+        else:
+            losses = [epoch() for _ in range(n_epochs)]
+            log = {"epochs": n_epochs, "best_epoch": n_epochs, "final_loss": round(losses[-1], 5) if losses else None}
+        # consolidate: Fisher of this round's data (EWC only), anchor at the new weights, then rehearse it later
         all_p, all_c, all_t = self._transitions(new)
-        fisher = self._fisher(all_p, all_c, all_t)
-        self.fisher = fisher if self.fisher is None else {k: self.fisher[k] + fisher[k] for k in fisher}
+        if cfg.cl == "ewc":
+            fisher = self._fisher(all_p, all_c, all_t)
+            self.fisher = fisher if self.fisher is None else {k: self.fisher[k] + fisher[k] for k in fisher}
         self.anchor = {k: p.detach().clone() for k, p in self.net.named_parameters()}
         self._update_buffer(all_p, all_c, all_t)
         log.update({"new_days": len(new), "days": n_days, "rehearsal": int(len(self.buf_tick)), "warm": warm})

@@ -1,0 +1,216 @@
+"""The measured decomposition: from our shipped learned robot to its ``preset=harness``, one knob group at a time.
+
+Each learned method's chain starts at the robot as shipped and adds one named group of the reference harness's
+knobs per step (the groups are the robot's ``PRESETS["harness"]`` split by what they change), ending at
+``preset=harness``; every step is a measured row under the paper protocol (scripted user, every household of
+the run), and the reference's own cell closes the chain. The report's cause line for a method is generated from
+its measured chain (:func:`cause_line`): the steps that move the figures most, and what is left between the last
+step and the reference. Nothing here is hand-written about the size or sign of a step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+from . import paper
+
+KEYS = (("net_saved_pct", "net saved", 1), ("perturbed_pct", "perturbed", 1), ("f1", "F1", 3))
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of a chain: the knobs it adds (``knobs``) and the robot options it runs with (cumulative)."""
+
+    slug: str
+    label: str
+    knobs: Mapping[str, Any]
+    options: Mapping[str, Any] = field(default_factory=dict)
+    privileged: bool = False  # the step hands the robot the data set's activity labels
+
+
+# (slug, label, knob names, privileged): the harness preset's knobs in named groups, in the order they are added
+GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
+    "streak": [
+        ("act", "act at confidence >= 0 with a 3-tick look-ahead, uncapped", ("threshold", "horizon", "max_moves"),
+         False),
+        ("destinations", "any node as a destination, with the containment ban", ("candidates", "guard_children"),
+         False),
+        ("model", "node-identity features, hidden size 20", ("features", "hidden"), False),
+        ("l2", "L2 continual learning on the new 5-day window (no rehearsal)",
+         ("cl", "ewc_lambda", "buffer", "round_days"), False),
+        ("epochs", "500 epochs at batch 1 each round, no early stopping",
+         ("early_stop", "max_epochs", "warm_epochs", "batch"), False),
+    ],
+    "slatepro": [
+        ("act", "act one tick ahead at confidence >= 0, every candidate", ("horizon", "threshold", "max_moves"), False),
+        ("activity", "the schedule's activity as input (privileged)", ("activity_input",), True),
+        ("fresh", "a fresh model each round, up to 450 epochs, patience 40", ("fresh", "max_epochs", "patience"),
+         False),
+    ],
+    "nopa": [
+        ("w_m", "w_m = 5", ("w_m",), False),
+        ("lm_steps", "L_M in plan steps (100 beyond the first 15, minimum over particles, L_H = 1)",
+         ("lm_units", "L_max", "lm_reduce", "L_H"), False),
+        ("labels", "episodes from the data set's activity segments (privileged)", ("episodes",), True),
+        ("resample", "resample only when every particle is rejected", ("replenish",), False),
+        ("network", "the larger goal network with a weighted loss", ("hidden", "weighted"), False),
+    ],
+    "gap": [
+        ("lead_gate", "no lead-time gate", ("lead_gate",), False),
+        ("accept", "acceptance gate with build-upon credit and back-off",
+         ("accept_rule", "accept_credit", "accept_prior_success", "accept_prior_reject", "accept_gamma",
+          "backoff_minutes"), False),
+        ("precedence", "graph-derived precedence factor", ("precedence", "epsilon"), False),
+        ("ab0", "AB0 training rows (only the robot's helpful moves)", ("train_on",), False),
+    ],
+}
+METHODS = tuple(GROUPS)
+
+
+def harness_preset(method: str) -> dict[str, Any]:
+    """The robot's ``PRESETS["harness"]`` (the values it changes from the dataclass defaults)."""
+    if method == "gap":
+        from ..robots.gap.config import PRESETS
+    elif method == "streak":
+        from ..robots.streak import PRESETS
+    elif method == "slatepro":
+        from ..robots.slatepro import PRESETS
+    elif method == "nopa":
+        from ..robots.nopa import PRESETS
+    else:
+        raise KeyError(method)
+    return dict(PRESETS["harness"])
+
+
+def chain_steps(method: str) -> list[Step]:
+    """shipped, then one step per knob group (cumulative), ending at ``preset=harness``.
+
+    For STREAK, SLaTe-PRO and NOPA the shipped robot is the dataclass defaults, so the last group's options
+    equal the preset exactly (a test checks it); GAP's shipped preset has knobs of its own, so its chain adds
+    the harness groups on top of them and closes with ``preset=harness`` (the shipped extras off)."""
+    preset = harness_preset(method)
+    steps = [Step("shipped", "shipped", {}, {})]
+    options: dict[str, Any] = {}
+    privileged = False
+    covered: set[str] = set()
+    for slug, label, names, priv in GROUPS[method]:
+        knobs = {k: preset[k] for k in names if k in preset}
+        covered |= set(names)
+        options = {**options, **knobs}
+        privileged = privileged or priv
+        steps.append(Step(slug, label, knobs, dict(options), privileged))
+    left = {k: v for k, v in preset.items() if k not in covered}
+    if method == "gap" or left:
+        steps.append(Step("harness", "preset=harness" + (" (our shipped extras off)" if method == "gap" else ""),
+                          left, {"preset": "harness"}, privileged))
+    return steps
+
+
+def sweep_name(method: str, step: Step) -> str:
+    return f"paper_chain_{method}_{step.slug}"
+
+
+def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, Any], methods: Sequence[str],
+                 have_rows: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The chain's cells as sweeps (paper protocol, scripted user). The shipped step and a GAP ``preset=harness``
+    step are the reproduce's own Table II cells (``have_rows`` names the sweeps that already run them)."""
+    from .sweep import SweepConfig
+
+    out: dict[str, Any] = {}
+    for m in methods:
+        for st in chain_steps(m)[1:]:
+            if m == "gap" and st.slug == "harness" and have_rows and "paper_table2_gap_harness" in have_rows:
+                continue
+            out[sweep_name(m, st)] = SweepConfig(name=sweep_name(m, st), robots=[m], users=["scripted"],
+                                                 loop={"protocol": "paper"}, robot_options=dict(st.options),
+                                                 households=list(households), days=days, llm=dict(llm))
+    return out
+
+
+def measured_chain(method: str, rows: Mapping[str, list[dict]]) -> list[dict]:
+    """[{step, label, privileged, summary}] for every step whose cell ran, from the reproduce's rows."""
+    out = []
+    for st in chain_steps(method):
+        if st.slug == "shipped":
+            src = [r for n in ("paper_table2", "paper_table2_streak") for r in rows.get(n, [])]
+            r = next((r for r in src if r["robot"] == method and r["user"] == "scripted"
+                      and not r.get("robot_options")), None)
+        elif method == "gap" and st.slug == "harness" and rows.get("paper_table2_gap_harness"):
+            r = next((r for r in rows["paper_table2_gap_harness"] if r["user"] == "scripted"), None)
+        else:
+            r = next((r for r in rows.get(sweep_name(method, st), []) if r["user"] == "scripted"), None)
+        if r is not None:
+            out.append({"step": st.slug, "label": st.label, "privileged": st.privileged, "summary": r["summary"]})
+    return out
+
+
+def _mean(summary: Mapping[str, Any], key: str) -> float:
+    v = summary[key]
+    return float(v["mean"] if isinstance(v, Mapping) else v)
+
+
+def step_deltas(chain: Sequence[Mapping[str, Any]]) -> list[dict]:
+    """Each step's change of net saved and perturbed (points) and F1 from the step before it."""
+    out = []
+    for prev, cur in zip(chain, chain[1:]):
+        out.append({"step": cur["step"], "label": cur["label"],
+                    **{k: _mean(cur["summary"], k) - _mean(prev["summary"], k) for k, _l, _d in KEYS}})
+    return out
+
+
+def cause_line(method: str, chain: Sequence[Mapping[str, Any]], top: int = 2,
+               reference: Mapping[str, Any] | None = None) -> str:
+    """One sentence from the measured chain: the ``top`` steps that move net saved and perturbed most (by the
+    sum of the two changes' sizes), and what remains between the chain's last step and the reference."""
+    if len(chain) < 2:
+        return "chain not measured in this run"
+    deltas = step_deltas(chain)
+    ranked = sorted(deltas, key=lambda d: -(abs(d["net_saved_pct"]) + abs(d["perturbed_pct"])))[:top]
+    parts = [f"{d['label']} ({d['net_saved_pct']:+.1f} net saved, {d['perturbed_pct']:+.1f} perturbed)"
+             for d in ranked]
+    text = "measured chain from shipped to preset=harness: the largest steps are " + "; ".join(parts)
+    ref = reference if reference is not None else paper.REFERENCE_TABLE2.get(method, {}).get("scripted")
+    if ref:
+        last = chain[-1]["summary"]
+        rest = ", ".join(f"{label} {_mean(last, k) - ref[k][0]:+.{d}f}" for k, label, d in KEYS)
+        text += f"; left between the last step and the reference: {rest}"
+    return text
+
+
+def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHODS) -> tuple[list[str], dict]:
+    """The report's markdown for every measured chain, and {method: cause line}."""
+    from .tables import markdown_table
+
+    md: list[str] = []
+    causes: dict[str, str] = {}
+    for m in methods:
+        chain = measured_chain(m, rows)
+        if len(chain) < 2:
+            continue
+        causes[m] = cause_line(m, chain)
+        body = []
+        prev = None
+        for c in chain:
+            s = c["summary"]
+            delta = "–" if prev is None else " / ".join(
+                f"{_mean(s, k) - _mean(prev, k):+.{d}f}" for k, _l, d in KEYS)
+            body.append([c["label"] + (" *(privileged)*" if c["privileged"] else ""),
+                         *[f"{_mean(s, k):.{d}f}" for k, _l, d in KEYS], delta])
+            prev = s
+        ref = paper.REFERENCE_TABLE2.get(m, {}).get("scripted")
+        if ref:
+            body.append(["reference harness (its own cell)", *[f"{ref[k][0]:.{d}f}" for k, _l, d in KEYS], "–"])
+        if not md:
+            md += ["### From our shipped robot to the reference's knobs, one knob group at a time", "",
+                   "Paper protocol, scripted user, mean over the run's households; each step adds the named knobs "
+                   "to the step above it (docs/baselines-harness.md maps each to the reference's flag or file). "
+                   "Rows marked privileged hand the robot the data set's activity labels.", ""]
+        md += [f"**{m}**", "", markdown_table(["step", "Net Saved (%)", "Perturbed (%)", "F1",
+                                               "change: net / perturbed / F1"], body), "",
+               f"Cause ({m}): {causes[m]}.", ""]
+    return md, causes
+
+
+__all__ = ["Step", "GROUPS", "METHODS", "chain_steps", "chain_sweeps", "measured_chain", "step_deltas",
+           "cause_line", "chain_section", "harness_preset"]

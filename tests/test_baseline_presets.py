@@ -1,0 +1,180 @@
+"""STREAK, SLaTe-PRO and NOPA ``preset=harness``, their new knobs, SLaTe-PRO's window-bounded candidate space and the
+measured chain (experiments/chain.py) whose cause line the report prints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from initiative.data.toy import periodic_household
+from initiative.errors import UsageError
+from initiative.experiments import chain
+from initiative.experiments.offline import feed_training_days
+from initiative.robots import make_robot, needs_privileged, privileged_days, resolved_options
+from initiative.robots.base import RobotContext
+from initiative.robots.nopa import NopaConfig
+from initiative.robots.predict import parse_options
+from initiative.robots.slatepro import SlateProConfig
+from initiative.robots.streak import StreakConfig
+from initiative.sim.loop import LoopConfig
+
+CONFIGS = {"streak": StreakConfig, "slatepro": SlateProConfig, "nopa": NopaConfig}
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_harness_preset_sets_its_values_and_explicit_options_win(name):
+    cls = CONFIGS[name]
+    cfg = parse_options(cls, {"preset": "harness"}, name)
+    for k, v in cls.PRESETS["harness"].items():
+        assert getattr(cfg, k) == v, k
+    assert cfg.preset == "harness"
+    shipped = parse_options(cls, {}, name)
+    assert shipped.preset == "shipped" and shipped == cls()  # the shipped robot is the dataclass defaults
+    assert any(getattr(shipped, k) != v for k, v in cls.PRESETS["harness"].items())
+    key, value = next(iter(cls.PRESETS["harness"].items()))
+    other = {bool: (not value) if isinstance(value, bool) else None}.get(type(value))
+    if other is not None:
+        assert getattr(parse_options(cls, {"preset": "harness", key: other}, name), key) == other
+    with pytest.raises(UsageError, match="preset='paperr'"):
+        parse_options(cls, {"preset": "paperr"}, name)
+
+
+def test_privileged_presets_get_the_labels_and_say_so():
+    assert needs_privileged("slatepro", {"preset": "harness"}) and needs_privileged("nopa", {"preset": "harness"})
+    assert not needs_privileged("streak", {"preset": "harness"})
+    assert not needs_privileged("slatepro", {}) and not needs_privileged("nopa", {})
+    assert not needs_privileged("slatepro", {"preset": "harness", "activity_input": False})
+    assert resolved_options("nopa", {"preset": "harness"})["episodes"] == "labels"
+    h = periodic_household(3)
+    with pytest.raises(UsageError, match="activity_input"):
+        make_robot("slatepro", RobotContext(h.info, options={"activity_input": True}, seed=0))
+    robot = make_robot("slatepro", RobotContext(h.info, options={"activity_input": True}, seed=0,
+                                                privileged_days=privileged_days("slatepro", {"activity_input": True},
+                                                                                h.days)))
+    assert robot.privileged and robot.report()["privileged"] is True
+    assert set(robot._privileged_activity) == {d.index for d in h.days}
+
+
+def test_streak_l2_penalty_is_the_plain_squared_distance_and_fixed_epochs_train_every_day():
+    h = periodic_household(7)
+    robot = make_robot("streak", RobotContext(h.info, options={"cl": "l2", "ewc_lambda": 4.0, "early_stop": False,
+                                                               "max_epochs": 2, "warm_epochs": 2, "buffer": 0,
+                                                               "batch": 64}, seed=0, loop=LoopConfig(protocol="net")))
+    assert float(robot._penalty()) == 0.0  # no anchor before the first round
+    feed_training_days(robot, h, h.days[:5])
+    assert robot.train_pending()
+    assert robot.fisher is None and robot.anchor is not None  # L2 needs no Fisher information
+    assert [t["epochs"] for t in robot.train_log] == [2]
+    with torch.no_grad():
+        for p in robot.net.parameters():
+            p.add_(0.5)
+    n = sum(p.numel() for p in robot.net.parameters())
+    assert float(robot._penalty().detach()) == pytest.approx(0.5 * 4.0 * n * 0.25, rel=1e-5)
+    with pytest.raises(UsageError, match="cl='x'"):
+        parse_options(StreakConfig, {"cl": "x"}, "streak")
+
+
+def test_nopa_lm_in_plan_steps_is_the_min_rank_over_particles():
+    from initiative.robots.nopa import Particle
+
+    h = periodic_household(3)
+    robot = make_robot("nopa", RobotContext(h.info, options={"lm_units": "steps", "lm_reduce": "min", "T_prop": 2,
+                                                             "L_max": 100.0}, seed=0))
+
+    class Ep:
+        s0 = np.zeros(len(robot.objects), dtype=np.int64)
+
+    class Tracker:
+        current = Ep()
+        robot_placed: dict = {}
+
+    robot._tracker = Tracker()
+    state = np.zeros(len(robot.objects), dtype=np.int64)
+    o = list(range(min(3, len(robot.objects))))
+    if len(o) < 3:
+        pytest.skip("toy household with fewer than three objects")
+    # particle 1 plans o0 then o1 then o2; particle 2 plans o1 first
+    p1 = Particle({o[0]: 7, o[1]: 8, o[2]: 9}, {o[0]: 10.0, o[1]: 20.0, o[2]: 30.0}, set())
+    p2 = Particle({o[1]: 8}, {o[1]: 50.0}, set())
+    robot._particles = [p1, p2]
+    lm = {(c[1], c[2]): c[5] for c in robot.candidates(0, state)}
+    assert lm[(o[0], 7)] == 1.0 and lm[(o[1], 8)] == 1.0  # min over particles: p2 has o1 as its next step
+    assert lm[(o[2], 9)] == 100.0  # beyond the T_prop = 2 checked steps: L_max
+    robot.cfg.lm_reduce = "mean"
+    assert {(c[1], c[2]): c[5] for c in robot.candidates(0, state)}[(o[1], 8)] == 1.5
+
+
+def test_slatepro_window_candidates_keep_only_the_windows_pairs_and_are_inert_on_a_full_window():
+    h = periodic_household(8)
+    opts = {"max_epochs": 1, "patience": 1, "warm_epochs": 1, "batch_days": 4}
+
+    def fitted(train_window, days, old_pair: bool, **extra):
+        robot = make_robot("slatepro", RobotContext(h.info, options={**opts, "train_window": train_window, **extra},
+                                                    seed=0, loop=LoopConfig(protocol="net")))
+        feed_training_days(robot, h, h.days[:days])
+        if old_pair:  # the first day (outside a 3-day window) put object 0 somewhere no later day does
+            robot.traces[0].parents[3:, 0] = spare
+            robot.space.add(robot.traces[0].parents)
+        assert robot.train_pending()
+        return robot
+
+    probe = make_robot("slatepro", RobotContext(h.info, options=opts, seed=0))
+    j0 = probe.space.index
+    spare = next(n for n in h.info.nodes if j0[n] in probe.space.allowed[0] and j0[n] not in probe.space.cands[0])
+    kept = fitted(3, 6, True, window_candidates=False)
+    assert j0[spare] in kept.space.cands[0]  # without the bound every pair ever seen stays
+    bounded = fitted(3, 6, True)
+    assert j0[spare] not in bounded.space.cands[0]  # a windowed retraining keeps only the window's pairs
+    assert all(b <= a for a, b in zip(kept.space.cands, bounded.space.cands))
+    # a window that holds every day changes nothing (every run up to 75 days with the default train_window)
+    full = fitted(75, 6, True)
+    off = fitted(75, 6, True, window_candidates=False)
+    assert [set(c) for c in full.space.cands] == [set(c) for c in off.space.cands] and j0[spare] in full.space.cands[0]
+    for a, b in zip(full.net.parameters(), off.net.parameters()):
+        assert torch.equal(a, b)
+
+
+def test_chain_groups_cover_each_harness_preset_exactly():
+    for m in ("streak", "slatepro", "nopa"):
+        steps = chain.chain_steps(m)
+        assert steps[0].slug == "shipped" and steps[0].options == {}
+        assert dict(steps[-1].options) == chain.harness_preset(m)  # the last group is preset=harness
+    gap = chain.chain_steps("gap")
+    assert gap[-1].options == {"preset": "harness"}
+    assert chain.chain_steps("slatepro")[2].privileged and not chain.chain_steps("slatepro")[1].privileged
+
+
+def _fake(net_perturbed: list[tuple[float, float]]) -> list[dict]:
+    labels = ["shipped", "act", "activity", "fresh"]
+    return [{"step": s, "label": s, "privileged": False,
+             "summary": {"net_saved_pct": {"mean": n}, "perturbed_pct": {"mean": p}, "f1": {"mean": 0.3}}}
+            for s, (n, p) in zip(labels, net_perturbed)]
+
+
+def test_cause_line_is_generated_from_the_measured_chain():
+    a = chain.cause_line("slatepro", _fake([(25.0, 22.0), (20.0, 15.0), (19.5, 14.8), (16.0, 12.0)]), top=1)
+    b = chain.cause_line("slatepro", _fake([(25.0, 22.0), (24.0, 21.0), (14.0, 11.0), (16.0, 12.0)]), top=1)
+    assert "act (-5.0 net saved, -7.0 perturbed)" in a and "activity" not in a.split(";")[0]
+    assert "activity (-10.0 net saved, -10.0 perturbed)" in b
+    assert a != b
+    assert "net saved -0.6" in a  # 16.0 against the reference's 16.6
+
+
+def test_the_report_prints_the_chain_generated_cause():
+    from initiative.experiments.reproduce import _paper_differences
+
+    rows = {"paper_table2": [{"robot": "slatepro", "user": "scripted", "robot_options": {},
+                              "summary": _fake([(25.0, 22.0)])[0]["summary"]}]}
+    for st, (n, p) in zip(chain.chain_steps("slatepro")[1:], [(20.0, 15.0), (19.0, 14.0), (16.0, 12.0)]):
+        rows[chain.sweep_name("slatepro", st)] = [{"robot": "slatepro", "user": "scripted",
+                                                  "robot_options": dict(st.options),
+                                                  "summary": _fake([(n, p)])[0]["summary"]}]
+    md, causes = chain.chain_section(rows, ["slatepro"])
+    assert causes["slatepro"] == chain.cause_line("slatepro", chain.measured_chain("slatepro", rows))
+    assert any("reference harness" in line for line in md)
+    table = {"slatepro": {"scripted": {k: {"mean": v, "std": 0.0} for k, v in
+                                       (("net_saved_pct", 25.0), ("perturbed_pct", 22.0), ("f1", 0.3))}}}
+    text = "\n".join(_paper_differences(table, causes))
+    assert "measured chain from shipped to preset=harness" in text.lower()
+    assert "fine-tunes" not in text and "capped at 8" not in text
