@@ -178,3 +178,64 @@ def test_the_report_prints_the_chain_generated_cause():
     text = "\n".join(_paper_differences(table, causes))
     assert "measured chain from shipped to preset=harness" in text.lower()
     assert "fine-tunes" not in text and "capped at 8" not in text
+
+
+def test_stored_reference_windows_have_provenance_and_sum_to_the_cells_totals():
+    from initiative.experiments import windows
+
+    ref = windows.reference_windows()
+    assert ref["source"]["repo"] == "Maithili/GAP" and len(ref["source"]["commit"]) == 40
+    assert ref["source"]["path"].startswith("results_final/")
+    for m in ("streak", "slatepro", "nopa"):
+        assert set(ref["methods"][m]) == {"A", "B", "C"}
+        for h, e in ref["methods"][m].items():
+            assert sorted(map(int, e["windows"])) == list(range(5, 75, 5))  # 14 windows of 5 scored days
+            sums = [sum(w[i] for w in e["windows"].values()) for i in range(len(ref["fields"]))]
+            assert sums == e["totals"], (m, h)
+    # the reference's STREAK A: 27.4 net saved, 28.8 perturbed (shared/notes/reference-harness.md section 12)
+    from initiative.metrics import paper_figures
+
+    e = ref["methods"]["streak"]["A"]
+    c = dict(zip(ref["fields"], e["totals"])) | {"accepted": 0, "done_early": 0, "corrected_despite_correct": 0,
+                                                 "undo": 0, "redirected": 0}
+    fig = paper_figures(c)
+    assert round(fig["net_saved_pct"], 1) == 27.4 and round(fig["perturbed_pct"], 1) == 28.8
+
+
+def test_window_figure_pools_a_runs_days_into_the_references_windows(tmp_path):
+    from initiative.experiments import windows
+
+    def day(i, skipped, corrected, as_is):
+        c = {"skipped": skipped, "skipped_repeated": 0, "corrected": corrected, "corrected_repeated": 0,
+             "corrected_despite_correct": 0, "done_as_is": as_is, "done_early": 0, "accepted": 0,
+             "no_need_to_move": 0, "undo": 0, "redirected": 0, "robot_moves": skipped + corrected}
+        return {"day": i, "evaluated": i >= 5, "counts": c}
+
+    fake = {"days": [day(i, 1, 0, 9) for i in range(0, 10)] + [day(i, 5, 5, 0) for i in range(10, 15)]}
+    series = windows.our_series(fake)
+    assert [w["start"] for w in series] == [5, 10]
+    assert series[0]["net_saved_pct"] == pytest.approx(10.0) and series[1]["perturbed_pct"] == pytest.approx(50.0)
+    assert series[0]["robot_moves"] == 5
+    path = windows.window_figure("nopa", {"A": fake}, tmp_path / "w.png")
+    assert path.is_file() and path.stat().st_size > 1000
+    rows = {"paper_chain_nopa_network": [{"user": "scripted", "households": {"A": fake}}]}
+    md = windows.window_section(rows, tmp_path, sweep_of={"nopa": chain.harness_sweep("nopa")})
+    assert "![nopa per window against the reference](figures/windows_nopa.png)" in md
+    assert (tmp_path / "figures" / "windows_nopa.png").is_file()
+
+
+def test_the_full_reproduce_runs_every_chain_step_and_the_core_none():
+    from initiative.experiments.reproduce import Plan, ReproduceOptions
+
+    full = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    for m in chain.METHODS:
+        for st in chain.chain_steps(m)[1:]:
+            name = chain.sweep_name(m, st)
+            if m == "gap" and st.slug == "harness":
+                assert name not in full.sweeps  # Table II's own GAP preset=harness cell is that step
+                continue
+            cfg = full.sweeps[name]
+            assert cfg.robot_options == dict(st.options) and cfg.users == ["scripted"]
+            assert cfg.loop == {"protocol": "paper"}
+    core = Plan(ReproduceOptions(paper_core=True), ["A"], 75, have_llm=False)
+    assert not any(n.startswith("paper_chain_") for n in core.sweeps)

@@ -111,6 +111,11 @@ def sweep_name(method: str, step: Step) -> str:
     return f"paper_chain_{method}_{step.slug}"
 
 
+def harness_sweep(method: str) -> str:
+    """The sweep that runs ``method``'s last chain step (its preset=harness values)."""
+    return sweep_name(method, chain_steps(method)[-1])
+
+
 def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, Any], methods: Sequence[str],
                  have_rows: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The chain's cells as sweeps (paper protocol, scripted user). The shipped step and a GAP ``preset=harness``
@@ -212,5 +217,5 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
     return md, causes
 
 
-__all__ = ["Step", "GROUPS", "METHODS", "chain_steps", "chain_sweeps", "measured_chain", "step_deltas",
+__all__ = ["Step", "GROUPS", "METHODS", "chain_steps", "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas",
            "cause_line", "chain_section", "harness_preset"]

@@ -283,7 +283,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     else:
         report = _base_report(plan, households, records, rows)
     if plan.paper:  # the default protocol's tables first, then the net protocol's
-        md, report["paper_protocol"] = _assemble_paper(plan, rows)
+        md, report["paper_protocol"] = _assemble_paper(plan, rows, out)
         net = ["## The net-move protocol (`--protocol net`)", "", NET_PARAGRAPH, ""] if plan.net else []
         report["markdown"] = md + net + list(report["markdown"])
     report["protocol"] = opts.protocol
@@ -778,7 +778,7 @@ def _pm(pair: tuple, pct: bool) -> str:
     return _fmt(pair[0], pair[1], pct)
 
 
-def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
+def _assemble_paper(plan: Plan, rows: dict, out: Path | None = None) -> tuple[list[str], dict]:
     """The paper protocol's tables beside the reference harness's own figures."""
     keys = ("net_saved_pct", "perturbed_pct", "f1")
     md = ["## The paper protocol (the default: the authors' harness)", "", PROTOCOLS_PARAGRAPH, "",
@@ -832,6 +832,10 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     chain_md, causes = chain.chain_section(rows)
     rep["chain_causes"] = causes
     md += _paper_differences(table, causes) + chain_md
+    if out is not None:  # the harness cells window by window beside the reference's (experiments/windows.py)
+        from .windows import window_section
+
+        md += window_section(rows, out, sweep_of={m: chain.harness_sweep(m) for m in ("streak", "slatepro", "nopa")})
     ar = rows.get("paper_act_reset", [])
     if ar:
         body, t = [], {}
