@@ -64,6 +64,7 @@ nav:
       - Metrics: metrics.md
       - GAP: gap.md
       - Baselines and offline evaluation: baselines.md
+      - Baselines with the reference's knobs: baselines-harness.md
       - Generated households: generated.md
       - LLMs and the simulated person: llm.md
   - Reference:

@@ -227,7 +227,12 @@ def test_window_figure_pools_a_runs_days_into_the_references_windows(tmp_path):
 def test_the_full_reproduce_runs_every_chain_step_and_the_core_none():
     from initiative.experiments.reproduce import Plan, ReproduceOptions
 
-    full = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    full = Plan(ReproduceOptions(chain_full=True), ["A"], 75, have_llm=False)
+    default = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    assert chain.sweep_name("streak", chain.chain_steps("streak")[-1]) not in default.sweeps  # 16 CPU h a household
+    assert chain.sweep_name("streak", chain.chain_steps("streak")[-2]) in default.sweeps
+    assert chain.harness_sweep("nopa") in default.sweeps
+    assert any("500 epochs at batch 1" in s for s in default.skipped)
     for m in chain.METHODS:
         for st in chain.chain_steps(m)[1:]:
             name = chain.sweep_name(m, st)

@@ -66,6 +66,14 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
     ],
 }
 METHODS = tuple(GROUPS)
+# Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
+# docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
+EXPENSIVE = {
+    ("streak", "epochs"): "500 epochs at batch 1: ~15 ms per optimizer step, 540 steps an epoch, ~67 CPU min a "
+                          "round, 14 rounds: ~16 CPU h per household",
+    ("slatepro", "fresh"): "a fresh model each round with patience 40 on up to 75 days at batch 1: ~1 CPU h or more "
+                           "per household",
+}
 
 
 def harness_preset(method: str) -> dict[str, Any]:
@@ -117,20 +125,31 @@ def harness_sweep(method: str) -> str:
 
 
 def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, Any], methods: Sequence[str],
-                 have_rows: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                 have_rows: Mapping[str, Any] | None = None, include_expensive: bool = False) -> dict[str, Any]:
     """The chain's cells as sweeps (paper protocol, scripted user). The shipped step and a GAP ``preset=harness``
-    step are the reproduce's own Table II cells (``have_rows`` names the sweeps that already run them)."""
+    step are the reproduce's own Table II cells (``have_rows`` names the sweeps that already run them); the
+    :data:`EXPENSIVE` steps (and every step after them) only with ``include_expensive``."""
     from .sweep import SweepConfig
 
     out: dict[str, Any] = {}
     for m in methods:
         for st in chain_steps(m)[1:]:
+            if (m, st.slug) in EXPENSIVE and not include_expensive:
+                break
             if m == "gap" and st.slug == "harness" and have_rows and "paper_table2_gap_harness" in have_rows:
                 continue
             out[sweep_name(m, st)] = SweepConfig(name=sweep_name(m, st), robots=[m], users=["scripted"],
                                                  loop={"protocol": "paper"}, robot_options=dict(st.options),
                                                  households=list(households), days=days, llm=dict(llm))
     return out
+
+
+def not_run(methods: Sequence[str], include_expensive: bool = False) -> list[str]:
+    """One line per chain step the reproduce leaves out, with its measured cost."""
+    if include_expensive:
+        return []
+    return [f"measured chain, {m}: the step '{st.label}' and after ({EXPENSIVE[(m, st.slug)]})"
+            for m in methods for st in chain_steps(m) if (m, st.slug) in EXPENSIVE]
 
 
 def measured_chain(method: str, rows: Mapping[str, list[dict]]) -> list[dict]:
@@ -217,5 +236,5 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
     return md, causes
 
 
-__all__ = ["Step", "GROUPS", "METHODS", "chain_steps", "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas",
+__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "not_run", "chain_steps", "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas",
            "cause_line", "chain_section", "harness_preset"]

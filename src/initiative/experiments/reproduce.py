@@ -63,6 +63,7 @@ class ReproduceOptions:
     generated: int = 0  # N > 0: also every method on N generated households and around a routine shift
     protocol: str = "both"  # net: our loop only; paper: the authors' harness only; both (default)
     paper_core: bool = False  # paper protocol: its core only (Oracle, Markov, GAP, scripted; --quick implies it)
+    chain_full: bool = False  # the measured chain's expensive steps too (experiments/chain.py EXPENSIVE: hours each)
 
 
 def _fmt(mean: float, std: float, pct: bool) -> str:
@@ -179,8 +180,10 @@ class Plan:
         if full:  # the measured chain from each shipped learned robot to its preset=harness (experiments/chain.py)
             from . import chain
 
-            self.sweeps.update(chain.chain_sweeps(households, opts.days, opts.llm,
-                                                  [m for m in chain.METHODS if m in robots], self.sweeps))
+            methods = [m for m in chain.METHODS if m in robots]
+            self.sweeps.update(chain.chain_sweeps(households, opts.days, opts.llm, methods, self.sweeps,
+                                                  include_expensive=opts.chain_full))
+            self.skipped += chain.not_run(methods, opts.chain_full)
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
                                                      loop={"protocol": "paper", "shape": "act-reset"}, **base)
         if "gap" in robots and full:
