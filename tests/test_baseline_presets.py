@@ -159,6 +159,9 @@ def test_cause_line_is_generated_from_the_measured_chain():
     assert "activity (-10.0 net saved, -10.0 perturbed)" in b
     assert a != b
     assert "net saved -0.6" in a  # 16.0 against the reference's 16.6
+    assert "to preset=harness" in a
+    partial = chain.cause_line("slatepro", _fake([(25.0, 22.0), (20.0, 15.0)]))
+    assert "to 'act' (the later steps were not run)" in partial
 
 
 def test_the_report_prints_the_chain_generated_cause():

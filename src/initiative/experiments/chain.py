@@ -193,7 +193,9 @@ def cause_line(method: str, chain: Sequence[Mapping[str, Any]], top: int = 2,
     ranked = sorted(deltas, key=lambda d: -(abs(d["net_saved_pct"]) + abs(d["perturbed_pct"])))[:top]
     parts = [f"{d['label']} ({d['net_saved_pct']:+.1f} net saved, {d['perturbed_pct']:+.1f} perturbed)"
              for d in ranked]
-    text = "measured chain from shipped to preset=harness: the largest steps are " + "; ".join(parts)
+    complete = method not in GROUPS or chain[-1]["step"] == chain_steps(method)[-1].slug
+    end = "preset=harness" if complete else f"'{chain[-1]['label']}' (the later steps were not run)"
+    text = f"measured chain from shipped to {end}: the largest steps are " + "; ".join(parts)
     ref = reference if reference is not None else paper.REFERENCE_TABLE2.get(method, {}).get("scripted")
     if ref:
         last = chain[-1]["summary"]
