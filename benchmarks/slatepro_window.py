@@ -7,9 +7,9 @@ One generated household (household 0 of generator seed ``--seed``, a tuning seed
 net protocol twice at once, in two processes: ``window_candidates=true`` (the default: a windowed retraining keeps
 only its window's (object, destination) pairs) and ``window_candidates=false`` (every pair ever seen). With the
 default ``train_window`` of 75 days the two are identical up to 75 days; beyond, the bounded one's cost per
-retraining stays flat while the other's grows with the candidate space. Printed per ``--segment`` days: the CPU
-seconds of fitting per simulated day (the robot's own fit_seconds), then the run's CPU seconds, candidate pairs
-at the end, net saved and perturbed.
+retraining stays flat while the other's grows with the candidate space. Printed per ``--segment`` days: the
+seconds of fitting per simulated day (the robot's own fit_seconds: wall clock, which a loaded machine inflates),
+then each run's CPU seconds (of its own process), candidate pairs at the end, net saved and perturbed.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
             futs = {name: pool.submit(_one, str(root), args.days, o) for name, o in variants.items()}
             out = {name: f.result() for name, f in futs.items()}
     print(f"household 0 of generator seed {args.seed}, scripted user, net protocol, {args.days} days, both at once")
-    print("fit CPU s per simulated day, by segment (retraining after day 5k-1 counts in the segment of day 5k):")
+    print("fit seconds (wall) per simulated day, by segment (the retraining before day 5k counts in day 5k's):")
     segs = list(range(0, args.days, args.segment))
     print(f"{'variant':36s} " + " ".join(f"{f'{s}-{min(s + args.segment, args.days)}':>9s}" for s in segs))
     for name, r in out.items():
