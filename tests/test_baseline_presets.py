@@ -195,7 +195,7 @@ def test_stored_reference_windows_have_provenance_and_sum_to_the_cells_totals():
             assert sorted(map(int, e["windows"])) == list(range(5, 75, 5))  # 14 windows of 5 scored days
             sums = [sum(w[i] for w in e["windows"].values()) for i in range(len(ref["fields"]))]
             assert sums == e["totals"], (m, h)
-    # the reference's STREAK A: 27.4 net saved, 28.8 perturbed (shared/notes/reference-harness.md section 12)
+    # the reference's STREAK A: 27.4 net saved, 28.8 perturbed (recomputed from its results_final counts)
     from initiative.metrics import paper_figures
 
     e = ref["methods"]["streak"]["A"]

@@ -52,7 +52,7 @@ CLOCK_PERIODS = (1440.0, 720.0, 360.0, 180.0)
 
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the dataclass defaults (as GAP's PRESETS).
-# "harness" is the reference harness's NOPA cell (Maithili/GAP at the commit of shared/notes/reference-harness.md:
+# "harness" is the reference harness's NOPA cell (Maithili/GAP at commit 1e223a6e35be:
 # run_benchmark_nopa.sh, config/base.yaml robot.nopa, agents/robot_policy_nopa.py); docs/baselines-harness.md
 # maps every value to its flag or file.
 PRESETS: dict[str, dict[str, Any]] = {

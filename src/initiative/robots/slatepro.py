@@ -56,8 +56,8 @@ UNKNOWN = -1  # activity id of masked / unknown ticks (ignored by every activity
 
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the dataclass defaults (as GAP's PRESETS).
-# "harness" is the reference harness's scripted-user SLaTe-PRO cell (Maithili/GAP at the commit of
-# shared/notes/reference-harness.md, agents/robot_policy_slatepro.py; docs/baselines-harness.md maps each value).
+# "harness" is the reference harness's scripted-user SLaTe-PRO cell (Maithili/GAP at commit
+# 1e223a6e35be, agents/robot_policy_slatepro.py; docs/baselines-harness.md maps each value).
 PRESETS: dict[str, dict[str, Any]] = {
     "shipped": {},
     "harness": {

@@ -37,8 +37,8 @@ from .predict import CheckpointConfig, DayTrace, PredictiveRobot, Rollout, check
 
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the dataclass defaults (as GAP's PRESETS).
-# "harness" is the reference harness's scripted-user STREAK cell (Maithili/GAP at the commit of
-# shared/notes/reference-harness.md, folder `streak_noPrivilege_invban_cll2_warmup5_test0_every5_look3_threshold0.0_
+# "harness" is the reference harness's scripted-user STREAK cell (Maithili/GAP at commit
+# 1e223a6e35be, folder `streak_noPrivilege_invban_cll2_warmup5_test0_every5_look3_threshold0.0_
 # addedBad100`, agents/robot_policy_streak.py); docs/baselines-harness.md maps every value to its flag or file.
 PRESETS: dict[str, dict[str, Any]] = {
     "shipped": {},
