@@ -70,6 +70,7 @@ class ReproduceOptions:
     paper_core: bool = False  # paper protocol: its core only (Oracle, Markov, GAP, scripted; --quick implies it)
     seeds: int | None = None  # seeds of the learned robots in the headline tables (default 3; --quick/--paper-core 1)
     command: str | None = None  # the command line, for the report's header
+    chain_full: bool = False  # the measured chain's expensive steps too (experiments/chain.py EXPENSIVE: hours each)
 
 
 def _fmt(mean: float, std: float, pct: bool) -> str:
@@ -185,6 +186,13 @@ class Plan:
         elif "gap" in robots:
             self.skipped.append("paper protocol, GAP with the reference's knobs (`--robot-opt preset=harness`): "
                                 "this installation's GAP has no such preset")
+        if full:  # the measured chain from each shipped learned robot to its preset=harness (experiments/chain.py)
+            from . import chain
+
+            methods = [m for m in chain.METHODS if m in robots]
+            self.sweeps.update(chain.chain_sweeps(households, opts.days, opts.llm, methods, self.sweeps,
+                                                  include_expensive=opts.chain_full))
+            self.skipped += chain.not_run(methods, opts.chain_full)
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
                                                      loop={"protocol": PAPER, "shape": "act-reset"}, **base)
         if "gap" in robots and full:
@@ -297,7 +305,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     else:
         report = _base_report(plan, households, records, rows)
     if plan.paper:  # the default protocol's tables first, then the net protocol's
-        md, report["paper_protocol"] = _assemble_paper(plan, rows)
+        md, report["paper_protocol"] = _assemble_paper(plan, rows, out)
         report["seed_spread"] = spread_tables(rows, METHOD_NAMES)
         md += spread_markdown(report["seed_spread"], n_seeds)
         net = ["## The net-move protocol (`--protocol net`)", "", NET_PARAGRAPH, ""] if plan.net else []
@@ -801,7 +809,7 @@ def _pm(pair: tuple, pct: bool) -> str:
     return _fmt(pair[0], pair[1], pct)
 
 
-def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
+def _assemble_paper(plan: Plan, rows: dict, out: Path | None = None) -> tuple[list[str], dict]:
     """The paper protocol's tables beside the reference harness's own figures."""
     keys = ("net_saved_pct", "perturbed_pct", "f1")
     md = ["## The paper protocol (the default: the authors' harness)", "", PROTOCOLS_PARAGRAPH, "",
@@ -851,7 +859,15 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
            "endpoint); read it beside the reference's LLM column for direction only. STREAK meets the adaptive "
            f"user with the footnote safeguards ({', '.join(f'{k}={v}' for k, v in STREAK_SAFEGUARDS.items())}), "
            "as the reference's LLM-user cell does.", ""]
-    md += _paper_differences(table)
+    from . import chain
+
+    chain_md, causes = chain.chain_section(rows)
+    rep["chain_causes"] = causes
+    md += _paper_differences(table, causes) + chain_md
+    if out is not None:  # the harness cells window by window beside the reference's (experiments/windows.py)
+        from .windows import window_section
+
+        md += window_section(rows, out, sweep_of={m: chain.harness_sweep(m) for m in ("streak", "slatepro", "nopa")})
     ar = rows.get("paper_act_reset", [])
     if ar:
         body, t = [], {}
@@ -912,16 +928,18 @@ def _assemble_paper(plan: Plan, rows: dict) -> tuple[list[str], dict]:
     return md, rep
 
 
-def _paper_differences(table: dict) -> list[str]:
-    """Each method's difference from the reference's scripted cell, measured, with its most likely cause."""
+def _paper_differences(table: dict, causes: dict | None = None) -> list[str]:
+    """Each method's difference from the reference's scripted cell, measured, with its cause: the line generated
+    from the method's measured chain (experiments/chain.py) where the run has one, else paper.PAPER_CAUSES."""
     keys = (("net_saved_pct", "net saved", 1), ("perturbed_pct", "perturbed", 1), ("f1", "F1", 3))
-    out = ["**Each method against the reference (scripted user; ours − reference) and the most likely cause:**", ""]
+    causes = causes or {}
+    out = ["**Each method against the reference (scripted user; ours − reference) and its cause:**", ""]
     for key, per_user in table.items():
         robot = "gap" if key == "gap-harness" else key
         ref = paper.REFERENCE_TABLE2.get(robot, {}).get("scripted")
         ours = per_user.get("scripted")
         name = {"gap": "GAP (shipped)", "gap-harness": "GAP (`preset=harness`)"}.get(key, METHOD_NAMES.get(key, key))
-        cause = paper.PAPER_CAUSES.get(key, "not analysed")
+        cause = causes.get(key) or paper.PAPER_CAUSES.get(key, "not analysed")
         if ref is None or ours is None:
             out.append(f"- **{name}**: {cause}.")
             continue

@@ -19,10 +19,17 @@ ROBOTS: dict[str, str] = {s.name: s.factory for s in ROBOT_SPECS}
 ALIASES: dict[str, str] = {a: s.name for s in ROBOT_SPECS for a in s.aliases}
 
 
+def resolved_options(name: str, options: dict | None) -> dict:
+    """``options`` with the values of the preset they name merged under them (what the robot will run with)."""
+    spec = robot_spec(name)
+    return spec.resolved_options(options) if spec is not None else dict(options or {})
+
+
 def needs_privileged(name: str, options: dict | None = None) -> bool:
     """Whether the runner must hand this robot the recorded days (``RobotContext.privileged_days``): its spec's
-    privileged rule (the Oracle always; GAP with ``curator=label`` and NOPA with ``episodes=labels``, the
-    ablations that read the data set's activity labels and nothing else)."""
+    privileged rule, on the options with the preset they name merged under them (the Oracle always; GAP with
+    ``curator=label``, NOPA with ``episodes=labels`` and SLaTe-PRO with ``activity_input``, the variants that read
+    the data set's activity labels and nothing else)."""
     spec = robot_spec(name)
     return spec is not None and spec.privileged in ("plan", "labels") and spec.is_privileged(options)
 
@@ -99,4 +106,4 @@ def make_robot(name: str, ctx: RobotContext) -> Robot:
 
 
 __all__ = ["BaseRobot", "Robot", "RobotContext", "ROBOTS", "ROBOT_SPECS", "RobotSpec", "make_robot", "needs_model",
-           "needs_privileged", "privileged_days", "robot_factory", "robot_names", "robot_spec"]
+           "needs_privileged", "privileged_days", "resolved_options", "robot_factory", "robot_names", "robot_spec"]

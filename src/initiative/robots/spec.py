@@ -35,8 +35,16 @@ class RobotSpec(Spec):
         """Whether it reads something the loop does not show, with these options."""
         if not self.privileged:
             return False
-        options = options or {}
+        options = self.resolved_options(options)
         return all(options.get(k) == v for k, v in self.privileged_when.items())
+
+    def resolved_options(self, options: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """``options`` with the values of the preset they name (``preset=NAME``) merged under them; an unknown
+        preset is left for the robot itself to report, with its own message."""
+        options = dict(options or {})
+        preset = options.get("preset")
+        values = self.presets().get(preset) if preset is not None else None
+        return {**values, **options} if isinstance(values, Mapping) else options
 
     def all_variants(self) -> dict[str, dict[str, Any]]:
         """Named variants: the declared ones, then ``preset=NAME`` for every preset of its config class."""
@@ -72,7 +80,8 @@ ROBOT_SPECS: tuple[RobotSpec, ...] = (
               config="initiative.robots.simple:FremenConfig", learned=True, paper_row=6, offline=True),
     RobotSpec("slatepro", "initiative.robots.slatepro:make", "SLaTe-PRO",
               "SLaTe-PRO: a learned graph model of the home that forecasts object relocations",
-              config="initiative.robots.slatepro:SlateProConfig", learned=True, paper_row=0, offline=True, cost=0),
+              config="initiative.robots.slatepro:SlateProConfig", learned=True, paper_row=0, offline=True, cost=0,
+              privileged="labels", privileged_when={"activity_input": True}),
     RobotSpec("streak", "initiative.robots.streak:make", "STREAK",
               "STREAK: a continually learned (EWC + rehearsal) graph model of the next arrangement",
               config="initiative.robots.streak:StreakConfig", learned=True, paper_row=1, offline=True, cost=2,
