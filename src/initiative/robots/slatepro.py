@@ -66,7 +66,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "patience": 40,  # ... with early-stopping patience 40
         "horizon": 1,  # look1
         "threshold": 0.0,  # confidence >= 0.0: every candidate (ours acts strictly above 0.0: the same moves)
-        "max_moves": 0,  # "emit every valid relocation": no cap of its own (the paper protocol's loop has none)
+        # "emit every valid relocation": max_moves stays unset (the loop's cap; the paper protocol's loop has none)
         "activity_input": True,  # world_state['activity'] in training and at act time: PRIVILEGED
     },
 }

@@ -45,7 +45,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "harness": {
         "threshold": 0.0,  # threshold0.0 (confidence_threshold; ours acts strictly above it, theirs at >=)
         "horizon": 3,  # look3 (lookahead_steps)
-        "max_moves": 0,  # no per-tick cap (max_actions None); the paper protocol's loop has none either
+        # no per-tick cap (max_actions None): max_moves stays unset, i.e. the loop's cap, and the paper
+        # protocol's loop has none (sim.protocols.tick_cap)
         "candidates": "all",  # any node is a destination (their softmax over every node but static rows)
         "guard_children": True,  # invban: the containment-ban mask (never X -> Y where Y was seen on/in X)
         "features": "node",  # node-identity features (nodes = eye(n))
