@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Release check: are the committed results still what the code gives?
 
-With docs/results/fingerprints.json (written by `initiative reproduce` since 0.2.x): every closed-loop cell of
+With fingerprints.json beside the report (written by `initiative reproduce` since 0.2.x; the published 0.2 report has none): every closed-loop cell of
 the report lists the package files it imported and their sha256; a cell is *stale* when one of them differs now
 (or is gone). The check names the stale cells (grouped by experiment, robot, user and options) and fails only
 when there is one: a change to a file no cell imported leaves the results current. A reproduce then reruns
@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 REPORT = Path("docs/results/report.md")
-FINGERPRINTS = Path("docs/results/fingerprints.json")
+FINGERPRINTS = REPORT.parent / "fingerprints.json"  # beside report.md, from the same reproduce
 PACKAGE = Path("src/initiative")
 VERSION_LINE = re.compile(r"^- code version: (\S+); data version: (\S+)$", re.M)
 
@@ -35,7 +35,7 @@ def git(repo: Path, *args: str) -> subprocess.CompletedProcess:
 
 
 def stale_cells(repo: Path) -> tuple[list[str], list[str], int] | None:
-    """(stale cell names, changed files, cells) from docs/results/fingerprints.json; None without that file."""
+    """(stale cell names, changed files, cells) from the report's fingerprints.json; None without that file."""
     import hashlib
     import json
 

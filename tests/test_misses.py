@@ -74,8 +74,11 @@ def test_warmup_days_have_no_reasons():
 
 
 def test_explain_prints_the_table(tmp_path, capsys):
+    # the fields every reader checks (report/store.py validates a results.json before it is read), then the misses
+    figures = {"net_saved_pct": 10.0, "perturbed_pct": 1.0, "f1": 0.2, "precision": 0.5, "recall": 0.5}
     res = {"config": {"robot": "x", "user": "scripted"},
-           "households": {"A": {"recall": 0.5, "counts": {"as_is": 4},
+           "summary": {k: {"mean": v, "std": 0.0} for k, v in figures.items()},
+           "households": {"A": {**figures, "counts": {"as_is": 4},
                                 "missed_by_reason": {"never_proposed": 3, "over_tick_cap": 1},
                                 "missed_first_of_day_by_reason": {"never_proposed": 2}}}}
     (tmp_path / "results.json").write_text(json.dumps(res))
@@ -87,4 +90,4 @@ def test_explain_prints_the_table(tmp_path, capsys):
 def test_explain_names_the_missing_file(tmp_path, capsys):
     assert cli_main(["explain", str(tmp_path / "nope")]) != 0
     err = capsys.readouterr().err
-    assert "results.json" in err and "nope" in err
+    assert "nope" in err and "no such file or directory" in err and "initiative run --out" in err

@@ -53,9 +53,18 @@ def test_other_data_or_code_is_recomputed_and_said(data_root, tmp_path, capsys):
     assert other["data_version"] == load_household(two / "householdA").data_version != first["data_version"]
     assert "recomputing 1 cell" in err and "data" in err
     assert other["result"]["counts"] != first["result"]["counts"]
-    # a cell from other code is not reused either
+    # a cell from other code is not reused either: a package file it imported differs (its fingerprint), or, for
+    # a cell written before fingerprints, its code version
     (path,) = (out / "cells").glob("*.json")
     rec = json.loads(path.read_text())
+    name = next(iter(rec["fingerprint"]))
+    rec["fingerprint"][name] = "0" * 64
+    path.write_text(json.dumps(rec))
+    fresh, err = _sweep(cfg, two, out, capsys)
+    assert "recomputing 1 cell" in err and name in err
+    assert fresh["result"]["counts"] == other["result"]["counts"]
+    rec = json.loads(path.read_text())
+    del rec["fingerprint"]
     rec["code_version"] = "0.0.1+gdeadbeef"
     path.write_text(json.dumps(rec))
     fresh, err = _sweep(cfg, two, out, capsys)

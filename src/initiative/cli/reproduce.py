@@ -74,6 +74,7 @@ def main(args: argparse.Namespace) -> int:
     if args.verify:
         from ..experiments.verify import verify_main
 
+        args.jobs_resolved = resolve_jobs(args.jobs)
         return verify_main(args)
     opts = ReproduceOptions(out=Path(args.out), data=args.data, quick=args.quick, jobs=resolve_jobs(args.jobs),
                             backend=args.backend, ray_address=args.ray_address, households=args.households,

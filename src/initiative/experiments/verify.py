@@ -175,8 +175,6 @@ def _why_missing(out: Path, cid: str) -> str:
 
 
 def verify_main(args: Any) -> int:
-    from ..cli.common import resolve_jobs
-
-    args.jobs_resolved = resolve_jobs(args.jobs)
+    """The CLI's entry (``args.jobs_resolved`` set by it: the CLI layer resolves ``--jobs``)."""
     return verify(args, log=lambda line: print(line, flush=True) if not line.startswith("verify: recomputing")
                   else print(line, file=sys.stderr))

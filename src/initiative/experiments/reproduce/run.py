@@ -104,7 +104,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     report["wall_seconds_closed_loop"] = wall_cells
     report["worker_seconds"] = _worker_seconds(by_exp, records)
     report["jobs"] = jobs
-    report["seeds"] = n_seeds
+    report["learned_seeds"] = n_seeds  # ("seeds" is a run's own seeds in results.json)
     report["command"] = opts.command or "initiative reproduce" + (" --quick" if opts.quick else "")
     # the cells' own compute time: a resumed reproduce's wall time is only what this invocation computed
     report["compute_seconds"] = sum(float(r.get("wall_seconds") or 0.0) for r in records.values())
