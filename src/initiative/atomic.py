@@ -59,7 +59,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", newline: str | None = 
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
 
 
 def atomic_write(path: str | os.PathLike, text: str | bytes) -> Path:
@@ -86,7 +86,7 @@ def atomic_save(path: str | os.PathLike, save: Callable[[Path], None]) -> Path:
     return path
 
 
-def _fsync_dir(d: Path) -> None:
+def fsync_dir(d: Path) -> None:
     with contextlib.suppress(OSError):
         fd = os.open(d, os.O_RDONLY)
         try:
@@ -182,18 +182,28 @@ def lock_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     the kernel drops it when its holder dies: a lock file left by a killed run (a dead pid) is simply taken over.
     Re-entrant within one process (a resumed run in the same process, a test calling the CLI twice).
     """
-    import socket
-
     p = ensure_output_dir(path, option)
     key = p.resolve()
     if key in _locks:
         return p
     created = not any(True for _ in p.iterdir())
-    lock = p / LOCK_NAME
+    fd = take_flock(p / LOCK_NAME, lambda who: f"{option} {p}: another run ({who}) is writing there; wait for it to "
+                    f"finish or choose another {option}")
+    if fd is not None:
+        _locks[key] = (fd, created)
+    return p
+
+
+def take_flock(lock: Path, busy: Callable[[str], str]) -> int | None:
+    """Open ``lock`` and hold an exclusive ``flock`` on it with our pid and host written in: its descriptor (None
+    where there is no flock: not POSIX, no locking). Another live holder is a :class:`UsageError` with the message
+    ``busy(who)``; the kernel drops a dead holder's lock, so a killed writer's file is simply taken over."""
+    import socket
+
     try:
         import fcntl
-    except ImportError:  # pragma: no cover - not a POSIX system: no locking, as before
-        return p
+    except ImportError:  # pragma: no cover - not a POSIX system
+        return None
     for _ in range(10):
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -203,9 +213,8 @@ def lock_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
                 holder = os.read(fd, 200).decode(errors="replace").split()
             finally:
                 os.close(fd)
-            who = f"pid {holder[0]} on {holder[1]}" if len(holder) >= 2 else "another process"
-            raise UsageError(f"{option} {p}: another run ({who}) is writing there; wait for it to finish or choose "
-                             f"another {option}") from None
+            raise UsageError(busy(f"pid {holder[0]} on {holder[1]}" if len(holder) >= 2 else "another process")) \
+                from None
         try:
             same = os.stat(lock).st_ino == os.fstat(fd).st_ino  # not a file its last holder unlinked meanwhile
         except FileNotFoundError:
@@ -213,10 +222,9 @@ def lock_output_dir(path: str | os.PathLike, option: str = "--out") -> Path:
         if same:
             os.ftruncate(fd, 0)
             os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-            _locks[key] = (fd, created)
-            return p
+            return fd
         os.close(fd)
-    raise UsageError(f"{option} {p}: cannot take {lock} (it keeps changing)")  # pragma: no cover
+    raise UsageError(f"{lock}: cannot take the lock (it keeps changing)")  # pragma: no cover
 
 
 def release_output_locks() -> None:

@@ -19,10 +19,10 @@ import contextlib
 import os
 import re
 import shutil
-import socket
 from pathlib import Path
 from typing import Iterator
 
+from ..atomic import take_flock
 from ..errors import UsageError
 from .errors import DataError
 
@@ -71,38 +71,14 @@ def lock_data_root(root: str | os.PathLike, command: str) -> Iterator[Path]:
         yield root
         return
     try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no locking, as before
-        fcntl = None
-    for _ in range(10):
-        try:
-            lock.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise UsageError(f"{command} {root}: cannot create the lock file {lock} ({exc.strerror or exc})") from None
-        if fcntl is None:  # pragma: no cover
-            break
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            try:
-                holder = os.read(fd, 200).decode(errors="replace").split()
-            finally:
-                os.close(fd)
-            who = f"pid {holder[0]} on {holder[1]}" if len(holder) >= 2 else "another process"
-            raise UsageError(f"{command} {root}: another `initiative data` command ({who}) is writing this data "
-                             "root; wait for it to finish, then run this again") from None
-        try:
-            same = os.stat(lock).st_ino == os.fstat(fd).st_ino  # not a file its last holder unlinked meanwhile
-        except FileNotFoundError:
-            same = False
-        if same:
-            os.ftruncate(fd, 0)
-            os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
-            break
-        os.close(fd)
-    else:  # pragma: no cover
-        raise UsageError(f"{command} {root}: cannot take the lock {lock} (it keeps changing)")
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        fd = take_flock(lock, lambda who: f"{command} {root}: another `initiative data` command ({who}) is writing "
+                        "this data root; wait for it to finish, then run this again")
+    except OSError as exc:
+        raise UsageError(f"{command} {root}: cannot create the lock file {lock} ({exc.strerror or exc})") from None
+    if fd is None:  # pragma: no cover - not POSIX: no locking, as before
+        yield root
+        return
     try:
         _held[key] = fd
         try:

@@ -44,7 +44,7 @@ import shutil
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from ..atomic import atomic_write, ensure_output_dir, remove_stale_temps, temp_path, temp_pid
+from ..atomic import fsync_dir, atomic_write, ensure_output_dir, remove_stale_temps, temp_path, temp_pid
 from ..errors import InitiativeError
 
 SCHEMA_VERSION = 1  # of results.json (``schema_version``)
@@ -100,15 +100,6 @@ def _write_synced(path: Path, data: bytes) -> None:
         os.fsync(f.fileno())
 
 
-def _fsync_dir(d: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(d, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
 def _fresh(out: Path, name: str) -> Path:
     """This process's temporary name for ``name`` in ``out``, one no earlier (failed) call of it left there."""
     for i in range(1000):
@@ -147,12 +138,12 @@ def write_results(results: Mapping, out_dir: str | os.PathLike) -> Path:
             data = encode(hh, leds)
             _write_synced(stage / f"{check_key(key)}.jsonl.gz", data)
             owned[key] = hashlib.sha256(data).hexdigest()
-        _fsync_dir(stage)
+        fsync_dir(stage)
         if live.is_dir():
             os.rename(live, aside)  # kept until the new results.json is in place
         if owned:
             os.rename(stage, live)
-        _fsync_dir(out)
+        fsync_dir(out)
         if not offline:
             doc[LEDGERS_KEY] = owned
         path = atomic_write(out / RESULTS_NAME, json.dumps(doc, indent=1) + "\n")
