@@ -79,15 +79,8 @@ def load_results(path: str) -> tuple[Path, dict]:
 
 
 def check_results(f: Path, res: dict) -> None:
-    """The fields explain reads have the types `initiative run` writes; DataError naming the first that does not."""
-    cfg = res.get("config", {})
-    if not isinstance(cfg, dict):
-        raise DataError(f, "config", f"must be an object, got {_shown(cfg)}")
-    if cfg.get("protocol") == "offline":
-        raise DataError(f, "config.protocol", "an offline evaluation's results (`initiative evaluate-offline`); "
-                        "explain takes the results of `initiative run`")
-    if not res["households"]:
-        raise DataError(f, "households", "is empty: no household to explain")
+    """The fields explain reads beyond what ``store.validate`` checked (header, households, summary) have the types
+    `initiative run` writes; DataError naming the first that does not."""
     for k, h in res["households"].items():
         where = f"households.{k}"
         if not isinstance(h, dict):

@@ -27,34 +27,15 @@ BOOTSTRAP_SEED = 0
 BOOTSTRAP_RESAMPLES = 2000
 LEVEL = 0.95
 MAX_SEEDS = 1000
-# Robots whose figures do not depend on the seed: deterministic rules or privileged knowledge (the registry's
-# ``learned=False``) and the counting models that learn without a random draw (time-of-day Markov, FreMEn: their
-# published cells reproduce exactly on another machine, issue 36). Run once and marked as such.
-SEED_FREE = frozenset({"markov", "fremen"})
-DETERMINISTIC = frozenset({"oracle", "nothing", "routine-oracle"}) | SEED_FREE  # a registry without RobotSpec
-
-
 def is_learned(robot: str) -> bool:
-    """Whether ``robot``'s figures depend on its seed (a trained or sampling robot): the one place that asks.
+    """Whether ``robot``'s figures depend on its seed: its spec's ``seed_dependent`` (the time-of-day Markov chain
+    and FreMEn learn by counting, without a random draw: their cells reproduce exactly on another machine, so they
+    run once). An unknown (``module:factory``) robot may draw: treated as seeded."""
+    from ..robots import canonical
+    from ..robots.spec import robot_spec
 
-    Reads the robot registry's ``learned`` (RobotSpec) where it has one, less the seed-free counting models.
-    """
-    from .. import robots as R
-
-    name = R.canonical(robot)
-    spec = None
-    try:
-        from ..robots.spec import robot_spec
-
-        spec = robot_spec(name)
-    except ImportError:  # pragma: no cover - a registry without RobotSpec
-        spec = R.ROBOTS.get(name)
-    learned = getattr(spec, "learned", None)
-    if isinstance(learned, bool):
-        return learned and name not in SEED_FREE
-    if spec is not None and not isinstance(spec, str):
-        return name not in DETERMINISTIC
-    return name not in DETERMINISTIC  # an unknown (module:factory) robot may draw: treat it as seeded
+    spec = robot_spec(canonical(robot))
+    return spec.seed_dependent if spec is not None else True
 
 
 def user_is_stochastic(user: str, options: Mapping[str, Any] | None = None) -> bool:

@@ -101,12 +101,17 @@ def window_figure(method: str, results: Mapping[str, Mapping[str, Any]], path: s
     return path
 
 
-def window_section(rows: Mapping[str, Sequence[dict]], out: Path, methods: Sequence[str] = ("streak", "slatepro", "nopa"),
+def reference_methods() -> tuple[str, ...]:
+    """The methods whose per-window reference counts are stored."""
+    return tuple(reference_windows()["methods"])
+
+
+def window_section(rows: Mapping[str, Sequence[dict]], out: Path, methods: Sequence[str] | None = None,
                    sweep_of: Mapping[str, str] | None = None) -> list[str]:
-    """The report's lines linking one figure per method whose harness cell ran (``sweep_of``: method -> the
-    sweep holding its ``preset=harness`` cell, scripted user)."""
+    """The report's lines linking one figure per method (default: every stored one) whose harness cell ran
+    (``sweep_of``: method -> the sweep holding its ``preset=harness`` cell, scripted user)."""
     md: list[str] = []
-    for m in methods:
+    for m in methods if methods is not None else reference_methods():
         name = (sweep_of or {}).get(m)
         row = next((r for r in rows.get(name, []) if r["user"] == "scripted"), None) if name else None
         if row is None or not any(h.get("days") for h in row["households"].values()):

@@ -22,6 +22,7 @@ class RobotSpec(Spec):
     privileged: str = ""  # one of PRIVILEGED_KINDS: what the runner hands it beyond what the loop shows
     privileged_when: Mapping[str, Any] = field(default_factory=dict)  # only with these options (empty: always)
     learned: bool = False  # learns from the days it sees (else deterministic rules or privileged knowledge)
+    seeded: bool | None = None  # its figures depend on its seed (None: as ``learned``; False: learns by counting)
     variants: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # named option sets, e.g. guarded
     paper_row: int | None = None  # its row in the paper's Table II (reproduce's order); None: not in it
     offline: bool = False  # in the reproduce's offline (sliding-window F1) table
@@ -37,6 +38,11 @@ class RobotSpec(Spec):
             return False
         options = self.resolved_options(options)
         return all(options.get(k) == v for k, v in self.privileged_when.items())
+
+    @property
+    def seed_dependent(self) -> bool:
+        """Whether another seed can give other figures (reproduce runs such robots on several seeds)."""
+        return self.learned if self.seeded is None else self.seeded
 
     def resolved_options(self, options: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """``options`` with the values of the preset they name (``preset=NAME``) merged under them; an unknown
@@ -74,10 +80,10 @@ ROBOT_SPECS: tuple[RobotSpec, ...] = (
               cost=3),
     RobotSpec("markov", "initiative.robots.simple:make_markov", "time-of-day Markov",
               "time-of-day Markov chain per object: moves an object where it is likely to go next",
-              config="initiative.robots.simple:MarkovConfig", learned=True, paper_row=5, offline=True),
+              config="initiative.robots.simple:MarkovConfig", learned=True, seeded=False, paper_row=5, offline=True),
     RobotSpec("fremen", "initiative.robots.simple:make_fremen", "FreMEn",
               "FreMEn: per-object periodic (Fourier) model of where each object is at each time of day",
-              config="initiative.robots.simple:FremenConfig", learned=True, paper_row=6, offline=True),
+              config="initiative.robots.simple:FremenConfig", learned=True, seeded=False, paper_row=6, offline=True),
     RobotSpec("slatepro", "initiative.robots.slatepro:make", "SLaTe-PRO",
               "SLaTe-PRO: a learned graph model of the home that forecasts object relocations",
               config="initiative.robots.slatepro:SlateProConfig", learned=True, paper_row=0, offline=True, cost=0,

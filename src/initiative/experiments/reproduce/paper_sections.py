@@ -117,9 +117,9 @@ def _chain_section(rows: dict, table: dict, out: Path | None, rep: dict) -> list
     rep["chain_causes"] = causes
     md = _paper_differences(table, causes) + chain_md
     if out is not None:
-        from ..windows import window_section
+        from ..windows import reference_methods, window_section
 
-        md += window_section(rows, out, sweep_of={m: chain.harness_sweep(m) for m in ("streak", "slatepro", "nopa")})
+        md += window_section(rows, out, sweep_of={m: chain.harness_sweep(m) for m in reference_methods()})
     return md
 
 
