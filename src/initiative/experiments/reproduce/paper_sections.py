@@ -37,6 +37,13 @@ NET_PARAGRAPH = (
     "be claimed; tables give the population sd. Table I's offline figures are the same under both protocols.")
 
 
+def _learned(robot: str) -> bool:
+    from ...robots.spec import robot_spec
+
+    spec = robot_spec(robot)
+    return spec is not None and spec.learned
+
+
 def _paper_differences(table: dict, causes: dict | None = None) -> list[str]:
     """Each method's difference from the reference's scripted cell, measured, with its cause: the line generated
     from the method's measured chain (experiments/chain.py) where the run has one, else paper.PAPER_CAUSES."""
@@ -52,6 +59,8 @@ def _paper_differences(table: dict, causes: dict | None = None) -> list[str]:
         if ref is None or ours is None:
             out.append(f"- **{name}**: {cause}.")
             continue
+        if key not in causes and _learned(robot):  # a learned robot's difference is measured only by its chain
+            cause = "not measured (no chain in this run); the settings that differ: " + cause
         diff = ", ".join(f"{label} {ours[k]['mean'] - ref[k][0]:+.{d}f}" for k, label, d in keys)
         out.append(f"- **{name}**: {diff}. {cause[0].upper() + cause[1:]}.")
     return out + [""]
