@@ -98,10 +98,11 @@ def test_sweep_seeds_option_summarizes_over_seeds(tmp_path, data_root, capsys):
 
 def test_reproduce_adds_seeds_for_learned_robots_only(data_root):
     from initiative.experiments.reproduce import Plan, ReproduceOptions
+    from initiative.experiments.reproduce.plan import SEED_TABLES
 
     def plan(n):
         p = Plan(ReproduceOptions(households="A"), ["A"], 75, have_llm=False)
-        S.add_seed_sweeps(p.sweeps, n)
+        S.add_seed_sweeps(p.sweeps, n, SEED_TABLES)
         return p
 
     one, three = plan(1), plan(3)
@@ -110,6 +111,11 @@ def test_reproduce_adds_seeds_for_learned_robots_only(data_root):
     for cfg in extra.values():
         assert cfg.seeds == [1, 2] and all(S.is_learned(r) for r in cfg.robots)
     assert "oracle" not in extra["paper_table2__seeds"].robots and "gap" in extra["paper_table2__seeds"].robots
+    # Table II under both protocols (issue: every learned robot of it on >= 3 seeds), both users
+    assert {"table2__seeds", "table2_streak__seeds", "table2_streak_guarded__seeds",
+            "table2_gap_paper__seeds"} <= set(extra)
+    assert set(extra["table2__seeds"].robots) == {"slatepro", "nopa", "gap"}
+    assert set(extra["table2__seeds"].users) == {"scripted", "adaptive"}
     # seed 0 is the sweep itself: its cells (and their ids) are what they were without seeds
     root = str(data_root)
     assert {n: [c["id"] for c in cc] for n, cc in one.cells(root).items()} == \
@@ -141,9 +147,9 @@ def test_reproduce_with_seeds_reports_the_spread(tmp_path, data_root):
     assert rows[0].endswith(",seed")
     assert any(r.startswith("paper_table2__seeds,gap,scripted,") and r.endswith(",1") for r in rows)
     rep = json.loads((out / "results.json").read_text())
-    gap = rep["seed_spread"]["Table II, scripted user"]["GAP"]
+    gap = rep["seed_spread"]["Table II (paper protocol), scripted user"]["GAP"]
     assert gap["seeds"] == [0, 1] and gap["learned"]
-    assert rep["seed_spread"]["Table II, scripted user"]["Oracle"]["seeds"] == [0]
+    assert rep["seed_spread"]["Table II (paper protocol), scripted user"]["Oracle"]["seeds"] == [0]
     fp = json.loads((out / "fingerprints.json").read_text())
     assert "paper_table2__seeds/gap/scripted/A/seed1" in fp["cells"]
     assert "robots/oracle.py" in fp["sets"][fp["cells"]["paper_table2/oracle/scripted/A/seed0"]]

@@ -199,25 +199,22 @@ def write_seeds_summary(per_seed: Mapping[int, dict], out: str | os.PathLike) ->
 # ---------------------------------------------------------------------------------------------------------
 # the reproduce's headline tables over seeds
 
-# the paper protocol's Table II (scripted and adaptive user) and its act-reset table: their learned robots run
-# with every seed of ``reproduce --seeds N``; a sweep NAME's extra seeds are the sweep NAME__seeds
-SEED_TABLES = {"Table II, scripted user": (("paper_table2", "paper_table2_streak", "paper_table2_gap_harness"),
-                                           "scripted"),
-               "Table II, adaptive user": (("paper_table2", "paper_table2_streak_guarded",
-                                            "paper_table2_gap_harness"), "adaptive"),
-               "act-reset": (("paper_act_reset",), "scripted")}
+# a headline table over seeds is (title -> (sweep names, user)); which tables those are is the reproduce plan's
+# (experiments/reproduce/plan.py SEED_TABLES), so that choosing them does not change this module, which every cell
+# imports; a sweep NAME's extra seeds are the sweep NAME__seeds
+SeedTables = Mapping[str, tuple[tuple[str, ...], str]]
 SEED_SUFFIX = "__seeds"
 
 
-def add_seed_sweeps(sweeps: dict, n_seeds: int) -> list[str]:
-    """Add, for each headline sweep, a sweep of its learned robots (all robots with a stochastic user) on seeds
+def add_seed_sweeps(sweeps: dict, n_seeds: int, tables: SeedTables) -> list[str]:
+    """Add, for each sweep of the headline ``tables``, a sweep of its learned robots (all robots with a stochastic user) on seeds
     1 .. n_seeds-1 (seed 0 is the sweep itself, so its cells and ids stay as they were); return their names."""
     from dataclasses import replace
 
     added = []
     if n_seeds <= 1:
         return added
-    names = sorted({n for names, _ in SEED_TABLES.values() for n in names})
+    names = sorted({n for names, _ in tables.values() for n in names})
     for name in names:
         cfg = sweeps.get(name)
         if cfg is None:
@@ -241,10 +238,10 @@ def _label(row: dict, names: Mapping[str, str]) -> str:
     return base + (f" ({', '.join(f'{k}={v}' for k, v in sorted(opts.items()))})" if opts else "")
 
 
-def spread_tables(rows: Mapping[str, list[dict]], names: Mapping[str, str]) -> dict:
-    """Per headline table: per method, ``summarize_seeds`` over the seeds its cells ran with."""
+def spread_tables(rows: Mapping[str, list[dict]], names: Mapping[str, str], tables: SeedTables) -> dict:
+    """Per headline table (``tables``): per method, ``summarize_seeds`` over the seeds its cells ran with."""
     out: dict = {}
-    for title, (sweeps, user) in SEED_TABLES.items():
+    for title, (sweeps, user) in tables.items():
         methods: dict[str, dict] = {}
         for sweep in sweeps:
             for r in [*rows.get(sweep, []), *rows.get(sweep + SEED_SUFFIX, [])]:
@@ -266,8 +263,7 @@ def spread_markdown(tables: Mapping[str, Mapping[str, dict]], n_seeds: int) -> l
     which differences between methods lie outside it (their 95 % intervals do not overlap)."""
     if not tables:
         return []
-    md = [f"### The headline tables over seeds (paper protocol; learned robots {n_seeds} seed(s), deterministic "
-          "robots once)", "",
+    md = [f"### The headline tables over seeds (learned robots {n_seeds} seed(s), deterministic robots once)", "",
           "Mean ± sample sd over seeds of the across-household mean, and its 95 % interval (stratified bootstrap "
           "over households and seeds, experiments/seeds.py); a deterministic robot runs once (its figures do not "
           "depend on the seed). The single-run tables above are seed 0.", ""]

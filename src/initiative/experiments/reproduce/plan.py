@@ -33,6 +33,18 @@ PAPER_ABLATIONS = {"no_pf": ("no particle filter", {"n_particles": 1}),
                    "no_precedence": ("no precedence gate", {"precedence_factor": 1.0}),
                    "no_prep": ("no prep branch", {"future_horizon": 0})}
 C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+# the headline tables that run every learned robot with each seed of ``reproduce --seeds N`` (deterministic
+# robots once): Table II under both protocols and both users, and the paper protocol's act-reset table; title ->
+# (sweeps, user). Seed 0 is each sweep itself; its extra seeds are the sweep NAME__seeds (experiments/seeds.py)
+SEED_TABLES = {
+    "Table II (paper protocol), scripted user": (("paper_table2", "paper_table2_streak", "paper_table2_gap_harness"),
+                                                 "scripted"),
+    "Table II (paper protocol), adaptive user": (("paper_table2", "paper_table2_streak_guarded",
+                                                  "paper_table2_gap_harness"), "adaptive"),
+    "act-reset (paper protocol)": (("paper_act_reset",), "scripted"),
+    "Table II (net protocol), scripted user": (("table2", "table2_streak", "table2_gap_paper"), "scripted"),
+    "Table II (net protocol), adaptive user": (("table2", "table2_streak_guarded", "table2_gap_paper"), "adaptive"),
+}
 STREAK_SAFEGUARDS = dict(robot_spec("streak").variants["guarded"])  # type: ignore[union-attr]
 METHOD_NAMES = {s.name: s.title for s in ROBOT_SPECS}
 

@@ -21,8 +21,8 @@ from ..seeds import add_seed_sweeps, estimate_seconds, spread_markdown, spread_t
 from ..sweep import group_results, run_cells
 from .common import _row
 from .paper_sections import NET_PARAGRAPH, _assemble_paper
-from .plan import (METHOD_NAMES, OFFLINE_METHODS, TABLE2_METHODS, Plan, ReproduceOptions, _default_households,
-                   reproduce_seeds)
+from .plan import (METHOD_NAMES, OFFLINE_METHODS, SEED_TABLES, TABLE2_METHODS, Plan, ReproduceOptions,
+                   _default_households, reproduce_seeds)
 from .sections import _assemble, _base_report
 from .write import _write_report
 
@@ -60,7 +60,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     llm = make_llm_client(opts.llm)
     plan = Plan(opts, keys, n_days, have_llm=llm is not None)
     n_seeds = reproduce_seeds(opts)
-    seed_sweeps = add_seed_sweeps(plan.sweeps, n_seeds)
+    seed_sweeps = add_seed_sweeps(plan.sweeps, n_seeds, SEED_TABLES)
     ensure_output_dir(out)
     for d in (out, out / "figures", out / "offline"):
         remove_stale_temps(d)
@@ -93,12 +93,15 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         report = _assemble(plan, rows, offline, households, out, records, by_exp)
     else:
         report = _base_report(plan, households, records, rows)
+    # every headline table over seeds, both protocols' (a section of the paper part, or the end of a net-only one)
+    report["seed_spread"] = spread_tables(rows, METHOD_NAMES, SEED_TABLES)
+    spread = spread_markdown(report["seed_spread"], n_seeds)
     if plan.paper:  # the default protocol's tables first, then the net protocol's
         md, report["paper_protocol"] = _assemble_paper(plan, rows, out)
-        report["seed_spread"] = spread_tables(rows, METHOD_NAMES)
-        md += spread_markdown(report["seed_spread"], n_seeds)
         net = ["## The net-move protocol (`--protocol net`)", "", NET_PARAGRAPH, ""] if plan.net else []
-        report["markdown"] = md + net + list(report["markdown"])
+        report["markdown"] = md + spread + net + list(report["markdown"])
+    else:
+        report["markdown"] = list(report["markdown"]) + [""] + spread
     report["protocol"] = opts.protocol
     report["wall_seconds"] = time.perf_counter() - t0
     report["wall_seconds_closed_loop"] = wall_cells
