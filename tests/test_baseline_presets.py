@@ -247,3 +247,19 @@ def test_the_full_reproduce_runs_every_chain_step_and_the_core_none():
             assert cfg.loop == {"protocol": "paper"}
     core = Plan(ReproduceOptions(paper_core=True), ["A"], 75, have_llm=False)
     assert not any(n.startswith("paper_chain_") for n in core.sweeps)
+
+
+def test_chain_full_is_a_reproduce_flag_and_the_skip_line_names_it(monkeypatch):
+    """`reproduce --chain-full` reaches ReproduceOptions (no Python needed to run the expensive steps)."""
+    from initiative.cli import reproduce as cli_reproduce
+    from initiative.cli import build_parser
+
+    seen = {}
+    monkeypatch.setattr(cli_reproduce, "reproduce", lambda opts: seen.setdefault("opts", opts) and
+                        {"wall_seconds": 0.0})
+    args = build_parser().parse_args(["reproduce", "--chain-full", "--out", "x"])
+    assert args.func(args) == 0 and seen["opts"].chain_full
+    args = build_parser().parse_args(["reproduce", "--out", "x"])
+    seen.clear()
+    assert args.func(args) == 0 and not seen["opts"].chain_full
+    assert all("`reproduce --chain-full` runs it" in s for s in chain.not_run(["streak", "slatepro"]))

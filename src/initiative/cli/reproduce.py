@@ -39,8 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the paper protocol's core only (Oracle, Markov and GAP, scripted user; act-reset Oracle): "
                    "a faster run; --quick implies it")
     p.add_argument("--seeds", type=int, metavar="N", help="seeds of every learned robot in the headline tables "
-                   "(the paper protocol's Table II under both users and its act-reset table; deterministic robots "
-                   "run once): default 3, --quick and --paper-core 1")
+                   "(Table II under both protocols and both users, and the paper protocol's act-reset table; "
+                   "deterministic robots run once): default 3, --quick and --paper-core 1")
+    p.add_argument("--chain-full", action="store_true",
+                   help="the measured chain's expensive steps too (STREAK's 500 epochs at batch 1 and SLaTe-PRO's "
+                   "fresh model per round, as the reference ran them: CPU hours per household each; "
+                   "docs/baselines-harness.md)")
     p.add_argument("--verify", action="store_true", help="rerun cells and compare each with the committed "
                    "results.csv (--against): deterministic robots exactly, learned ones within the published seed "
                    "spread; one line per cell, non-zero exit on a miss (docs/howto/reproduce-a-figure.md)")
@@ -80,7 +84,8 @@ def main(args: argparse.Namespace) -> int:
                             backend=args.backend, ray_address=args.ray_address, households=args.households,
                             days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
                             llm=llm_settings(args), generated=args.generated, protocol=args.protocol,
-                            paper_core=args.paper_core, seeds=args.seeds, command=command)
+                            paper_core=args.paper_core, seeds=args.seeds, command=command,
+                            chain_full=args.chain_full)
     rep = reproduce(opts)
     print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
     validity = rep.get("validity") or {}

@@ -148,7 +148,8 @@ def not_run(methods: Sequence[str], include_expensive: bool = False) -> list[str
     """One line per chain step the reproduce leaves out, with its measured cost."""
     if include_expensive:
         return []
-    return [f"measured chain, {m}: the step '{st.label}' and after ({EXPENSIVE[(m, st.slug)]})"
+    return [f"measured chain, {m}: the step '{st.label}' and after ({EXPENSIVE[(m, st.slug)]}; "
+            "`reproduce --chain-full` runs it)"
             for m in methods for st in chain_steps(m) if (m, st.slug) in EXPENSIVE]
 
 
