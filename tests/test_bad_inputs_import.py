@@ -53,6 +53,25 @@ def _pt(fn: Callable[[dict], object]) -> Callable[[Path], None]:
     return mutate
 
 
+def _non_finite(d: dict, key: str, at, value: float) -> None:
+    d[key] = d[key].double()
+    d[key][at] = value
+
+
+def _damaged_record(h: Path) -> None:
+    """One byte of a tensor record flipped: torch.load reads it as a wrong value, the zip CRC catches it."""
+    import struct
+    import zipfile
+
+    p = h / PT
+    with zipfile.ZipFile(p) as z:
+        info = max((i for i in z.infolist() if "/data/" in i.filename), key=lambda i: i.file_size)
+    b = bytearray(p.read_bytes())
+    name_len, extra_len = struct.unpack("<HH", b[info.header_offset + 26:info.header_offset + 30])
+    b[info.header_offset + 30 + name_len + extra_len + info.file_size // 2] ^= 0xFF
+    p.write_bytes(bytes(b))
+
+
 def _zeros_2d(d: dict) -> None:
     import torch
 
@@ -85,7 +104,11 @@ def test_bad_common_data(src, tmp_path, capsys, mutate, field):
     (_pt(lambda d: d.update(edges=d["edges"][:5])), "edges"),
     (_pt(_zeros_2d), "edges"),
     (_pt(lambda d: d.update(activity=d["activity"][:5])), "activity"),  # was reported against the written output
-], ids=["bare_tensor", "times_list", "edges_short", "edges_2d", "activity_short"])
+    (_pt(lambda d: _non_finite(d, "times", 3, float("nan"))), "non-finite"),
+    (_pt(lambda d: _non_finite(d, "edges", (2, 0, 0), float("inf"))), "the first at index [2, 0, 0]"),
+    (_damaged_record, "CRC-32"),
+], ids=["bare_tensor", "times_list", "edges_short", "edges_2d", "activity_short", "times_nan", "edges_inf",
+        "damaged_record"])
 def test_bad_pt(src, tmp_path, capsys, mutate, field):
     mutate(src / "HouseholdA")
     _import_fails(src, tmp_path, capsys, ("train/000.pt", field))

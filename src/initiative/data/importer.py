@@ -83,9 +83,28 @@ def _read_common(path: Path) -> dict:
     return common
 
 
+def _crc_check(path: Path) -> None:
+    """A torch file is a zip whose records carry a CRC-32 that ``torch.load`` never checks: a damaged byte in a
+    tensor loads as a wrong value. Check every record first (a non-zip legacy file has no CRC to check)."""
+    import zipfile
+
+    try:
+        if not zipfile.is_zipfile(path):
+            return
+        with zipfile.ZipFile(path) as z:
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise DataError(path, None, f"cannot read as a torch (zip) file ({type(exc).__name__}: "
+                        f"{str(exc)[:120]})") from None
+    if bad is not None:
+        raise DataError(path, None, f"damaged: the record {bad!r} fails its CRC-32 check (a corrupt download or "
+                        "copy; fetch or copy the file again)")
+
+
 def _load_pt(path: Path) -> dict:
     import torch  # lazy: only importing needs it
 
+    _crc_check(path)
     try:
         data = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # torch raises many types for a corrupt file
@@ -99,6 +118,11 @@ def _load_pt(path: Path) -> dict:
     for key in ("edges", "times", "activity"):
         if not torch.is_tensor(data[key]):
             raise DataError(path, key, f"expected a tensor, got {type(data[key]).__name__}")
+        t = data[key]
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            bad = (~torch.isfinite(t)).nonzero()
+            raise DataError(path, key, f"holds {len(bad)} non-finite value(s) (NaN or inf), the first at index "
+                            f"{bad[0].tolist()}")
     return data
 
 
