@@ -263,3 +263,48 @@ def test_chain_full_is_a_reproduce_flag_and_the_skip_line_names_it(monkeypatch):
     seen.clear()
     assert args.func(args) == 0 and not seen["opts"].chain_full
     assert all("`reproduce --chain-full` runs it" in s for s in chain.not_run(["streak", "slatepro"]))
+
+
+def _summary(n: float, p: float, f1: float = 0.3) -> dict:
+    return {k: {"mean": v, "std": 0.5} for k, v in (("net_saved_pct", n), ("perturbed_pct", p), ("f1", f1))}
+
+
+def test_table2_has_a_harness_row_for_every_learned_method_under_both_users(data_root):
+    """Issue 32: Table II prints shipped and harness rows for every learned method; a baseline's harness row is
+    its chain's last step that runs (under the scripted user the chain's own cells), named by what it lacks."""
+    from initiative.experiments.reproduce import Plan, ReproduceOptions
+    from initiative.experiments.reproduce.paper_sections import _paper_table2_section
+    from initiative.experiments.reproduce.plan import SEED_TABLES, STREAK_SAFEGUARDS
+
+    p = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    for m in ("slatepro", "streak", "nopa"):
+        step, left = chain.last_run_step(m)
+        cfg = p.sweeps[chain.table_harness_sweep(m)]
+        assert cfg.robot_options == dict(step.options) and cfg.loop == {"protocol": "paper"}
+        assert ("adaptive" in cfg.users) == (m != "streak")
+        assert (m == "nopa") == (not left)  # NOPA's whole preset runs; STREAK's and SLaTe-PRO's last step does not
+        assert any(chain.table_harness_sweep(m) in names for names, _u in SEED_TABLES.values())
+    guarded = p.sweeps["paper_table2_streak_harness_guarded"]
+    assert guarded.users == ["adaptive"] and guarded.robot_options["max_moves"] == STREAK_SAFEGUARDS["max_moves"]
+    # the scripted harness cells are the chain's own: the same ids, run once
+    root = str(data_root)
+    ids = {n: {c["id"] for c in cfg.cells(root) if c["user"] == "scripted"} for n, cfg in p.sweeps.items()}
+    for m in ("slatepro", "streak", "nopa"):
+        step, _left = chain.last_run_step(m)
+        assert ids[chain.table_harness_sweep(m)] == ids[chain.sweep_name(m, step)]
+    assert "without: 500 epochs at batch 1" in chain.table_harness_label("streak", "STREAK")
+    assert chain.table_harness_label("nopa", "NOPA") == "NOPA (reference knobs, preset=harness)"
+    assert chain.table_harness_label("streak", "STREAK", include_expensive=True).endswith("preset=harness)")
+
+    rows = {"paper_table2": [{"robot": m, "user": u, "robot_options": {}, "summary": _summary(20.0, 10.0)}
+                             for m in ("oracle", "slatepro", "nopa") for u in ("scripted", "adaptive")],
+            "paper_table2_nopa_harness": [{"robot": "nopa", "user": u, "robot_options": {"w_m": 5.0},
+                                           "summary": _summary(11.0, 8.0)} for u in ("scripted", "adaptive")]}
+    rep: dict = {}
+    md = "\n".join(_paper_table2_section(rows, rep))
+    lines = [ln for ln in md.splitlines() if ln.startswith("| NOPA")]
+    assert len(lines) == 2 and "11.0 ± 0.5" in lines[1] and "20.0 ± 0.5" in lines[0]
+    assert rep["table2"]["nopa-harness"]["adaptive"]["net_saved_pct"]["mean"] == 11.0
+    label = p.row_label({"robot": "streak", "robot_options": {**chain.last_run_step("streak")[0].options,
+                                                               **STREAK_SAFEGUARDS}})
+    assert label.startswith("STREAK (reference knobs without:") and label.endswith("(safeguards)")

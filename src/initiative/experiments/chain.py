@@ -115,6 +115,54 @@ def chain_steps(method: str) -> list[Step]:
     return steps
 
 
+def last_run_step(method: str, include_expensive: bool = False) -> tuple[Step, list[Step]]:
+    """The last step of ``method``'s chain the reproduce runs, and the steps after it that it leaves out (the
+    :data:`EXPENSIVE` ones and what follows them; none with ``include_expensive``)."""
+    steps = chain_steps(method)
+    for i, st in enumerate(steps):
+        if (method, st.slug) in EXPENSIVE and not include_expensive:
+            return steps[i - 1], steps[i:]
+    return steps[-1], []
+
+
+def table_harness_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, Any],
+                         methods: Sequence[str], users: Sequence[str], guarded: Mapping[str, Any],
+                         include_expensive: bool = False) -> dict[str, Any]:
+    """Table II's harness row of every baseline in ``methods`` (all but GAP, whose ``preset=harness`` row is its
+    own sweep): the last chain step the reproduce runs, under every user; STREAK meets a reacting user with the
+    footnote safeguards ``guarded`` (as its shipped row does). Under the scripted user these are the chain's own
+    cells (the same cell ids), so they cost nothing more there."""
+    from .sweep import SweepConfig
+
+    out: dict[str, Any] = {}
+    for m in methods:
+        if m == "gap":
+            continue
+        step, _left = last_run_step(m, include_expensive)
+        base = dict(robots=[m], loop={"protocol": "paper"}, households=list(households), days=days, llm=dict(llm))
+        plain = [u for u in users if m != "streak" or u == "scripted"]
+        out[table_harness_sweep(m)] = SweepConfig(name=table_harness_sweep(m), users=plain,
+                                                  robot_options=dict(step.options), **base)
+        if m == "streak" and any(u != "scripted" for u in users):
+            out[table_harness_sweep(m) + "_guarded"] = SweepConfig(
+                name=table_harness_sweep(m) + "_guarded", users=[u for u in users if u != "scripted"],
+                robot_options={**step.options, **guarded}, **base)
+    return out
+
+
+def table_harness_sweep(method: str) -> str:
+    """The sweep of ``method``'s harness row in Table II (paper protocol)."""
+    return f"paper_table2_{method}_harness"
+
+
+def table_harness_label(method: str, title: str, include_expensive: bool = False) -> str:
+    """The row's name in Table II: what of the reference's knobs it has, and which it lacks (not run)."""
+    _step, left = last_run_step(method, include_expensive)
+    if not left:
+        return f"{title} (reference knobs, preset=harness)"
+    return f"{title} (reference knobs without: {left[0].label})"
+
+
 def sweep_name(method: str, step: Step) -> str:
     return f"paper_chain_{method}_{step.slug}"
 
@@ -239,5 +287,6 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
     return md, causes
 
 
-__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "not_run", "chain_steps", "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas",
-           "cause_line", "chain_section", "harness_preset"]
+__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "not_run", "chain_steps", "chain_sweeps", "harness_sweep",
+           "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
+           "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label"]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -228,18 +228,8 @@ def add_seed_sweeps(sweeps: dict, n_seeds: int, tables: SeedTables) -> list[str]
     return added
 
 
-def _label(row: dict, names: Mapping[str, str]) -> str:
-    opts = row["robot_options"]
-    base = names.get(row["robot"], row["robot"])
-    if row["robot"] == "gap" and opts.get("preset") == "harness":
-        return "GAP (preset=harness)"
-    if row["robot"] == "streak" and opts.get("guard_children"):
-        return "STREAK (safeguards)"
-    return base + (f" ({', '.join(f'{k}={v}' for k, v in sorted(opts.items()))})" if opts else "")
-
-
-def spread_tables(rows: Mapping[str, list[dict]], names: Mapping[str, str], tables: SeedTables) -> dict:
-    """Per headline table (``tables``): per method, ``summarize_seeds`` over the seeds its cells ran with."""
+def spread_tables(rows: Mapping[str, list[dict]], label: Callable[[dict], str], tables: SeedTables) -> dict:
+    """Per headline table (``tables``; ``label`` names a row's method, as the caller's tables name it): per method, ``summarize_seeds`` over the seeds its cells ran with."""
     out: dict = {}
     for title, (sweeps, user) in tables.items():
         methods: dict[str, dict] = {}
@@ -249,7 +239,7 @@ def spread_tables(rows: Mapping[str, list[dict]], names: Mapping[str, str], tabl
                     continue
                 key = json.dumps([r["robot"], r["robot_options"]], sort_keys=True)
                 m = methods.setdefault(key, {"robot": r["robot"], "robot_options": r["robot_options"],
-                                             "label": _label(r, names), "per_seed": {}})
+                                             "label": label(r), "per_seed": {}})
                 m["per_seed"][int(r["seed"])] = r["households"]
         if methods:
             out[title] = {m["label"]: {"robot": m["robot"], "robot_options": m["robot_options"],

@@ -51,35 +51,58 @@ def _paper_differences(table: dict, causes: dict | None = None) -> list[str]:
     causes = causes or {}
     out = ["**Each method against the reference (scripted user; ours − reference) and its cause:**", ""]
     for key, per_user in table.items():
-        robot = "gap" if key == "gap-harness" else key
+        robot = key.removesuffix("-harness")
         ref = paper.REFERENCE_TABLE2.get(robot, {}).get("scripted")
         ours = per_user.get("scripted")
-        name = {"gap": "GAP (shipped)", "gap-harness": "GAP (`preset=harness`)"}.get(key, METHOD_NAMES.get(key, key))
-        cause = causes.get(key) or paper.PAPER_CAUSES.get(key, "not analysed")
+        name = {"gap": "GAP (shipped)", "gap-harness": "GAP (`preset=harness`)"}.get(
+            key, METHOD_NAMES.get(robot, robot) + (" (harness row)" if key != robot else ""))
+        # a baseline's harness row is its chain's last step: the chain's line says what is left after it
+        cause = (causes.get(key) or (causes.get(robot) if key != robot else None)
+                 or paper.PAPER_CAUSES.get(key, "not analysed"))
         if ref is None or ours is None:
             out.append(f"- **{name}**: {cause}.")
             continue
-        if key not in causes and _learned(robot):  # a learned robot's difference is measured only by its chain
+        if cause not in causes.values() and _learned(robot):  # a learned robot's difference is measured only by its chain
             cause = "not measured (no chain in this run); the settings that differ: " + cause
         diff = ", ".join(f"{label} {ours[k]['mean'] - ref[k][0]:+.{d}f}" for k, label, d in keys)
         out.append(f"- **{name}**: {diff}. {cause[0].upper() + cause[1:]}.")
     return out + [""]
 
 
-def _paper_table2_section(rows: dict, rep: dict) -> list[str]:
-    """Table II under the paper protocol beside the reference's scripted and LLM-user rows (``rep["table2"]``)."""
+def _harness_rows(rows: dict, include_expensive: bool) -> dict[str, tuple[str, str, list[dict]]]:
+    """Table II's harness rows: key -> (robot, name, rows), GAP's ``preset=harness`` and each baseline's last
+    chain step that ran (its name says which of the reference's knobs it lacks)."""
+    from .. import chain
+
+    out = {}
+    if rows.get("paper_table2_gap_harness"):
+        out["gap-harness"] = ("gap", "GAP (reference knobs, preset=harness)", rows["paper_table2_gap_harness"])
+    for m in PAPER_METHODS:
+        name = chain.table_harness_sweep(m)
+        found = [*rows.get(name, []), *rows.get(name + "_guarded", [])]
+        if m != "gap" and found:
+            out[f"{m}-harness"] = (m, chain.table_harness_label(m, METHOD_NAMES.get(m, m), include_expensive), found)
+    return out
+
+
+def _paper_table2_section(rows: dict, rep: dict, include_expensive: bool = False) -> list[str]:
+    """Table II under the paper protocol beside the reference's scripted and LLM-user rows (``rep["table2"]``):
+    every method as shipped, each learned one followed by its row with the reference's knobs."""
     keys = KEYS
-    t2 = [r for n in T2_NAMES for r in rows.get(n, [])] + rows.get("paper_table2_gap_harness", [])
+    harness = _harness_rows(rows, include_expensive)
+    t2 = [r for n in T2_NAMES for r in rows.get(n, [])] + [r for _m, _n, rr in harness.values() for r in rr]
     users = [u for u in ("scripted", "adaptive") if any(r["user"] == u for r in t2)]
     body, table = [], {}
-    entries = [(m, m, {}) for m in PAPER_METHODS]
-    if rows.get("paper_table2_gap_harness"):
-        entries.insert(entries.index(("gap", "gap", {})) + 1, ("gap-harness", "gap", {"preset": "harness"}))
+    entries = []
+    for m in PAPER_METHODS:
+        entries.append((m, m, {}))
+        key = f"{m}-harness"
+        if key in harness:
+            entries.append((key, m, {}))
+    shipped = [r for n in T2_NAMES for r in rows.get(n, [])]
     for key, robot, opts in entries:
-        src = rows.get("paper_table2_gap_harness", []) if key == "gap-harness" else \
-            [r for n in T2_NAMES for r in rows.get(n, [])]
-        name = {"gap": "GAP (shipped)", "gap-harness": "GAP (reference knobs, preset=harness)"}.get(
-            key, METHOD_NAMES.get(key, key))
+        src = harness[key][2] if key in harness else shipped
+        name = harness[key][1] if key in harness else {"gap": "GAP (shipped)"}.get(key, METHOD_NAMES.get(key, key))
         line = [name]
         for u in users:
             r = _row(src, robot, u, **opts)
@@ -213,7 +236,7 @@ def _assemble_paper(plan: Plan, rows: dict, out: Path | None = None) -> tuple[li
           f"{', '.join(plan.households)}. Every table's robots observe what the reference's robots observe, "
           "their own moves and each object's net change per tick (`--observe ticks`, the default).", ""]
     rep: dict[str, Any] = {}
-    md += _paper_table2_section(rows, rep)
+    md += _paper_table2_section(rows, rep, plan.opts.chain_full)
     md += _chain_section(rows, rep["table2"], out, rep)
     md += _act_reset_section(plan, rows, rep)
     main = _row(rows.get("paper_table2", []), "gap", "scripted")

@@ -37,10 +37,13 @@ C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 # robots once): Table II under both protocols and both users, and the paper protocol's act-reset table; title ->
 # (sweeps, user). Seed 0 is each sweep itself; its extra seeds are the sweep NAME__seeds (experiments/seeds.py)
 SEED_TABLES = {
-    "Table II (paper protocol), scripted user": (("paper_table2", "paper_table2_streak", "paper_table2_gap_harness"),
-                                                 "scripted"),
+    "Table II (paper protocol), scripted user": (("paper_table2", "paper_table2_streak", "paper_table2_gap_harness",
+                                                  "paper_table2_slatepro_harness", "paper_table2_streak_harness",
+                                                  "paper_table2_nopa_harness"), "scripted"),
     "Table II (paper protocol), adaptive user": (("paper_table2", "paper_table2_streak_guarded",
-                                                  "paper_table2_gap_harness"), "adaptive"),
+                                                  "paper_table2_gap_harness", "paper_table2_slatepro_harness",
+                                                  "paper_table2_streak_harness_guarded", "paper_table2_nopa_harness"),
+                                                 "adaptive"),
     "act-reset (paper protocol)": (("paper_act_reset",), "scripted"),
     "Table II (net protocol), scripted user": (("table2", "table2_streak", "table2_gap_paper"), "scripted"),
     "Table II (net protocol), adaptive user": (("table2", "table2_streak_guarded", "table2_gap_paper"), "adaptive"),
@@ -187,6 +190,9 @@ class Plan:
             self.sweeps.update(chain.chain_sweeps(households, opts.days, opts.llm, methods, self.sweeps,
                                                   include_expensive=opts.chain_full))
             self.skipped += chain.not_run(methods, opts.chain_full)
+            # Table II's harness row of each baseline under both users (the chain's last step that runs)
+            self.sweeps.update(chain.table_harness_sweeps(households, opts.days, opts.llm, methods, users,
+                                                          STREAK_SAFEGUARDS, opts.chain_full))
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
                                                      loop={"protocol": PAPER, "shape": "act-reset"}, **base)
         if "gap" in robots and full:
@@ -200,6 +206,23 @@ class Plan:
                 self.sweeps[f"paper_ablation_{slug}"] = SweepConfig(
                     name=f"paper_ablation_{slug}", robots=["gap"], users=["scripted"], loop=paper_loop,
                     robot_options=dict(options), **base)
+
+    def row_label(self, row: dict) -> str:
+        """A row's method as the report's tables name it (the headline tables over seeds)."""
+        from .. import chain
+
+        opts, robot = row["robot_options"], row["robot"]
+        base = METHOD_NAMES.get(robot, robot)
+        if robot == "gap" and opts.get("preset") == "harness":
+            return "GAP (preset=harness)"
+        if robot in chain.METHODS and robot != "gap" and opts:
+            step, _left = chain.last_run_step(robot, self.opts.chain_full)
+            if all(opts.get(k) == v for k, v in step.options.items()):
+                label = chain.table_harness_label(robot, base, self.opts.chain_full)
+                return label + (" (safeguards)" if opts.get("guard_children") and "max_moves" in opts else "")
+        if robot == "streak" and opts.get("guard_children"):
+            return "STREAK (safeguards)"
+        return base + (f" ({', '.join(f'{k}={v}' for k, v in sorted(opts.items()))})" if opts else "")
 
     def _robot_ok(self, m: str) -> bool:
         if m not in ROBOTS:

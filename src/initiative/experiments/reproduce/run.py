@@ -94,7 +94,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     else:
         report = _base_report(plan, households, records, rows)
     # every headline table over seeds, both protocols' (a section of the paper part, or the end of a net-only one)
-    report["seed_spread"] = spread_tables(rows, METHOD_NAMES, SEED_TABLES)
+    report["seed_spread"] = spread_tables(rows, plan.row_label, SEED_TABLES)
     spread = spread_markdown(report["seed_spread"], n_seeds)
     if plan.paper:  # the default protocol's tables first, then the net protocol's
         md, report["paper_protocol"] = _assemble_paper(plan, rows, out)
