@@ -94,6 +94,7 @@ class GapRobot(BaseRobot):
         self._next_tick = isinstance(self.accept, NextTickAcceptance)
         self.index = NodeIndex()
         self.graphs: TaskGraphs | None = None
+        self._mates: tuple[TaskGraphs | None, dict[int, np.ndarray]] = (None, {})  # see _goal_mates
         self.pf: ParticleFilter | None = None
         self.model: AnticipationModel | None = None
         self.planner: Planner | None = None
@@ -186,14 +187,26 @@ class GapRobot(BaseRobot):
         v = g.node(obj, dst) if g is not None else None
         if v is None:
             return False
-        goals = np.flatnonzero(g.count[:, v] > 0)
+        mates = self._goal_mates(g, v)
         for t, o, d in reversed(self._user_today):
             if t < since:
                 break
             u = g.node(o, d)
-            if o != obj and u is not None and (g.count[goals, u] > 0).any():
+            if o != obj and u is not None and mates[u]:
                 return True
         return False
+
+    def _goal_mates(self, g: TaskGraphs, v: int) -> np.ndarray:
+        """[V] whether each node is a step of some goal node ``v`` is a step of. Asked for every held placement
+        at every tick; a fitted graph's counts never change, so the answer is kept per node until the next
+        retraining replaces the graphs."""
+        if self._mates[0] is not g:
+            self._mates = (g, {})
+        cache = self._mates[1]
+        m = cache.get(v)
+        if m is None:
+            m = cache[v] = (g.count[np.flatnonzero(g.count[:, v] > 0)] > 0).any(axis=0)
+        return m
 
     def _history(self) -> list[tuple[int, int, int]]:
         """Today's goals for the transformer: the filter's (user-observed) goal sequence, plus the

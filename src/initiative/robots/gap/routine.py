@@ -100,11 +100,15 @@ class ChainPrior:
         self.dt = int(info.dt)
         self.chain = TimeOfDayChain(bandwidth, prior_weight).fit(
             [self.builder.from_events(d.index, d.moves) for d in days], self.builder.initial, self.builder.n_ticks)
+        # (object, tick, location, steps) -> the next move's (location index, probability, probability-weighted
+        # steps), or None: a pure function of the fitted chain, asked again at the same tick of every day until
+        # the next retraining fits a new prior
+        self._next: dict[tuple[int, int, int, int], tuple[int, np.float64, np.float64] | None] = {}
 
     def candidates(self, t: int, arrangement: Mapping[int, int | None], horizon: float, min_days: float
                    ) -> list[tuple[int, int, float, float]]:
         steps = max(1, int(np.ceil(horizon / self.dt)))
-        k0, K = self.builder.tick_index(t), self.builder.n_ticks
+        k0 = self.builder.tick_index(t)
         out = []
         for i, obj in enumerate(self.builder.objects):
             here = arrangement.get(obj)
@@ -112,21 +116,35 @@ class ChainPrior:
             j = int(np.searchsorted(locs, here)) if here is not None else len(locs)
             if j >= len(locs) or locs[j] != here or len(locs) == 1:
                 continue  # never seen here (or never moves)
-            stay, nxt, when = 1.0, np.zeros(len(locs)), np.zeros(len(locs))
-            for s in range(steps):
-                if k0 + s >= K:
-                    break
-                row = self.chain.P[i][k0 + s][j]
-                leave = stay * row
-                leave[j] = 0.0
-                nxt += leave
-                when += leave * s
-                stay *= float(row[j])
-            d = int(np.argmax(nxt))
-            if nxt[d] <= 0.0:
+            key = (i, k0, j, steps)
+            if key not in self._next:
+                self._next[key] = self._next_move(i, j, k0, steps)
+            found = self._next[key]
+            if found is None:
                 continue
-            out.append((int(obj), int(locs[d]), float(nxt[d]), float(t + self.dt * when[d] / nxt[d])))
+            d, p, when = found
+            out.append((int(obj), int(locs[d]), float(p), float(t + self.dt * when / p)))
         return out
+
+    def _next_move(self, i: int, j: int, k0: int, steps: int) -> tuple[int, np.float64, np.float64] | None:
+        """Object i, at location j at tick k0: the likeliest place its next move within ``steps`` ticks goes to,
+        that move's probability and its probability-weighted step count; None when it surely stays."""
+        K = self.builder.n_ticks
+        locs = self.chain.locs[i]
+        stay, nxt, when = 1.0, np.zeros(len(locs)), np.zeros(len(locs))
+        for s in range(steps):
+            if k0 + s >= K:
+                break
+            row = self.chain.P[i][k0 + s][j]
+            leave = stay * row
+            leave[j] = 0.0
+            nxt += leave
+            when += leave * s
+            stay *= float(row[j])
+        d = int(np.argmax(nxt))
+        if nxt[d] <= 0.0:
+            return None
+        return d, nxt[d], when[d]
 
     def next_elsewhere(self, obj: int, here: int, dst: int, t: int, ratio: float = 1.0) -> bool:
         """Whether the chain finds the object's next move today (whenever it comes) more than ``ratio``
