@@ -28,6 +28,9 @@ ROUTINE_MODELS = ("counts", "chain")
 ACCEPT_RULES = ("fates", "next_tick")
 ACCEPT_CREDITS = ("kept", "build_upon")
 PRECEDENCES = ("soft", "graph")
+SCORES = ("path", "decayed_sum")
+SMOOTHINGS = ("goal", "successors")
+RANKS = ("utility", "confidence")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
@@ -165,6 +168,22 @@ class GapConfig:
     precedence: str = "soft"  # soft (precedence_factor per unsatisfied prerequisite) | graph (the reference's
     # factor Π_B [1 - P(B on path)(1 - P(B done))] over same-object ancestors B that come earlier in the goal)
     max_moves: int | None = None  # moves per tick, at most the loop's cap (None: the loop's, 8; sim.protocols.tick_cap)
+    score: str = "path"  # how a candidate's confidence is scored: path (each (goal, marker) hypothesis' weight times
+    # the probability of the likeliest beam path to the node, summed over hypotheses and goals; upcoming goals: P(goal)
+    # P(node in goal)) | decayed_sum (the reference's: per goal, a beam from the goal's marker distribution summing
+    # w p score_decay**step over every path and step, times the graph precedence factor and P(goal open), clipped at 1,
+    # the maximum over goals; upcoming goals: the same sum from START over future_depth steps, clipped at 1, times
+    # P(goal); planner.py "Scores")
+    score_decay: float = 0.9  # score=decayed_sum: the per-step decay of the beam's sum (the reference's 0.9)
+    future_depth: int = 2  # score=decayed_sum: steps from START scored for an upcoming goal (the reference's 2)
+    one_per_object: bool = True  # at most one move per object and tick (the best); False = the reference's: every
+    # (object, destination) that clears the threshold, in rank order, each from where the previous one put it
+    skip_done: bool = True  # a node done since its goal opened (or, for an upcoming goal, since lead_max before
+    # its start) is not proposed again; False = the reference's (it proposes whatever the beam reaches)
+    rank_by: str = "utility"  # which candidates the move cap keeps: utility (after the acceptance estimate) |
+    # confidence (the reference's: its shortlist is ordered by the score before P_accept)
+    smoothing: str = "goal"  # Laplace smoothing of P(v | u): goal (α over every node of the goal and END) |
+    # successors (the reference's TaskGraph.transition_probs: α over u's observed successors only)
 
     # -- routine priors (not in the paper; routine.py, docs/gap.md "Beyond the paper") ----------
     routine: bool = False  # propose moves from per-object time-of-day routine priors
@@ -201,19 +220,22 @@ class GapConfig:
         _choice("accept_rule", self.accept_rule, ACCEPT_RULES)
         _choice("accept_credit", self.accept_credit, ACCEPT_CREDITS)
         _choice("precedence", self.precedence, PRECEDENCES)
+        _choice("score", self.score, SCORES)
+        _choice("smoothing", self.smoothing, SMOOTHINGS)
+        _choice("rank_by", self.rank_by, RANKS)
         if any(not (m > 0 and math.isfinite(m)) for m in self.backoff_minutes):
             raise UsageError(f"GAP option backoff_minutes must be minutes, each > 0, got {self.backoff_minutes!r}")
         _choice("preset", self.preset, tuple(PRESETS))
         positive = ("n_particles", "max_open", "cont_hops", "d_model", "n_layers", "n_heads", "d_ff", "name_dim",
                     "beam_depth", "beam_width", "idle_tau", "stale_minutes", "lr", "lead_step", "future_max_goals",
                     "max_epochs", "torch_threads", "batch_days", "routine_horizon", "warm_patience", "veto_ratio",
-                    "retrain_stride")
+                    "retrain_stride", "future_depth")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise UsageError(f"GAP option {name} must be > 0, got {getattr(self, name)!r}")
         unit = ("epsilon", "robot_advance_p", "dropout", "c_thresh", "next_goal_conf", "lead_alpha", "accept_gamma",
                 "precedence_factor", "reject_backoff", "llm_max_unassigned", "link_affinity", "goal_match",
-                "goal_merge", "end_close_p", "resample_frac", "routine_conf")
+                "goal_merge", "end_close_p", "resample_frac", "routine_conf", "score_decay")
         for name in unit:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
@@ -346,9 +368,11 @@ PROVENANCE: dict[str, str] = {
     **{k: "" for k in ("torch_threads", "openai_embedding_model", "llm_max_unassigned", "llm_temperature", "pf_seed",
                        "max_moves")},
     **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
-       for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence")},
+       for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence", "score", "score_decay",
+                 "future_depth", "one_per_object", "skip_done", "rank_by", "smoothing")},
 }
 
 
-__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "PRESETS",
+__all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "SCORES",
+           "SMOOTHINGS", "RANKS", "PRESETS",
            "DEFAULT_PRESET", "PROVENANCE"]

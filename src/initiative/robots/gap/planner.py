@@ -35,6 +35,18 @@ lead time starts at 30 min and moves once a day by the pinball rule toward a rev
 lead-time gate; ``precedence=graph`` replaces the soft factor by Π_B [1 - P(B on path)(1 - P(B done))] over
 same-object graph ancestors, applied to the candidates' confidence; ``NextTickAcceptance`` judges placements the
 way the reference's acceptance gate does, and ``backoff_minutes`` turns the within-day backoff into a hard skip.
+
+**Scores** (``score``). ``path`` is the above. ``decayed_sum`` is the reference's (its ``TaskGraph.predict_next``
+and ``_candidate_actions_pf``): for each goal g with open hypotheses, P(open) is the sum of their weights and the
+beam starts from the markers' distribution within g (weight / P(open)); at step k (0, 1, 2) every beam entry u with
+mass w adds ``w P(v | u) decay**k`` to the score of each successor v and ``w P(v | u)`` to v's mass in the next beam,
+which keeps the ``beam_width`` heaviest nodes (paths into one node merge). The confidence of (obj, dst) is
+``min(1, score · precedence · P(open))`` (the graph precedence factor with P(B done) the share of g's hypothesis
+weight in which B was done since that hypothesis opened), the largest over goals. An upcoming goal scores its nodes
+the same way from START over ``future_depth`` steps with nothing done: ``min(1, score · precedence) · P(goal)``.
+``one_per_object=false`` keeps every (object, destination) that clears the threshold (the largest confidence per
+pair), ``rank_by=confidence`` lets the move cap keep the highest confidences before the acceptance estimate, and
+``skip_done=false`` proposes nodes already done in the episode again: the reference's choices.
 """
 
 from __future__ import annotations
@@ -294,10 +306,15 @@ class Planner:
         self._beam_cache: dict[tuple[int, int], list] = {}
         self._prereq_cache: dict[tuple[int, int], list[tuple[int, float]]] = {}
         self._reach: dict[int, tuple[dict[int, int], np.ndarray]] = {}
+        self._succ: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._start_scores: dict[int, dict[int, float]] = {}
+        self._pre_cache: dict[int, dict[int, tuple[int, ...]]] = {}
 
     # -- P2: candidates --------------------------------------------------------------------
     def current_candidates(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
                            min_weight: float = 0.005) -> list[Candidate]:
+        if self.cfg.score == "decayed_sum":
+            return self._current_decayed(hypotheses, done)
         g = self.g
         agg: dict[Pair, Candidate] = {}
         for og in hypotheses:
@@ -307,7 +324,7 @@ class Planner:
             m_off = g.offset[og.goal, og.marker] if og.marker < g.V else 0.0
             for node, prob, path in self._beam(og.goal, og.marker):
                 obj, dst = g.index.nodes[node]
-                if done.get((obj, dst), -1) >= og.open_t:
+                if self.cfg.skip_done and done.get((obj, dst), -1) >= og.open_t:
                     continue  # already done in this episode
                 if node in best and best[node][0] >= prob:
                     continue
@@ -338,6 +355,90 @@ class Planner:
                     self.trace.note(pair, BELOW_THRESHOLD)
         self.proposed[CURRENT] += len(out)
         return out
+
+    def _current_decayed(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int]) -> list[Candidate]:
+        """``score=decayed_sum``: the reference's scores of the open goals' next steps (module docstring)."""
+        g = self.g
+        by_goal: dict[int, list[OpenGoal]] = defaultdict(list)
+        for og in hypotheses:
+            if og.weight > 0.0:
+                by_goal[og.goal].append(og)
+        graph_prec = self.cfg.precedence == "graph"
+        agg: dict[Pair, Candidate] = {}
+        for goal, hs in by_goal.items():
+            p_open = sum(h.weight for h in hs)
+            start: dict[int, float] = defaultdict(float)
+            for h in hs:
+                start[h.marker] += h.weight / p_open
+            base = sum(h.weight * (h.last_t - (g.offset[goal, h.marker] if h.marker < g.V else 0.0))
+                       for h in hs) / p_open
+            open_t = sum(h.weight * h.open_t for h in hs) / p_open
+
+            def done_share(pair: Pair, hs=hs, p_open=p_open) -> float:
+                t = done.get(pair)
+                if t is None:
+                    return 0.0
+                return sum(h.weight for h in hs if t >= h.open_t) / p_open
+
+            pre = self._prereq_dsts(goal)
+            for node, sc in self._decayed_scores(goal, start, self.cfg.beam_depth).items():
+                obj, dst = g.index.nodes[node]
+                if self.cfg.skip_done and done.get((obj, dst), -1) >= open_t:
+                    continue  # already done in this episode
+                f = 1.0
+                if graph_prec:
+                    for b, p_path in self.graph_prereqs(goal, node):
+                        f *= 1.0 - p_path * (1.0 - done_share(g.index.nodes[b]))
+                c = min(1.0, sc * f * p_open)
+                if c <= 0.0:
+                    continue
+                cur = agg.get((obj, dst))
+                if cur is None or c > cur.conf:
+                    agg[(obj, dst)] = Candidate(obj, dst, base + float(g.offset[goal, node]), c, CURRENT, goal,
+                                                pre.get(node, ()), node=node)
+        out = [c for c in agg.values() if c.conf >= self.c_thresh]
+        if self.trace is not None:
+            for pair, c in agg.items():
+                if c.conf < self.c_thresh:
+                    self.trace.note(pair, BELOW_THRESHOLD)
+        self.proposed[CURRENT] += len(out)
+        return out
+
+    def _successors(self, goal: int, u: int) -> tuple[np.ndarray, np.ndarray]:
+        key = (goal, u)
+        hit = self._succ.get(key)
+        if hit is None:
+            row = self.g.P[goal, u, : self.g.V]
+            nz = np.flatnonzero(row)
+            hit = self._succ[key] = (nz, row[nz])
+        return hit
+
+    def _decayed_scores(self, goal: int, start: Mapping[int, float], depth: int) -> dict[int, float]:
+        """Σ over steps k < ``depth`` and beam entries u (mass w) of w P(v | u) decay**k, per node v; the beam
+        keeps the ``beam_width`` nodes of most mass after each step (the reference's ``predict_next``)."""
+        decay = self.cfg.score_decay
+        scores: dict[int, float] = defaultdict(float)
+        beam = dict(start)
+        for k in range(depth):
+            nxt: dict[int, float] = defaultdict(float)
+            f = decay ** k
+            for u, w in beam.items():
+                idx, ps = self._successors(goal, u)
+                for v, p in zip(idx.tolist(), ps.tolist()):
+                    q = w * p
+                    scores[v] += q * f
+                    nxt[v] += q
+            if not nxt:
+                break
+            beam = dict(sorted(nxt.items(), key=lambda kv: -kv[1])[: self.cfg.beam_width])
+        return scores
+
+    def _prereq_dsts(self, goal: int) -> dict[int, tuple[int, ...]]:
+        """node -> the destinations of its goal's earlier same-object nodes (``_goal_nodes``), for the soft factor."""
+        hit = self._pre_cache.get(goal)
+        if hit is None:
+            hit = self._pre_cache[goal] = {node: pre for node, _p, _off, pre in self._goal_nodes(goal)}
+        return hit
 
     def _beam(self, goal: int, marker: int):
         """(node, path probability, nodes before it on the path) for nodes 1..beam_depth steps ahead.
@@ -370,6 +471,8 @@ class Planner:
                           ) -> list[Candidate]:
         """Nodes of upcoming goals; a node performed today since ``lead_max`` before the goal's
         expected start is not proposed again (that preparation is done)."""
+        if self.cfg.score == "decayed_sum":
+            return self._future_decayed(futures, done or {})
         out = []
         done = done or {}
         for fg in futures:
@@ -383,10 +486,37 @@ class Planner:
                     if self.trace is not None:
                         self.trace.note((obj, dst), BELOW_THRESHOLD)
                     continue
-                if done.get((obj, dst), -1) >= since:
+                if self.cfg.skip_done and done.get((obj, dst), -1) >= since:
                     continue
                 out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node,
                                      goal_start=fg.start))
+        self.proposed[FUTURE] += len(out)
+        return out
+
+    def _future_decayed(self, futures: Sequence[FutureGoal], done: Mapping[Pair, int]) -> list[Candidate]:
+        """``score=decayed_sum`` for upcoming goals: the beam score from START over ``future_depth`` steps,
+        with the graph precedence factor of a goal not started (nothing done)."""
+        g = self.g
+        out = []
+        for fg in futures:
+            scores = self._start_scores.get(fg.goal)
+            if scores is None:
+                scores = self._start_scores[fg.goal] = self._decayed_scores(fg.goal, {g.START: 1.0},
+                                                                            self.cfg.future_depth)
+            pre = self._prereq_dsts(fg.goal)
+            since = fg.start - self.cfg.lead_max
+            for node, sc in scores.items():
+                obj, dst = g.index.nodes[node]
+                f = self.graph_precedence(fg.goal, node) if self.cfg.precedence == "graph" else 1.0
+                c = min(1.0, sc * f) * fg.prob
+                if c < self.c_thresh:
+                    if self.trace is not None:
+                        self.trace.note((obj, dst), BELOW_THRESHOLD)
+                    continue
+                if self.cfg.skip_done and done.get((obj, dst), -1) >= since:
+                    continue
+                out.append(Candidate(obj, dst, fg.start + float(g.offset[fg.goal, node]), c, FUTURE, fg.goal,
+                                     pre.get(node, ()), node=node, goal_start=fg.start))
         self.proposed[FUTURE] += len(out)
         return out
 
@@ -483,7 +613,7 @@ class Planner:
         own placements today; one the user has not had time to use yet (the object is still
         there and its expected time has not passed) is an unsatisfied prerequisite of moving
         that object on."""
-        best: dict[int, Candidate] = {}
+        best: dict[int | Pair, Candidate] = {}  # per object, or per (object, destination) without one_per_object
         placed = placed or {}
         trace = self.trace
         note = trace.note if trace is not None else (lambda pair, stage: None)
@@ -515,14 +645,18 @@ class Planner:
                 note((c.obj, c.dst), LOW_ACCEPTANCE if c.conf * acc < self.c_thresh else WAITING_PREREQUISITE)
                 continue
             c.utility = u
-            cur = best.get(c.obj)
+            key = c.obj if self.cfg.one_per_object else (c.obj, c.dst)
+            cur = best.get(key)
             if cur is None or u > cur.utility:
-                if cur is not None:
+                if cur is not None and self.cfg.one_per_object:
                     note((cur.obj, cur.dst), OUTRANKED)
-                best[c.obj] = c
-            else:
+                best[key] = c
+            elif self.cfg.one_per_object:
                 note((c.obj, c.dst), OUTRANKED)
-        chosen = sorted(best.values(), key=lambda c: (-c.utility, c.time, c.obj))
+        if self.cfg.rank_by == "confidence":
+            chosen = sorted(best.values(), key=lambda c: (-c.conf, c.time, c.obj, c.dst))
+        else:
+            chosen = sorted(best.values(), key=lambda c: (-c.utility, c.time, c.obj))
         if trace is not None:
             for k, c in enumerate(chosen):
                 note((c.obj, c.dst), CHOSEN if k < self.max_moves else OVER_CAP)

@@ -164,13 +164,18 @@ class GapRobot(BaseRobot):
                   for o, (d, te, tp) in self._placed.items()}  # (destination, expected time, held until)
         chosen = self.planner.select(cands, t, view.arrangement, self.leads, self.accept, placed)
         moves = []
+        moved: dict[int, int] = {}  # object -> where an earlier move of this tick puts it (one_per_object=false)
         for c in chosen:
             if c.source == FUTURE and c.goal_start is not None:
                 s0 = self._prepared.get(c.goal)
                 if s0 is None or abs(s0[0] - c.goal_start) > self.cfg.lead_max:
                     dur = float(self.graphs.duration[c.goal])
                     self._prepared[c.goal] = (int(round(c.goal_start)), int(round(c.goal_start + dur)))
-            moves.append(view.move(c.obj, c.dst, tag=c.source))
+            if c.obj in moved:  # the reference makes each of them, in turn: this one takes it on from there
+                moves.append(Move(t, c.obj, moved[c.obj], c.dst, c.source))
+            else:
+                moves.append(view.move(c.obj, c.dst, tag=c.source))
+            moved[c.obj] = c.dst
             self._placed[c.obj] = (c.dst, c.time, t)
             self._expected[(t, c.obj)] = c.time
             self._tags[(t, c.obj)] = c.source
@@ -320,7 +325,7 @@ class GapRobot(BaseRobot):
         else:
             gamma, scores = select_gamma(curation, train, cfg.gamma_grid, new_days, cfg.laplace_alpha)
         graphs = TaskGraphs.fit(curation, train, gamma, cfg.laplace_alpha, cfg.cont_hops,
-                                index=NodeIndex() if windowed else self.index, ref_day=day)
+                                index=NodeIndex() if windowed else self.index, ref_day=day, smoothing=cfg.smoothing)
         info = self.household
         self.graphs = graphs
         if self.pf is not None:

@@ -9,6 +9,10 @@ node's outgoing edges with Laplace smoothing ``α`` over the goal's own nodes (a
 
     P(v | u) = (c(u, v) + α) / (Σ_w c(u, w) + α K_g)
 
+(``smoothing="successors"``, the reference harness's ``TaskGraph.transition_probs``: α over u's observed
+successors only, ``P(v | u) = (c(u, v) + α) / (Σ_w c(u, w) + α b_u)`` for the ``b_u`` nodes (or END) that
+followed u, and 0 for the rest.)
+
 The particle filter needs, for every goal, the highest-probability path of at most
 ``CONT_HOPS`` hops between any two nodes; it is precomputed here as the max-product
 closure ``best[g, u, v]``, on one global node index so that the filter can look rows up
@@ -93,11 +97,12 @@ def max_product_closure(P: np.ndarray, hops: int) -> np.ndarray:
 class TaskGraphs:
     """The task graphs of every goal, fitted on curated days with recency weight γ."""
 
-    def __init__(self, goals: Sequence[str], index: NodeIndex, alpha: float, hops: int):
+    def __init__(self, goals: Sequence[str], index: NodeIndex, alpha: float, hops: int, smoothing: str = "goal"):
         self.goals = list(goals)
         self.goal_index = {g: i for i, g in enumerate(self.goals)}
         self.index = index
         self.alpha, self.hops = alpha, hops
+        self.smoothing = smoothing
         G, V = len(self.goals), len(index)
         self.V, self.S = V, V + 2
         self.START, self.END = V, V + 1
@@ -115,12 +120,13 @@ class TaskGraphs:
     # -- fitting ---------------------------------------------------------------------------
     @classmethod
     def fit(cls, curation: Curation, days: Mapping[int, ObservedDay], gamma: float, alpha: float = 0.5,
-            hops: int = 4, index: NodeIndex | None = None, ref_day: int | None = None) -> "TaskGraphs":
+            hops: int = 4, index: NodeIndex | None = None, ref_day: int | None = None, smoothing: str = "goal"
+            ) -> "TaskGraphs":
         index = index if index is not None else NodeIndex()
         segs = list(_segments(curation, days, index))
         day_ids = sorted(d for d in curation.days if d in days)
         ref = ref_day if ref_day is not None else (max(day_ids) if day_ids else 0)
-        tg = cls(curation.names, index, alpha, hops)
+        tg = cls(curation.names, index, alpha, hops, smoothing)
         tg.gamma = gamma
         tg.day_weight = float(sum(gamma ** (ref - d) for d in day_ids))
         for d, goal, start, seq in segs:
@@ -159,8 +165,10 @@ class TaskGraphs:
             c = self.trans[g][np.ix_(rows, cols)]
             support = np.ones_like(c)
             support[np.arange(len(nodes)), np.arange(len(nodes))] = 0.0  # an object cannot go where it is
+            if self.smoothing == "successors":
+                support = support * (c > 0)  # only what was seen to follow (the reference's smoothing)
             num = (c + self.alpha) * support
-            p = num / num.sum(axis=1, keepdims=True)
+            p = num / np.maximum(num.sum(axis=1, keepdims=True), 1e-300)
             self.P[g][np.ix_(rows, cols)] = p
             # closure on the local square matrix [nodes + START + END]
             k = len(nodes)
