@@ -17,6 +17,7 @@ from initiative.robots.gap.planner import (FUTURE, Acceptance, Candidate, LeadTi
 from initiative.robots.gap.taskgraph import TaskGraphs
 
 HARNESS = GapConfig.from_options({"preset": "harness"})
+HARNESS_PATH = GapConfig.from_options({"preset": "harness", "score": "path"})  # the precedence tests' scores by hand
 PAIR = (1, 11)
 
 
@@ -26,11 +27,16 @@ def test_the_harness_preset_sets_the_reference_knobs_and_leaves_the_others():
         False, "next_tick", "build_upon", "graph", "helpful")
     assert (c.accept_prior_success, c.accept_prior_reject, c.accept_gamma) == (2.0, 0.0, 0.9)
     assert c.backoff_minutes == (20.0, 40.0, 60.0) and c.epsilon == 0.001 and c.warm_start
+    assert (c.score, c.smoothing, c.one_per_object, c.rank_by, c.skip_done) == (
+        "decayed_sum", "successors", False, "confidence", False)
     # the new knobs default to the old behaviour: paper and shipped are what they were
     paper = GapConfig.from_options({"preset": "paper"})
     assert (paper.lead_gate, paper.accept_rule, paper.accept_credit, paper.precedence, paper.backoff_minutes) == (
         True, "fates", "kept", "soft", ())
-    assert not set(PRESETS["shipped"]) & {"lead_gate", "accept_rule", "accept_credit", "precedence", "backoff_minutes"}
+    assert not set(PRESETS["shipped"]) & {"lead_gate", "accept_rule", "accept_credit", "precedence", "backoff_minutes",
+                                          "score", "smoothing", "one_per_object", "rank_by", "skip_done"}
+    assert (paper.score, paper.smoothing, paper.one_per_object, paper.rank_by, paper.skip_done) == (
+        "path", "goal", True, "utility", True)
     assert isinstance(make_acceptance(HARNESS), NextTickAcceptance)
     assert type(make_acceptance(GapConfig())) is Acceptance
 
@@ -150,12 +156,12 @@ def test_graph_precedence_gates_the_candidates_not_the_selection(env):
     h, tg = env
     bowl, sink, cupboard = (node_id(h, n) for n in ("bowl", "sink", "cupboard"))
     soon = [FutureGoal(0, 0.8, 480.0, 0)]
-    fut = {(c.obj, c.dst): c for c in Planner(HARNESS, tg, h.info, 8).future_candidates(soon)}
+    fut = {(c.obj, c.dst): c for c in Planner(HARNESS_PATH, tg, h.info, 8).future_candidates(soon)}
     soft = {(c.obj, c.dst): c for c in Planner(GapConfig(), tg, h.info, 8).future_candidates(soon)}
     assert fut[(bowl, sink)].conf == pytest.approx(0.8 * 1.0 * 0.5) and soft[(bowl, sink)].conf == pytest.approx(0.8)
     assert (bowl, cupboard) not in fut and (bowl, cupboard) in soft
     # in the current goal: the bowl went to the table at 08:00 in this episode, so the sink is not held back
-    pl = Planner(HARNESS, tg, h.info, 8)
+    pl = Planner(HARNESS_PATH, tg, h.info, 8)
     marker = tg.node(node_id(h, "milk"), node_id(h, "fridge"))
     og = OpenGoal(0, marker, 1.0, last_t=510, open_t=480)
     on = {(c.obj, c.dst): c.conf for c in pl.current_candidates([og], {(bowl, node_id(h, "table")): 480})}

@@ -63,6 +63,8 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
           "backoff_minutes"), False),
         ("precedence", "graph-derived precedence factor", ("precedence", "epsilon"), False),
         ("ab0", "AB0 training rows (only the robot's helpful moves)", ("train_on",), False),
+        ("scores", "the reference's candidate scores (decayed beam sum, successor smoothing, several per object)",
+         ("score", "smoothing", "one_per_object", "rank_by", "skip_done"), False),
     ],
 }
 METHODS = tuple(GROUPS)

@@ -67,6 +67,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "epsilon": 0.001,  # PFPBG=0.001 (our default already)
         "train_on": "helpful",  # AB0: of the robot's own moves only those that ended helpful
         "warm_start": True,  # HYBRID_CL=1: recency-weighted, warm-started retraining
+        # its candidate scores (agents/robot_policy_hybrid.py, agents/task_graph.py; docs/gap-harness.md)
+        "score": "decayed_sum",  # predict_next: Σ w p 0.9**step over the beam, min(1, ·) x P(open), max over goals
+        "smoothing": "successors",  # TaskGraph.transition_probs: α over the observed successors only
+        "one_per_object": False,  # candidates keyed by (object, destination): several per object per tick
+        "rank_by": "confidence",  # the shortlist is in score order, before P_accept
+        "skip_done": False,  # no "already done in this episode" filter
     },
 }
 DEFAULT_PRESET = "shipped"
