@@ -308,3 +308,13 @@ def test_table2_has_a_harness_row_for_every_learned_method_under_both_users(data
     label = p.row_label({"robot": "streak", "robot_options": {**chain.last_run_step("streak")[0].options,
                                                                **STREAK_SAFEGUARDS}})
     assert label.startswith("STREAK (reference knobs without:") and label.endswith("(safeguards)")
+
+
+def test_the_shipped_line_is_generated_from_the_chain_and_keeps_the_default_honestly():
+    stronger = chain.shipped_line("slatepro", _fake([(25.0, 10.0), (20.0, 15.0), (19.5, 14.8), (16.0, 12.0)]))
+    weaker = chain.shipped_line("slatepro", _fake([(10.0, 20.0), (20.0, 15.0), (19.5, 14.8), (16.0, 12.0)]))
+    assert "+9.0 net saved, -2.0 perturbed (the shipped robot is the stronger here" in stronger
+    assert "-6.0 net saved, +8.0 perturbed (the reference's knobs are the stronger here" in weaker
+    assert "step that moves it most is 'act'" in stronger and "fitted to the scored households" in weaker
+    partial = chain.shipped_line("slatepro", _fake([(25.0, 10.0), (20.0, 15.0)]))
+    assert "shipped against 'act'" in partial

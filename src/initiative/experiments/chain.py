@@ -255,6 +255,26 @@ def cause_line(method: str, chain: Sequence[Mapping[str, Any]], top: int = 2,
     return text
 
 
+def shipped_line(method: str, chain: Sequence[Mapping[str, Any]]) -> str:
+    """One sentence from the measured chain: the shipped robot against the chain's last step, and why the shipped
+    configuration stays the default either way (a default picked on these households' closed-loop figures would
+    be fitted to the test; ours were chosen on generated households and training days)."""
+    if len(chain) < 2 or chain[0]["step"] != "shipped":
+        return "not compared in this run"
+    first, last = chain[0]["summary"], chain[-1]["summary"]
+    dn = _mean(first, "net_saved_pct") - _mean(last, "net_saved_pct")
+    dp = _mean(first, "perturbed_pct") - _mean(last, "perturbed_pct")
+    top = max(step_deltas(chain), key=lambda d: abs(d["net_saved_pct"]) + abs(d["perturbed_pct"]))
+    end = "preset=harness" if chain[-1]["step"] == chain_steps(method)[-1].slug else f"'{chain[-1]['label']}'"
+    verdict = ("the shipped robot is the stronger here" if dn >= 0 and dp <= 0 else
+               "the reference's knobs are the stronger here" if dn <= 0 and dp >= 0 else
+               "neither is stronger on both figures here")
+    return (f"shipped against {end}: {dn:+.1f} net saved, {dp:+.1f} perturbed ({verdict}; the step that moves it "
+            f"most is '{top['label']}'). The shipped configuration stays the default either way: it was chosen on "
+            "generated households and training days, and a default picked on these figures would be fitted to the "
+            "scored households")
+
+
 def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHODS) -> tuple[list[str], dict]:
     """The report's markdown for every measured chain, and {method: cause line}."""
     from .tables import markdown_table
@@ -285,10 +305,10 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
                    "Rows marked privileged hand the robot the data set's activity labels.", ""]
         md += [f"**{m}**", "", markdown_table(["step", "Net Saved (%)", "Perturbed (%)", "F1",
                                                "change: net / perturbed / F1"], body), "",
-               f"Cause ({m}): {causes[m]}.", ""]
+               f"Cause ({m}): {causes[m]}.", "", f"Shipped ({m}): {shipped_line(m, chain)}.", ""]
     return md, causes
 
 
 __all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "not_run", "chain_steps", "chain_sweeps", "harness_sweep",
            "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
-           "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label"]
+           "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label", "shipped_line"]
