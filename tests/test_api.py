@@ -61,7 +61,9 @@ def test_run_returns_the_results_it_writes(markov):
     assert res.metric("net_saved_pct") == on_disk["summary"]["net_saved_pct"]["mean"]
     assert res.metric("f1", "g0000") == on_disk["households"]["g0000"]["f1"]
     table = res.table()
-    assert table.splitlines()[2].startswith("| g0000") and "mean ± std" in table
+    # one household has no spread: its mean row says so instead of printing "± 0.0"
+    assert table.splitlines()[2].startswith("| g0000") and "mean (one household: no std)" in table
+    assert "±" not in table
     assert [d["day"] for d in res.days("g0000")] == list(range(7))
     assert (out / "ledgers" / "g0000.jsonl.gz").is_file()
     with pytest.raises(InitiativeError, match="unknown metric 'f2'"):

@@ -33,7 +33,7 @@ def test_tutorial_python_runs(tmp_path, monkeypatch, capsys):
         except Exception as exc:  # name the block, so the failure points at the document
             pytest.fail(f"docs/tutorial.md runnable block {n} failed: {type(exc).__name__}: {exc}")
     out = capsys.readouterr().out
-    assert "| g0000" in out and "mean ± std" in out
+    assert "| g0000" in out and "mean (one household: no std)" in out  # one household: no "± 0.0"
     assert (tmp_path / "runs" / "markov" / "results.json").is_file()
     assert (tmp_path / "runs" / "yesterday" / "ledgers" / "g0000.jsonl.gz").is_file()
     assert (tmp_path / "markov-day5.html").stat().st_size > 1_000_000 and (tmp_path / "compare.png").is_file()

@@ -27,9 +27,15 @@ def run_table(results: Mapping) -> str:
                      f"{h['precision']:.3f}", f"{h['recall']:.3f}", str(c["robot_moves"]), str(c["rejected"]),
                      str(c["undo"])])
     s = results["summary"]
-    rows.append(["mean ± std", *[fmt_pm(s[k]["mean"], s[k]["std"], pct) for k, _, pct in COLUMNS],
-                 fmt_pm(s["precision"]["mean"], s["precision"]["std"], False),
-                 fmt_pm(s["recall"]["mean"], s["recall"]["std"], False), "", "", ""])
+    if len(results["households"]) == 1:  # one household has no spread: a "± 0.0" would claim one
+        from ..report.view import MEAN_ONE
+
+        rows.append([MEAN_ONE, *[f"{s[k]['mean']:.1f}" if pct else f"{s[k]['mean']:.3f}" for k, _, pct in COLUMNS],
+                     f"{s['precision']['mean']:.3f}", f"{s['recall']['mean']:.3f}", "", "", ""])
+    else:
+        rows.append(["mean ± std", *[fmt_pm(s[k]["mean"], s[k]["std"], pct) for k, _, pct in COLUMNS],
+                     fmt_pm(s["precision"]["mean"], s["precision"]["std"], False),
+                     fmt_pm(s["recall"]["mean"], s["recall"]["std"], False), "", "", ""])
     return markdown_table(header, rows)
 
 
