@@ -52,15 +52,24 @@ def main() -> int:
         print(f"reproduce_cost: {cells_dir} does not exist (run `initiative reproduce --out {a.out}` first)",
               file=sys.stderr)
         return 2
+    from initiative.experiments.runner import code_version
+    from initiative.experiments.sweep import stale_code
+
     planned = planned_cells(a.data, a.seeds, a.households)
+    code = code_version()
     done: dict[str, float] = {}
+    stale = 0
     for c in planned:
         f = cells_dir / f"{c['id']}.json"
         if f.is_file():
             try:
-                done[c["id"]] = float(json.loads(f.read_text(encoding="utf-8")).get("wall_seconds") or 0.0)
+                rec = json.loads(f.read_text(encoding="utf-8"))
             except (OSError, ValueError):
                 continue  # a cell being written, or a broken one the reproduce will recompute
+            if stale_code(rec, code):  # computed by code that has changed since: the reproduce reruns it
+                stale += 1
+                continue
+            done[c["id"]] = float(rec.get("wall_seconds") or 0.0)
 
     def group(c: dict) -> tuple[str, str, str]:
         loop = c.get("loop") or {}
@@ -96,7 +105,7 @@ def main() -> int:
               f"{(f'{mean:.0f}' if mean is not None else '?'):>8}{(f'{todo:.0f}' if todo is not None else '?'):>9}")
     total = tot_done + tot_todo
     print("-" * len(head))
-    print(f"{len(planned)} cells planned, {len(done)} finished: {tot_done:.0f} worker s done, about {tot_todo:.0f} "
+    print(f"{len(planned)} cells planned, {len(done)} finished with the code installed now ({stale} stale): {tot_done:.0f} worker s done, about {tot_todo:.0f} "
           f"to go{f' (+ {unknown} cell(s) of robots with no finished cell yet)' if unknown else ''}")
     print(f"closed-loop cells in all: about {total:.0f} worker s = {total / 60:.0f} worker min, "
           f"{total / 60 / a.jobs:.0f} min of wall time on {a.jobs} worker(s) (Table I's offline fits and the "
