@@ -34,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--protocol", choices=("net", "paper", "both"), default="both",
                    help="paper: the authors' harness only (every method under both users, the act-reset table, "
                    "its c_thresh sweep and GAP ablations); net: our net-move loop's tables only; both (default: "
-                   "the paper protocol's tables and the net protocol's, about 40 min on 2 cores; docs/protocols.md)")
+                   "the paper protocol's tables and the net protocol's, several hours on 2 cores with 3 seeds: "
+                   "benchmarks/reproduce_cost.py measures it; docs/protocols.md)")
     p.add_argument("--paper-core", action="store_true",
                    help="the paper protocol's core only (Oracle, Markov and GAP, scripted user; act-reset Oracle): "
                    "a faster run; --quick implies it")
