@@ -7,7 +7,7 @@ child process: on a shared machine that varies far less than wall time), the rat
 the two results.json files agree in everything but timings and the code version:
 
     PYTHONPATH=src python benchmarks/same_figures_faster.py --against /tmp/old/src --robots gap,streak \\
-        [--days 20] [--protocol paper] [--repeat 2] [--data DIR]
+        [--days 20] [--protocol paper] [--repeat 2] [--robot-opt KEY=VALUE ...] [--data DIR]
 
 "identical: no" names the first field that differs; a speed-up that changes figures is not this kind of change.
 """
@@ -67,6 +67,8 @@ def _run(src: Path, robot: str, a: argparse.Namespace, out: Path) -> float:
            a.household, "--days", str(a.days), "--protocol", a.protocol, "--out", str(out), "--quiet"]
     if a.data:
         cmd += ["--data", a.data]
+    for kv in a.robot_opt:
+        cmd += ["--robot-opt", kv]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -81,6 +83,7 @@ def main() -> int:
     ap.add_argument("--days", type=int, default=20)
     ap.add_argument("--protocol", default="paper")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--robot-opt", action="append", default=[], metavar="KEY=VALUE", help="passed to both runs")
     ap.add_argument("--data", default=os.environ.get("INITIATIVE_DATA"))
     a = ap.parse_args()
     other = Path(a.against).resolve()

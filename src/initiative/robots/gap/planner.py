@@ -348,13 +348,7 @@ class Planner:
                     if c > cur.conf:
                         cur.goal, cur.prereqs = og.goal, pre
                     cur.conf = tot
-        out = [c for c in agg.values() if c.conf >= self.c_thresh]
-        if self.trace is not None:
-            for pair, c in agg.items():
-                if c.conf < self.c_thresh:
-                    self.trace.note(pair, BELOW_THRESHOLD)
-        self.proposed[CURRENT] += len(out)
-        return out
+        return self._above_threshold(agg)
 
     def _current_decayed(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int]) -> list[Candidate]:
         """``score=decayed_sum``: the reference's scores of the open goals' next steps (module docstring)."""
@@ -396,6 +390,10 @@ class Planner:
                 if cur is None or c > cur.conf:
                     agg[(obj, dst)] = Candidate(obj, dst, base + float(g.offset[goal, node]), c, CURRENT, goal,
                                                 pre.get(node, ()), node=node)
+        return self._above_threshold(agg)
+
+    def _above_threshold(self, agg: Mapping[Pair, Candidate]) -> list[Candidate]:
+        """The current goals' candidates that clear ``c_thresh`` (the others noted in the trace), counted."""
         out = [c for c in agg.values() if c.conf >= self.c_thresh]
         if self.trace is not None:
             for pair, c in agg.items():
@@ -481,17 +479,22 @@ class Planner:
                 c = fg.prob * p_node
                 if self.cfg.precedence == "graph":
                     c *= self.graph_precedence(fg.goal, node)  # the goal has not started: nothing is done
-                obj, dst = self.g.index.nodes[node]
-                if c < self.c_thresh:
-                    if self.trace is not None:
-                        self.trace.note((obj, dst), BELOW_THRESHOLD)
-                    continue
-                if self.cfg.skip_done and done.get((obj, dst), -1) >= since:
-                    continue
-                out.append(Candidate(obj, dst, fg.start + offset, c, FUTURE, fg.goal, pre, node=node,
-                                     goal_start=fg.start))
+                self._keep_future(out, fg, node, c, fg.start + offset, pre, since, done)
         self.proposed[FUTURE] += len(out)
         return out
+
+    def _keep_future(self, out: list[Candidate], fg: FutureGoal, node: int, c: float, t_exp: float,
+                     pre: tuple, since: float, done: Mapping[Pair, int]) -> None:
+        """Add an upcoming goal's node to ``out`` when it clears ``c_thresh`` (else note it in the trace) and,
+        with ``skip_done``, was not performed since ``since``."""
+        obj, dst = self.g.index.nodes[node]
+        if c < self.c_thresh:
+            if self.trace is not None:
+                self.trace.note((obj, dst), BELOW_THRESHOLD)
+            return
+        if self.cfg.skip_done and done.get((obj, dst), -1) >= since:
+            return
+        out.append(Candidate(obj, dst, t_exp, c, FUTURE, fg.goal, pre, node=node, goal_start=fg.start))
 
     def _future_decayed(self, futures: Sequence[FutureGoal], done: Mapping[Pair, int]) -> list[Candidate]:
         """``score=decayed_sum`` for upcoming goals: the beam score from START over ``future_depth`` steps,
@@ -506,17 +509,10 @@ class Planner:
             pre = self._prereq_dsts(fg.goal)
             since = fg.start - self.cfg.lead_max
             for node, sc in scores.items():
-                obj, dst = g.index.nodes[node]
                 f = self.graph_precedence(fg.goal, node) if self.cfg.precedence == "graph" else 1.0
                 c = min(1.0, sc * f) * fg.prob
-                if c < self.c_thresh:
-                    if self.trace is not None:
-                        self.trace.note((obj, dst), BELOW_THRESHOLD)
-                    continue
-                if self.cfg.skip_done and done.get((obj, dst), -1) >= since:
-                    continue
-                out.append(Candidate(obj, dst, fg.start + float(g.offset[fg.goal, node]), c, FUTURE, fg.goal,
-                                     pre.get(node, ()), node=node, goal_start=fg.start))
+                self._keep_future(out, fg, node, c, fg.start + float(g.offset[fg.goal, node]), pre.get(node, ()),
+                                  since, done)
         self.proposed[FUTURE] += len(out)
         return out
 
