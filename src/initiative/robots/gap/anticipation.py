@@ -353,3 +353,38 @@ class AnticipationModel:
             if now > end:
                 break
         return out
+
+    def next_goals(self, history: Sequence[SegmentToken], t: int, horizon: int, min_conf: float,
+                   exclude: set[int] = frozenset()) -> list[FutureGoal]:
+        """Goals to prepare by the reference harness's rule (``upcoming=reference``): one step ahead only.
+
+        ``P(g)`` is the transformer's probability that the next goal is ``g`` given that there is one (its
+        end-of-day mass left out: the reference's model has no end class, it is trained only on positions
+        that have a next activity). Every goal with ``P(g) >= min_conf`` whose expected start
+        ``E[start | start >= t, g]`` (over every tick of the day from ``t`` on, not only the horizon's) is
+        at most ``horizon`` minutes away is kept, with weight ``P(g)`` (the reference's ``prep_discount`` is 1),
+        starting then; past the
+        day's last tick the start is ``t``. In order of ``P(g)``, all of rank 0.
+        """
+        p_goal, p_tick, _ = self.predict(list(history))
+        tot = float(p_goal.sum())
+        if tot <= 0:
+            return []
+        p = p_goal / tot
+        future = self.ticks >= t
+        out: list[FutureGoal] = []
+        for g in np.argsort(-p, kind="stable"):
+            g = int(g)
+            if p[g] < min_conf:
+                break
+            if g in exclude:
+                continue
+            if future.any():
+                w = p_tick[g, future]
+                start = float(np.dot(self.ticks[future], w) / max(float(w.sum()), 1e-9))
+            else:
+                start = float(t)
+            if start - t > horizon:
+                continue
+            out.append(FutureGoal(g, float(p[g]), max(start, float(t)), 0))
+        return out

@@ -31,6 +31,7 @@ PRECEDENCES = ("soft", "graph")
 SCORES = ("path", "decayed_sum")
 SMOOTHINGS = ("goal", "successors")
 RANKS = ("utility", "confidence")
+UPCOMINGS = ("chain", "reference")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
@@ -150,6 +151,14 @@ class GapConfig:
     next_goal_conf: float = 0.5  # least probability of the predicted next goal
     future_discount: float = 1.0  # per further goal in the look-ahead chain
     future_max_goals: int = 3  # goals chained inside the horizon  # not given in the paper
+    upcoming: str = "chain"  # which upcoming goals are prepared: chain (a greedy chain of up to future_max_goals goals
+    # with P(next | not started yet) >= next_goal_conf, weighted by P(next and within future_horizon)) | reference
+    # (the reference's _prep_branch: one step ahead, every goal with P(next) >= next_goal_conf whose expected start
+    # is within future_horizon, weighted by P(next); anticipation.py next_goals)
+    upcoming_open: bool = False  # True = the reference's: a goal the filter finds open now may be prepared as the next
+    # one too (False: goals with P(open) >= 0.5 are left out)
+    history_prepared: bool = True  # the goals the robot prepared enter the transformer's history of today; False = the
+    # reference's (its transformer sees the particle filter's goals only)
     precedence_factor: float = 0.05  # soft factor per unsatisfied same-object prerequisite  # not given
     lead_init: float = 30.0  # act_window_min: initial per-action lead time, minutes
     lead_alpha: float = 1.0 / 3.0  # target revert rate of the pinball update
@@ -229,6 +238,7 @@ class GapConfig:
         _choice("score", self.score, SCORES)
         _choice("smoothing", self.smoothing, SMOOTHINGS)
         _choice("rank_by", self.rank_by, RANKS)
+        _choice("upcoming", self.upcoming, UPCOMINGS)
         if any(not (m > 0 and math.isfinite(m)) for m in self.backoff_minutes):
             raise UsageError(f"GAP option backoff_minutes must be minutes, each > 0, got {self.backoff_minutes!r}")
         _choice("preset", self.preset, tuple(PRESETS))
@@ -375,10 +385,11 @@ PROVENANCE: dict[str, str] = {
                        "max_moves")},
     **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
        for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence", "score", "score_decay",
-                 "future_depth", "one_per_object", "skip_done", "rank_by", "smoothing")},
+                 "future_depth", "one_per_object", "skip_done", "rank_by", "smoothing", "upcoming", "upcoming_open",
+                 "history_prepared")},
 }
 
 
 __all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "SCORES",
-           "SMOOTHINGS", "RANKS", "PRESETS",
+           "SMOOTHINGS", "RANKS", "UPCOMINGS", "PRESETS",
            "DEFAULT_PRESET", "PROVENANCE"]

@@ -148,10 +148,15 @@ class GapRobot(BaseRobot):
         hyps = self.pf.open_goals()
         cands = self.planner.current_candidates(hyps, self._done)
         if self.model is not None:
-            open_now = set(np.flatnonzero(self.pf.goal_marginals() >= 0.5).tolist())  # not "upcoming"
-            futures = self.model.upcoming(self._history(), t, self.cfg.future_horizon, self.cfg.next_goal_conf,
-                                          self.cfg.future_discount, self.cfg.future_max_goals,
-                                          self.graphs.duration, exclude=open_now)
+            open_now = (set() if self.cfg.upcoming_open
+                        else set(np.flatnonzero(self.pf.goal_marginals() >= 0.5).tolist()))  # not "upcoming"
+            if self.cfg.upcoming == "reference":
+                futures = self.model.next_goals(self._history(), t, self.cfg.future_horizon, self.cfg.next_goal_conf,
+                                                exclude=open_now)
+            else:
+                futures = self.model.upcoming(self._history(), t, self.cfg.future_horizon, self.cfg.next_goal_conf,
+                                              self.cfg.future_discount, self.cfg.future_max_goals,
+                                              self.graphs.duration, exclude=open_now)
             fut = self.planner.future_candidates(futures, self._done)
             if self.cfg.future_veto and isinstance(self.routine, ChainPrior):
                 fut = [c for c in fut if view.arrangement.get(c.obj) is None
@@ -214,10 +219,13 @@ class GapRobot(BaseRobot):
         return m
 
     def _history(self) -> list[tuple[int, int, int]]:
-        """Today's goals for the transformer: the filter's (user-observed) goal sequence, plus the
-        goals the robot prepared itself, which the filter cannot see start when the robot did
-        their first steps (without them the transformer would keep predicting them)."""
+        """Today's goals for the transformer: the filter's (user-observed) goal sequence (open goals
+        included, ended at their last step), plus (``history_prepared``) the goals the robot prepared
+        itself, which the filter cannot see start when the robot did their first steps (without them
+        the transformer would keep predicting them)."""
         hist = self.pf.map_history() if self.pf is not None else []
+        if not self.cfg.history_prepared:  # the reference's: the transformer sees the recognised goals only
+            return hist
         for g, (s, e) in self._prepared.items():
             if not any(h[0] == g and abs(h[1] - s) <= self.cfg.lead_max for h in hist):
                 hist.append((g, s, e))
