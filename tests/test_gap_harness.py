@@ -29,14 +29,17 @@ def test_the_harness_preset_sets_the_reference_knobs_and_leaves_the_others():
     assert c.backoff_minutes == (20.0, 40.0, 60.0) and c.epsilon == 0.001 and c.warm_start
     assert (c.score, c.smoothing, c.one_per_object, c.rank_by, c.skip_done) == (
         "decayed_sum", "successors", False, "confidence", False)
+    assert (c.upcoming, c.upcoming_open, c.history_prepared) == ("reference", True, False)
     # the new knobs default to the old behaviour: paper and shipped are what they were
     paper = GapConfig.from_options({"preset": "paper"})
     assert (paper.lead_gate, paper.accept_rule, paper.accept_credit, paper.precedence, paper.backoff_minutes) == (
         True, "fates", "kept", "soft", ())
     assert not set(PRESETS["shipped"]) & {"lead_gate", "accept_rule", "accept_credit", "precedence", "backoff_minutes",
-                                          "score", "smoothing", "one_per_object", "rank_by", "skip_done"}
+                                          "score", "smoothing", "one_per_object", "rank_by", "skip_done",
+                                          "upcoming", "upcoming_open", "history_prepared"}
     assert (paper.score, paper.smoothing, paper.one_per_object, paper.rank_by, paper.skip_done) == (
         "path", "goal", True, "utility", True)
+    assert (paper.upcoming, paper.upcoming_open, paper.history_prepared) == ("chain", False, True)
     assert isinstance(make_acceptance(HARNESS), NextTickAcceptance)
     assert type(make_acceptance(GapConfig())) is Acceptance
 

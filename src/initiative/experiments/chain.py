@@ -65,6 +65,8 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("ab0", "AB0 training rows (only the robot's helpful moves)", ("train_on",), False),
         ("scores", "the reference's candidate scores (decayed beam sum, successor smoothing, several per object)",
          ("score", "smoothing", "one_per_object", "rank_by", "skip_done"), False),
+        ("upcoming", "the reference's upcoming goals (next goal only, P(next) >= 0.5 within 60 min, open goals in, "
+         "prepared goals out of the history)", ("upcoming", "upcoming_open", "history_prepared"), False),
     ],
 }
 METHODS = tuple(GROUPS)

@@ -74,6 +74,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "one_per_object": False,  # candidates keyed by (object, destination): several per object per tick
         "rank_by": "confidence",  # the shortlist is in score order, before P_accept
         "skip_done": False,  # no "already done in this episode" filter
+        # which upcoming goals it prepares (_prep_branch, ActivityTransformer.predict_next, map_segments)
+        "upcoming": "reference",  # one step ahead: P(next) >= 0.5, expected start within 60 min, weight P(next)
+        "upcoming_open": True,  # open activities are not left out
+        "history_prepared": False,  # its transformer's history is the particle filter's segments only
     },
 }
 DEFAULT_PRESET = "shipped"
