@@ -70,7 +70,10 @@ def _run(src: Path, robot: str, a: argparse.Namespace, out: Path) -> float:
     for kv in a.robot_opt:
         cmd += ["--robot-opt", kv]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+    done = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+        raise SystemExit(f"same_figures_faster: `initiative run` with {src} failed ({done.returncode}): {last}")
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
