@@ -73,6 +73,10 @@ METHODS = tuple(GROUPS)
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
 EXPENSIVE = {
+    ("streak", "destinations"): "any node as a destination (A's 5,551 object-destination pairs against the few hundred "
+                                "seen ones): a 6-day cell (one fit on 5 days) took over 5 min and up to 13 min "
+                                "against 7 s for the step before it, on this shared 2-core host; 14 retrainings "
+                                "over 75 days make hours per household, and every later STREAK step keeps it",
     ("streak", "epochs"): "500 epochs at batch 1: ~15 ms per optimizer step, 540 steps an epoch, ~67 CPU min a "
                           "round, 14 rounds: ~16 CPU h per household",
     ("slatepro", "fresh"): "a fresh model each round with patience 40 on up to 75 days at batch 1: ~1 CPU h or more "
