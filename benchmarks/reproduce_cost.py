@@ -32,11 +32,7 @@ def planned_cells(data: str | None, seeds: int | None, households: str | None) -
     keys = (households or "A,B,C").split(",")
     plan = Plan(opts, keys, 75, have_llm=False)
     add_seed_sweeps(plan.sweeps, reproduce_seeds(opts), SEED_TABLES)
-    pool: dict[str, dict] = {}
-    for cells in plan.cells(str(resolve_data_root(data, allow_embedded=True).resolve())).values():
-        for c in cells:
-            pool.setdefault(c["id"], c)
-    return list(pool.values())
+    return list(plan.pool(plan.cells(str(resolve_data_root(data, allow_embedded=True).resolve()))).values())
 
 
 def main() -> int:

@@ -43,9 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(Table II under both protocols and both users, and the paper protocol's act-reset table; "
                    "deterministic robots run once): default 3, --quick and --paper-core 1")
     p.add_argument("--chain-full", action="store_true",
-                   help="the measured chain's expensive steps too (STREAK's 500 epochs at batch 1 and SLaTe-PRO's "
-                   "fresh model per round, as the reference ran them: CPU hours per household each; "
-                   "docs/baselines-harness.md)")
+                   help="the measured chain's expensive steps too (STREAK's any-node destinations and what follows "
+                   "them, its 500 epochs at batch 1 among them, and SLaTe-PRO's fresh model per round, as the "
+                   "reference ran them: CPU hours per household each; docs/baselines-harness.md)")
     p.add_argument("--verify", action="store_true", help="rerun cells and compare each with the committed "
                    "results.csv (--against): deterministic robots exactly, learned ones within the published seed "
                    "spread; one line per cell, non-zero exit on a miss (docs/howto/reproduce-a-figure.md)")

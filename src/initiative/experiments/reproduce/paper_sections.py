@@ -57,12 +57,12 @@ def _paper_differences(table: dict, causes: dict | None = None) -> list[str]:
         name = {"gap": "GAP (shipped)", "gap-harness": "GAP (`preset=harness`)"}.get(
             key, METHOD_NAMES.get(robot, robot) + (" (harness row)" if key != robot else ""))
         # a baseline's harness row is its chain's last step: the chain's line says what is left after it
-        cause = (causes.get(key) or (causes.get(robot) if key != robot else None)
-                 or paper.PAPER_CAUSES.get(key, "not analysed"))
+        measured = causes.get(key) or (causes.get(robot) if key != robot else None)
+        cause = measured or paper.PAPER_CAUSES.get(key, "not analysed")
         if ref is None or ours is None:
             out.append(f"- **{name}**: {cause}.")
             continue
-        if cause not in causes.values() and _learned(robot):  # a learned robot's difference is measured only by its chain
+        if not measured and _learned(robot):  # a learned robot's difference is measured only by its chain
             cause = "not measured (no chain in this run); the settings that differ: " + cause
         diff = ", ".join(f"{label} {ours[k]['mean'] - ref[k][0]:+.{d}f}" for k, label, d in keys)
         out.append(f"- **{name}**: {diff}. {cause[0].upper() + cause[1:]}.")

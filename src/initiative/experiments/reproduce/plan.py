@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import UsageError
+from .. import chain as _chain
 from ...robots import ROBOTS
 from ...robots.spec import ROBOT_SPECS, paper_table2, robot_spec
 from ...sim.protocols.net import NET as _NET
@@ -36,14 +37,13 @@ C_THRESH_GRID = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 # the headline tables that run every learned robot with each seed of ``reproduce --seeds N`` (deterministic
 # robots once): Table II under both protocols and both users, and the paper protocol's act-reset table; title ->
 # (sweeps, user). Seed 0 is each sweep itself; its extra seeds are the sweep NAME__seeds (experiments/seeds.py)
+_HARNESS = {m: _chain.table_harness_sweep(m) for m in ("slatepro", "streak", "nopa")}  # Table II's order
 SEED_TABLES = {
     "Table II (paper protocol), scripted user": (("paper_table2", "paper_table2_streak", "paper_table2_gap_harness",
-                                                  "paper_table2_slatepro_harness", "paper_table2_streak_harness",
-                                                  "paper_table2_nopa_harness"), "scripted"),
+                                                  *_HARNESS.values()), "scripted"),
     "Table II (paper protocol), adaptive user": (("paper_table2", "paper_table2_streak_guarded",
-                                                  "paper_table2_gap_harness", "paper_table2_slatepro_harness",
-                                                  "paper_table2_streak_harness_guarded", "paper_table2_nopa_harness"),
-                                                 "adaptive"),
+                                                  "paper_table2_gap_harness", _HARNESS["slatepro"],
+                                                  _HARNESS["streak"] + "_guarded", _HARNESS["nopa"]), "adaptive"),
     "act-reset (paper protocol)": (("paper_act_reset",), "scripted"),
     "Table II (net protocol), scripted user": (("table2", "table2_streak", "table2_gap_paper"), "scripted"),
     "Table II (net protocol), adaptive user": (("table2", "table2_streak_guarded", "table2_gap_paper"), "adaptive"),
@@ -184,15 +184,13 @@ class Plan:
             self.skipped.append("paper protocol, GAP with the reference's knobs (`--robot-opt preset=harness`): "
                                 "this installation's GAP has no such preset")
         if full:  # the measured chain from each shipped learned robot to its preset=harness (experiments/chain.py)
-            from .. import chain
-
-            methods = [m for m in chain.METHODS if m in robots]
-            self.sweeps.update(chain.chain_sweeps(households, opts.days, opts.llm, methods, self.sweeps,
-                                                  include_expensive=opts.chain_full))
-            self.skipped += chain.not_run(methods, opts.chain_full)
+            methods = [m for m in _chain.METHODS if m in robots]
+            self.sweeps.update(_chain.chain_sweeps(households, opts.days, opts.llm, methods, self.sweeps,
+                                                   include_expensive=opts.chain_full))
+            self.skipped += _chain.not_run(methods, opts.chain_full)
             # Table II's harness row of each baseline under both users (the chain's last step that runs)
-            self.sweeps.update(chain.table_harness_sweeps(households, opts.days, opts.llm, methods, users,
-                                                          STREAK_SAFEGUARDS, opts.chain_full))
+            self.sweeps.update(_chain.table_harness_sweeps(households, opts.days, opts.llm, methods, users,
+                                                           STREAK_SAFEGUARDS, opts.chain_full))
         self.sweeps["paper_act_reset"] = SweepConfig(name="paper_act_reset", robots=ar_robots, users=["scripted"],
                                                      loop={"protocol": PAPER, "shape": "act-reset"}, **base)
         if "gap" in robots and full:
@@ -209,17 +207,16 @@ class Plan:
 
     def row_label(self, row: dict) -> str:
         """A row's method as the report's tables name it (the headline tables over seeds)."""
-        from .. import chain
-
         opts, robot = row["robot_options"], row["robot"]
         base = METHOD_NAMES.get(robot, robot)
         if robot == "gap" and opts.get("preset") == "harness":
             return "GAP (preset=harness)"
-        if robot in chain.METHODS and robot != "gap" and opts:
-            step, _left = chain.last_run_step(robot, self.opts.chain_full)
+        if robot in _chain.METHODS and robot != "gap" and opts:
+            step, _left = _chain.last_run_step(robot, self.opts.chain_full)
             if all(opts.get(k) == v for k, v in step.options.items()):
-                label = chain.table_harness_label(robot, base, self.opts.chain_full)
-                return label + (" (safeguards)" if opts.get("guard_children") and "max_moves" in opts else "")
+                label = _chain.table_harness_label(robot, base, self.opts.chain_full)
+                guarded = robot == "streak" and all(opts.get(k) == v for k, v in STREAK_SAFEGUARDS.items())
+                return label + (" (safeguards)" if guarded else "")
         if robot == "streak" and opts.get("guard_children"):
             return "STREAK (safeguards)"
         return base + (f" ({', '.join(f'{k}={v}' for k, v in sorted(opts.items()))})" if opts else "")
@@ -245,6 +242,15 @@ class Plan:
 
     def cells(self, root: str) -> dict[str, list[dict]]:
         return {name: cfg.cells(root) for name, cfg in self.sweeps.items()}
+
+    @staticmethod
+    def pool(by_exp: dict[str, list[dict]]) -> dict[str, dict]:
+        """Every distinct cell of ``cells()`` by id: a cell two experiments share runs once."""
+        pool: dict[str, dict] = {}
+        for cells in by_exp.values():
+            for c in cells:
+                pool.setdefault(c["id"], c)
+        return pool
 
 
 def _gap_has_preset(name: str) -> bool:

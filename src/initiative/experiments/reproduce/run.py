@@ -68,10 +68,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     versions = {h.key: h.data_version for h in households}
     code = code_version()
     by_exp = plan.cells(str(root))
-    pool: dict[str, dict] = {}
-    for cells in by_exp.values():
-        for c in cells:
-            pool.setdefault(c["id"], c)
+    pool = plan.pool(by_exp)
     jobs = opts.jobs if opts.jobs else (os.cpu_count() or 1)
     log(f"reproduce: {len(pool)} closed-loop cells over households {','.join(keys)} ({n_days} days each), "
         f"{jobs} worker(s); results in {out}")
