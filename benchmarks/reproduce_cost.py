@@ -15,7 +15,7 @@ A cell's ``wall_seconds`` is wall time: cells that ran beside other work on a sh
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import os
 import sys
 from collections import defaultdict
@@ -35,6 +35,12 @@ def planned_cells(data: str | None, seeds: int | None, households: str | None) -
     return list(plan.pool(plan.cells(str(resolve_data_root(data, allow_embedded=True).resolve()))).values())
 
 
+def _seconds(rec: dict) -> float:
+    """A cell's own ``wall_seconds`` (0 where it is missing or not a finite number)."""
+    v = rec.get("wall_seconds")
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else 0.0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="report", help="the reproduce's output folder (default report/)")
@@ -49,23 +55,15 @@ def main() -> int:
               file=sys.stderr)
         return 2
     from initiative.experiments.runner import code_version
-    from initiative.experiments.sweep import stale_code
+    from initiative.experiments.sweep import finished_cells
 
     planned = planned_cells(a.data, a.seeds, a.households)
-    code = code_version()
-    done: dict[str, float] = {}
-    stale = 0
-    for c in planned:
-        f = cells_dir / f"{c['id']}.json"
-        if f.is_file():
-            try:
-                rec = json.loads(f.read_text(encoding="utf-8"))
-            except (OSError, ValueError):
-                continue  # a cell being written, or a broken one the reproduce will recompute
-            if stale_code(rec, code):  # computed by code that has changed since: the reproduce reruns it
-                stale += 1
-                continue
-            done[c["id"]] = float(rec.get("wall_seconds") or 0.0)
+    ids = {c["id"] for c in planned}
+    # the cells the reproduce itself would reuse: well-formed, and computed by the code installed now
+    stale_lines: list[str] = []
+    reusable = finished_cells(cells_dir.parent, None, code_version(), stale=stale_lines)
+    done = {cid: _seconds(rec) for cid, rec in reusable.items() if cid in ids}
+    stale = sum(1 for line in stale_lines if line.split(":", 1)[0] in ids)
 
     def group(c: dict) -> tuple[str, str, str]:
         loop = c.get("loop") or {}
