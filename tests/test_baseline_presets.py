@@ -225,6 +225,19 @@ def test_window_figure_pools_a_runs_days_into_the_references_windows(tmp_path):
     md = windows.window_section(rows, tmp_path, sweep_of={"nopa": chain.harness_sweep("nopa")})
     assert "![nopa per window against the reference](figures/windows_nopa.png)" in md
     assert (tmp_path / "figures" / "windows_nopa.png").is_file()
+    # the reproduce draws every stored method from its Table II harness row (the last chain step it runs), so
+    # STREAK and SLaTe-PRO, whose final chain steps are --chain-full only, get a figure that says what it lacks
+    from initiative.experiments.reproduce import Plan, ReproduceOptions
+
+    default = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    for m in windows.reference_methods():
+        assert chain.table_harness_sweep(m) in default.sweeps, m
+    label = chain.table_harness_label("streak", "ours")
+    assert "without" in label
+    rows = {chain.table_harness_sweep("streak"): [{"user": "scripted", "households": {"A": fake}}]}
+    md = windows.window_section(rows, tmp_path, sweep_of={"streak": chain.table_harness_sweep("streak")},
+                                label_of={"streak": label})
+    assert f"*streak*: ours is {label}." in md and (tmp_path / "figures" / "windows_streak.png").is_file()
 
 
 def test_the_full_reproduce_runs_every_chain_step_and_the_core_none():

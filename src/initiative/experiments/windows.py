@@ -107,19 +107,21 @@ def reference_methods() -> tuple[str, ...]:
 
 
 def window_section(rows: Mapping[str, Sequence[dict]], out: Path, methods: Sequence[str] | None = None,
-                   sweep_of: Mapping[str, str] | None = None) -> list[str]:
+                   sweep_of: Mapping[str, str] | None = None, label_of: Mapping[str, str] | None = None) -> list[str]:
     """The report's lines linking one figure per method (default: every stored one) whose harness cell ran
-    (``sweep_of``: method -> the sweep holding its ``preset=harness`` cell, scripted user)."""
+    (``sweep_of``: method -> the sweep holding its harness row, scripted user; ``label_of``: method -> what that
+    row is, in the legend and the caption: a row that lacks some of the reference's knobs says which)."""
     md: list[str] = []
     for m in methods if methods is not None else reference_methods():
         name = (sweep_of or {}).get(m)
         row = next((r for r in rows.get(name, []) if r["user"] == "scripted"), None) if name else None
         if row is None or not any(h.get("days") for h in row["households"].values()):
             continue
-        fig = window_figure(m, row["households"], out / "figures" / f"windows_{m}.png")
-        md += [f"![{m} per window against the reference](figures/{fig.name})", ""]
+        label = (label_of or {}).get(m, "ours (preset=harness)")
+        fig = window_figure(m, row["households"], out / "figures" / f"windows_{m}.png", label=label)
+        md += [f"![{m} per window against the reference](figures/{fig.name})", "", f"*{m}*: ours is {label}.", ""]
     if md:
-        md = ["### Window by window against the reference (preset=harness, scripted user)", "",
+        md = ["### Window by window against the reference (harness rows, scripted user)", "",
               "Net saved and perturbed per 5-day window, ours beside the reference's `results_final` counts "
               "(stored in the package: `initiative/experiments/data/reference_windows.json`).", ""] + md
     return md

@@ -140,7 +140,7 @@ def _paper_table2_note(table: dict) -> str:
             "as the reference's LLM-user cell does.")
 
 
-def _chain_section(rows: dict, table: dict, out: Path | None, rep: dict) -> list[str]:
+def _chain_section(rows: dict, table: dict, out: Path | None, rep: dict, chain_full: bool = False) -> list[str]:
     """Each method against the reference with its cause, the measured chains (``rep["chain_causes"]``) and, with
     an output folder, the harness cells window by window beside the reference's (experiments/windows.py)."""
     from .. import chain
@@ -151,7 +151,12 @@ def _chain_section(rows: dict, table: dict, out: Path | None, rep: dict) -> list
     if out is not None:
         from ..windows import reference_methods, window_section
 
-        md += window_section(rows, out, sweep_of={m: chain.harness_sweep(m) for m in reference_methods()})
+        # Table II's harness rows: the last chain step the reproduce runs (STREAK's and SLaTe-PRO's final
+        # steps are --chain-full only), so every stored method gets its figure
+        ms = reference_methods()
+        md += window_section(rows, out, sweep_of={m: chain.table_harness_sweep(m) for m in ms},
+                             label_of={m: chain.table_harness_label(m, "ours", chain_full)
+                                       for m in ms})
     return md
 
 
@@ -237,7 +242,7 @@ def _assemble_paper(plan: Plan, rows: dict, out: Path | None = None) -> tuple[li
           "their own moves and each object's net change per tick (`--observe ticks`, the default).", ""]
     rep: dict[str, Any] = {}
     md += _paper_table2_section(rows, rep, plan.opts.chain_full)
-    md += _chain_section(rows, rep["table2"], out, rep)
+    md += _chain_section(rows, rep["table2"], out, rep, plan.opts.chain_full)
     md += _act_reset_section(plan, rows, rep)
     main = _row(rows.get("paper_table2", []), "gap", "scripted")
     md += _paper_cthresh_section(rows, main, rep)
