@@ -151,3 +151,34 @@ def test_same_seed_same_results_for_every_robot(robot, data_root):
                    loop=LoopConfig(warmup_days=5, n_retrain=2, seed=3))
     a, b = (_timeless(strip_private(run(spec, progress=False))) for _ in range(2))
     assert a == b
+
+
+def test_an_offline_evaluation_is_reused_across_commits_until_a_file_it_imported_changes(tmp_path, data_root,
+                                                                                          monkeypatch):
+    """Table I's offline results are fingerprinted as cells are: another code version keeps them, an edit to a
+    file they imported recomputes them, and one without a fingerprint is kept only at its own code version."""
+    import json
+
+    from initiative.experiments.reproduce import run as R
+
+    want = {"data_version": "d", "code_version": "0.3.0+gaaaa", "days": 8}
+    path = tmp_path / "offline" / "markov-A.json"
+    R._offline_one("markov", "A", str(data_root), 8, str(path), want)
+    fp = json.loads(path.read_text())["fingerprint"]
+    assert "robots/simple.py" in fp and "robots/gap/robot.py" not in fp
+    assert R._reusable(path, want) and R._reusable(path, {**want, "code_version": "0.3.0+gbbbb"})
+    assert not R._reusable(path, {**want, "days": 9})
+    package_copy = tmp_path / "pkg"  # then its checks read a copy of the package, edited below
+    shutil.copytree(F.PACKAGE_DIR, package_copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(F, "PACKAGE_DIR", package_copy)
+    gap = package_copy / "robots" / "gap" / "robot.py"
+    gap.write_text(gap.read_text() + "\n# not imported by a Markov evaluation\n")
+    assert R._reusable(path, {**want, "code_version": "0.3.0+gbbbb"})
+    simple = package_copy / "robots" / "simple.py"
+    simple.write_text(simple.read_text() + "\n# Markov's module\n")
+    assert not R._reusable(path, want)
+    rec = json.loads(path.read_text())
+    del rec["fingerprint"]
+    path.write_text(json.dumps(rec))
+    assert R._reusable(path, want) and not R._reusable(path, {**want, "code_version": "0.3.0+gbbbb"})
+    assert R.offline_fingerprints(tmp_path, ["A"]) == {}

@@ -124,22 +124,29 @@ TABLE2_ROWS = {
     "do nothing": (("table2", "nothing"), ("table2", "nothing")),
 }
 METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
+SEED_SUFFIX = "__seeds"  # a headline sweep's extra seeds (experiments/seeds.py)
 
 
-def expected_table2(rows_of: dict = TABLE2_ROWS, sample: bool = False) -> dict[str, list[str]]:
-    """README row -> its cells from results.csv (population sd: net protocol; sample sd: paper protocol)."""
+def expected_table2(rows_of: dict = TABLE2_ROWS) -> dict[str, list[str]]:
+    """README row -> its cells from results.csv: per seed the mean over the three households, then the mean over
+    seeds ± their sample sd (``mean`` alone where the cell ran once: a deterministic robot and user)."""
     rows = list(csv.DictReader(RESULTS_CSV.open(encoding="utf-8")))
-    sd = statistics.stdev if sample else statistics.pstdev
     out = {}
     for name, per_user in rows_of.items():
         cells = []
         for (exp, robot), user in zip(per_user, ("scripted", "adaptive")):
-            sel = [r for r in rows if r["experiment"] == exp and r["robot"] == robot and r["user"] == user
-                   and r["household"] != "mean"]
-            assert len(sel) == 3, (name, user, len(sel))
+            sel = [r for r in rows if r["experiment"] in (exp, exp + SEED_SUFFIX) and r["robot"] == robot
+                   and r["user"] == user and r["household"] != "mean"]
+            seeds = sorted({r["seed"] for r in sel})
+            assert seeds, (name, user)
             for metric, digits in METRICS:
-                v = [float(r[metric]) for r in sel]
-                cells.append(f"{statistics.fmean(v):.{digits}f} ± {sd(v):.{digits}f}")
+                means = []
+                for seed in seeds:
+                    v = [float(r[metric]) for r in sel if r["seed"] == seed]
+                    assert len(v) == 3, (name, user, seed, len(v))
+                    means.append(statistics.fmean(v))
+                m = f"{statistics.fmean(means):.{digits}f}"
+                cells.append(f"{m} ± {statistics.stdev(means):.{digits}f}" if len(means) > 1 else m)
         out[name] = cells
     return out
 
@@ -160,20 +167,33 @@ def test_readme_net_table2_equals_results_csv():
     assert readme_tables()[1] == expected_table2()
 
 
-# README row -> experiment and robot of the paper protocol's Table II (scripted, adaptive user; sample sd), and
-# the reference harness's scripted cell (experiments/paper.py)
+def test_readme_learned_rows_are_over_three_seeds():
+    """Issue 36: every learned robot's headline figure is a mean over at least 3 seeds with its spread."""
+    for table in readme_tables()[:2]:
+        for name, cells in table.items():
+            if any(k in name for k in ("GAP", "SLaTe-PRO", "STREAK", "NOPA")):
+                assert all(" ± " in c for c in cells[:6]), name
+
+
+# README row -> experiment and robot of the paper protocol's Table II (scripted, adaptive user), and the
+# reference harness's scripted cell (experiments/paper.py); the harness rows are experiments/chain.py's
 PAPER_ROWS = {"Oracle": (("paper_table2", "oracle"),) * 2, "GAP (shipped)": (("paper_table2", "gap"),) * 2,
               "GAP (`preset=harness`)": (("paper_table2_gap_harness", "gap"),) * 2,
               "SLaTe-PRO": (("paper_table2", "slatepro"),) * 2,
+              "SLaTe-PRO (reference knobs¹, privileged)": (("paper_table2_slatepro_harness", "slatepro"),) * 2,
               "STREAK": (("paper_table2_streak", "streak"), ("paper_table2_streak_guarded", "streak")),
-              "NOPA": (("paper_table2", "nopa"),) * 2, "time-of-day Markov": (("paper_table2", "markov"),) * 2}
+              "STREAK (reference knobs¹)": (("paper_table2_streak_harness", "streak"),
+                                            ("paper_table2_streak_harness_guarded", "streak")),
+              "NOPA": (("paper_table2", "nopa"),) * 2,
+              "NOPA (`preset=harness`, privileged)": (("paper_table2_nopa_harness", "nopa"),) * 2,
+              "time-of-day Markov": (("paper_table2", "markov"),) * 2}
 
 
 def test_readme_paper_protocol_table_equals_results_csv():
     from initiative.experiments.paper import REFERENCE_TABLE2
 
     table = readme_tables()[0]  # the default protocol's table comes first
-    want = expected_table2(PAPER_ROWS, sample=True)
+    want = expected_table2(PAPER_ROWS)
     assert {k: v[:6] for k, v in table.items()} == want
     for name, ((_exp, robot), _) in PAPER_ROWS.items():
         ref = REFERENCE_TABLE2.get(robot, {}).get("scripted")

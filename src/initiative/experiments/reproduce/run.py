@@ -110,7 +110,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     report["compute_seconds"] = sum(float(r.get("wall_seconds") or 0.0) for r in records.values())
     report["cells_computed_now"] = len(set(records) - set(reused))
     report["cells_total"] = len(records)
-    write_fingerprints(out, by_exp, records)
+    write_fingerprints(out, by_exp, records, offline_fingerprints(out, keys) if plan.net else None)
     from ...llm.validity import invalid_cells
 
     # cells where an LLM role fell back beyond --llm-max-fallback (cell id -> reasons)
@@ -155,28 +155,41 @@ def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> 
 
 def _offline_one(method: str, household: str, data: str, days: int | None, path: str,
                  versions: dict[str, str] | None = None) -> str:
-    """One (method, household) offline evaluation in a worker process, written to its own file."""
+    """One (method, household) offline evaluation in a worker process, written to its own file with the
+    fingerprint of the package files it imported (experiments/fingerprint.py), as a closed-loop cell has."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)
+    from ..fingerprint import fingerprint, fresh_robot_modules
     from ..offline import evaluate_offline
 
+    fresh_robot_modules()  # a worker's earlier evaluation of another method must not count for this one
     r = evaluate_offline(method, households=[household], data=data, progress=False, days=days)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     r = {k: v for k, v in r.items() if not k.startswith("_")}
-    r["reuse_key"] = versions or {}  # the data and code it was computed with, checked before reuse
+    r["reuse_key"] = versions or {}  # the data it was computed with, checked before reuse
+    r["fingerprint"] = fingerprint()
     atomic_write(p, json.dumps(r, default=str))
     return path
 
 
 def _reusable(path: Path, want: dict[str, str]) -> bool:
-    """An offline result on disk that was computed with the same data and code (and parses)."""
+    """An offline result on disk computed on the same data and days (and parses), every package file it
+    imported unchanged since: reused across commits as a closed-loop cell is. A result without a fingerprint
+    (an older reproduce's) is reused only at the code version it records."""
+    from ..fingerprint import changed_files
+
     try:
-        return json.loads(path.read_text(encoding="utf-8")).get("reuse_key") == want
-    except (OSError, ValueError, AttributeError):
+        r = json.loads(path.read_text(encoding="utf-8"))
+        key, fp = dict(r.get("reuse_key") or {}), r.get("fingerprint")
+    except (OSError, ValueError, AttributeError, TypeError):
         return False
+    if not isinstance(fp, dict) or not fp:
+        return key == want
+    key.pop("code_version", None)
+    return key == {k: v for k, v in want.items() if k != "code_version"} and not changed_files(fp)
 
 
 def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log, versions: dict[str, str] | None = None,
@@ -221,11 +234,30 @@ def _log_seed_cost(out: Path, by_exp: dict, seed_sweeps: list[str], versions: di
         f"{len(todo)} to compute{known}")
 
 
-def write_fingerprints(out: Path, by_exp: dict, records: dict) -> Path:
+def offline_fingerprints(out: Path, keys) -> dict[str, dict]:
+    """Table I's offline evaluations as fingerprinted entries, named as cells are
+    (``table1_offline/METHOD/offline/HOUSEHOLD/seed0``); those written before offline results had one are left out."""
+    found: dict[str, dict] = {}
+    for m in OFFLINE_METHODS:
+        for hk in keys:
+            try:
+                fp = json.loads((out / "offline" / f"{m}-{hk}.json").read_text(encoding="utf-8")).get("fingerprint")
+            except (OSError, ValueError, AttributeError):
+                continue
+            if isinstance(fp, dict) and fp:
+                found[f"table1_offline/{m}/offline/{hk}/seed0"] = fp
+    return found
+
+
+def write_fingerprints(out: Path, by_exp: dict, records: dict, extra: dict[str, dict] | None = None) -> Path:
     """``OUT/fingerprints.json``: per cell (by name), the package files it imported and their sha256, so that
-    ``scripts/release_check.py`` can name the cells a source change makes stale."""
+    ``scripts/release_check.py`` can name the cells a source change makes stale; ``extra``: other fingerprinted
+    results by name (Table I's offline evaluations)."""
     files: dict[str, str] = {}
     cells: dict[str, list[str]] = {}
+    for label, fp in (extra or {}).items():
+        files.update(fp)
+        cells[label] = sorted(fp)
     for name, cc in by_exp.items():
         for c in cc:
             rec = records.get(c["id"])
