@@ -161,7 +161,9 @@ def test_an_offline_evaluation_is_reused_across_commits_until_a_file_it_imported
 
     from initiative.experiments.reproduce import run as R
 
-    want = {"data_version": "d", "code_version": "0.3.0+gaaaa", "days": 8}
+    from initiative.experiments.runner import code_version
+
+    want = {"data_version": "d", "code_version": code_version(), "days": 8}
     path = tmp_path / "offline" / "markov-A.json"
     R._offline_one("markov", "A", str(data_root), 8, str(path), want)
     fp = json.loads(path.read_text())["fingerprint"]
@@ -182,3 +184,62 @@ def test_an_offline_evaluation_is_reused_across_commits_until_a_file_it_imported
     path.write_text(json.dumps(rec))
     assert R._reusable(path, want) and not R._reusable(path, {**want, "code_version": "0.3.0+gbbbb"})
     assert R.offline_fingerprints(tmp_path, ["A"]) == {}
+
+
+def test_a_worker_that_gives_back_a_hidden_module_records_less_than_the_cell_ran_and_the_closure_adds_it():
+    """The hole experiments/closure.py closes: GAP imported a second time in one worker comes back from the stash
+    without running, so its top-level imports (the planner) are not in sys.modules and not in the record."""
+    code = ("import json; from initiative.experiments import fingerprint as F; import initiative.robots.gap.robot; "
+            "first = F.fingerprint(); F.fresh_robot_modules(); import initiative.robots.gap.robot; "
+            "print(json.dumps([sorted(first), sorted(F.fingerprint())]))")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stdout
+    first, second = json.loads(out.splitlines()[-1])
+    assert "robots/gap/planner.py" in first and "robots/gap/robot.py" in second
+    assert "robots/gap/planner.py" not in second  # what the recording alone misses
+    from initiative.experiments import closure
+
+    needed = closure.needed_files(second)
+    assert {"robots/gap/planner.py", "robots/gap/taskgraph.py"} <= needed
+    assert needed <= set(first) | set(second), sorted(needed - set(first))  # nothing it did not run at import
+    assert "robots/simple.py" not in needed and "robots/slatepro.py" not in needed
+
+
+def test_an_edit_to_a_file_a_cell_ran_but_did_not_record_makes_it_stale(tmp_path, monkeypatch):
+    from initiative.experiments import closure
+
+    rec = {"fingerprint": {"robots/gap/robot.py": F.file_sha256(F.PACKAGE_DIR / "robots" / "gap" / "robot.py")},
+           "code_version": "0.2.0+gabcdef123456"}  # run on committed code (its blobs are faked below)
+    original = {rel: closure._blob_id(F.PACKAGE_DIR / rel) for rel in closure.needed_files(rec["fingerprint"])}
+    # the package as it was at the cell's commit: here, the files as they are now (a git checkout or not)
+    monkeypatch.setattr(closure, "_blobs_at", lambda sha: original)
+    assert closure.closure_stale(rec) is None
+    copy = tmp_path / "pkg"
+    shutil.copytree(F.PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(F, "PACKAGE_DIR", copy)
+    planner = copy / "robots" / "gap" / "planner.py"
+    planner.write_text(planner.read_text() + "\n# an edit the record cannot see\n")
+    assert "robots/gap/planner.py" in (closure.closure_stale(rec) or "")
+    # set aside (kept) so that the next run recomputes it; a cell it finds current stays
+    cells = tmp_path / "out" / "cells"
+    cells.mkdir(parents=True)
+    (cells / "abc.json").write_text(json.dumps(rec))
+    (cells / "ok.json").write_text(json.dumps({"fingerprint": {}, "code_version": "x"}))
+    assert closure.set_aside_stale(tmp_path / "out") == ["abc"]
+    assert (cells / "stale" / "abc.json").is_file() and (cells / "ok.json").is_file()
+    # without a readable commit the cell is stale unless it ran the installed code version
+    monkeypatch.setattr(closure, "_blobs_at", lambda sha: None)
+    assert closure.closure_stale(rec, installed_code="another") is not None
+
+
+def test_the_packages_blobs_at_its_own_commit_match_an_unchanged_file():
+    from initiative.experiments import closure
+    from initiative.experiments.runner import code_version
+
+    m = closure._SHA.search(code_version())
+    if m is None:
+        pytest.skip("not a git checkout: the code version names no commit")
+    blobs = closure._blobs_at(m.group(1))
+    assert blobs is not None and "robots/gap/planner.py" in blobs
+    if not m.group(2):  # a clean checkout: every file is as at that commit
+        assert blobs["robots/gap/planner.py"] == closure._blob_id(F.PACKAGE_DIR / "robots" / "gap" / "planner.py")

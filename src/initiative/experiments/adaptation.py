@@ -177,7 +177,8 @@ def reproduce_scenarios(robots: Sequence[str], names: Mapping[str, str], n: int,
                         log: Callable[[str], None] = print, ensure=None) -> dict[str, Any]:
     """Adaptation under change: per scenario, min(n, 5) held-out households; figures and markdown lines."""
     from .generated import GENERATED_LOOP, SHIFT_HOUSEHOLDS, _ensure
-    from .sweep import SweepConfig, group_results, run_cells
+    from .closure import run_current_cells
+    from .sweep import SweepConfig, group_results
 
     ensure = ensure or _ensure
     n_days = days or 75
@@ -199,7 +200,7 @@ def reproduce_scenarios(robots: Sequence[str], names: Mapping[str, str], n: int,
         cells = [c for cfg in cfgs for c in cfg.cells(str(root.resolve()))]
         log(f"adaptation ({scen}): {len(cells)} cells ({len(learned)} learned methods + GAP γ=1 x {m} households, "
             f"change at day {k})")
-        recs = run_cells(cells, folder, jobs=jobs, backend=backend, ray_address=ray_address,
+        recs = run_current_cells(cells, folder, jobs=jobs, backend=backend, ray_address=ray_address,
                          progress=progress)
         rows = group_results(recs[c["id"]] for c in cells if c["id"] in recs)
         series: dict[str, dict[int, float]] = {}
@@ -227,7 +228,8 @@ def reproduce_variance(robots: Sequence[str], names: Mapping[str, str], n: int, 
                        log: Callable[[str], None] = print, ensure=None, seeds: int = 4) -> dict[str, Any]:
     """Variance over the person: the adaptive user's seeded noise, ``seeds`` replicates on min(n, 5) households."""
     from .generated import GENERATED_LOOP, SHIFT_HOUSEHOLDS, _ensure
-    from .sweep import SweepConfig, run_cells
+    from .closure import run_current_cells
+    from .sweep import SweepConfig
 
     ensure = ensure or _ensure
     n_days = days or 75
@@ -242,7 +244,7 @@ def reproduce_variance(robots: Sequence[str], names: Mapping[str, str], n: int, 
                       seeds=list(range(seeds)), loop=dict(GENERATED_LOOP))
     cells = cfg.cells(str(root.resolve()))
     log(f"variance over the person: {len(cells)} cells ({len(learned)} methods x {m} households x {seeds} seeds)")
-    recs = run_cells(cells, base / "variance", jobs=jobs, backend=backend, ray_address=ray_address,
+    recs = run_current_cells(cells, base / "variance", jobs=jobs, backend=backend, ray_address=ray_address,
                      progress=progress)
     by_robot: dict[str, dict[int, dict[str, dict]]] = {}
     for c in cells:

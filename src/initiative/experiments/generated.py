@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..metrics import HEADLINE, aggregate, figures
-from .sweep import SweepConfig, group_results, run_cells
+from .closure import run_current_cells
+from .sweep import SweepConfig, group_results
 from .tables import markdown_table
 
 GENERALISATION_SEED = 9000  # held-out seeds: 9000-9999
@@ -115,7 +116,7 @@ def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: 
                        loop=dict(GENERATED_LOOP))
     cells = gcfg.cells(str(gen_root.resolve()))
     log(f"generalisation: {len(cells)} cells ({len(grobots)} methods x {len(keys)} generated households)")
-    recs = run_cells(cells, base / "generalisation", jobs=jobs, backend=backend, ray_address=ray_address,
+    recs = run_current_cells(cells, base / "generalisation", jobs=jobs, backend=backend, ray_address=ray_address,
                      progress=progress)
     grows = group_results(recs[c["id"]] for c in cells if c["id"] in recs)
 
@@ -127,7 +128,7 @@ def reproduce_generated(robots: list[str], names: dict[str, str], n: int, days: 
                        loop=dict(GENERATED_LOOP))
     scells = scfg.cells(str(shift_root.resolve()))
     log(f"routine shift: {len(scells)} cells ({len(robots)} methods x {m} households, shift at day {k})")
-    srecs = run_cells(scells, base / "shift", jobs=jobs, backend=backend, ray_address=ray_address, progress=progress)
+    srecs = run_current_cells(scells, base / "shift", jobs=jobs, backend=backend, ray_address=ray_address, progress=progress)
     srows = group_results(srecs[c["id"]] for c in scells if c["id"] in srecs)
 
     windows = [("before (10 days)", k - 10, k), ("days 0-4 after", k, k + 5), ("days 5-14 after", k + 5, k + 15),

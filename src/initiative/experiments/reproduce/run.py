@@ -76,6 +76,10 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         _log_seed_cost(out, by_exp, seed_sweeps, versions, code, n_seeds, jobs, log)
     from ..sweep import finished_cells
 
+    from ..closure import set_aside_stale
+
+    # a finished cell whose unrecorded top-level imports changed is recomputed (experiments/closure.py)
+    set_aside_stale(out, code, log=lambda line: log(f"reproduce: {line}"))
     reused = set(finished_cells(out, versions, code)) & set(pool)
     records = run_cells(_order(list(pool.values())), out, jobs=jobs, backend=opts.backend,
                         ray_address=opts.ray_address, progress=opts.progress, data_versions=versions, code=code,
@@ -188,8 +192,11 @@ def _reusable(path: Path, want: dict[str, str]) -> bool:
         return False
     if not isinstance(fp, dict) or not fp:
         return key == want
-    key.pop("code_version", None)
-    return key == {k: v for k, v in want.items() if k != "code_version"} and not changed_files(fp)
+    from ..closure import closure_stale
+
+    ran = key.pop("code_version", None)
+    return (key == {k: v for k, v in want.items() if k != "code_version"} and not changed_files(fp)
+            and closure_stale({"fingerprint": fp, "code_version": ran}, want.get("code_version")) is None)
 
 
 def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log, versions: dict[str, str] | None = None,
@@ -255,7 +262,10 @@ def write_fingerprints(out: Path, by_exp: dict, records: dict, extra: dict[str, 
     results by name (Table I's offline evaluations)."""
     files: dict[str, str] = {}
     cells: dict[str, list[str]] = {}
+    from ..closure import widened
+
     for label, fp in (extra or {}).items():
+        fp = widened(fp)
         files.update(fp)
         cells[label] = sorted(fp)
     for name, cc in by_exp.items():
@@ -264,6 +274,7 @@ def write_fingerprints(out: Path, by_exp: dict, records: dict, extra: dict[str, 
             fp = (rec or {}).get("fingerprint")
             if not isinstance(fp, dict):
                 continue
+            fp = widened(fp)  # with the files it ran but could not record (experiments/closure.py)
             files.update(fp)
             cells[cell_label(name, c)] = sorted(fp)
     body = {"format": 1, "package": "src/initiative", "files": dict(sorted(files.items())), **group_sets(cells)}
