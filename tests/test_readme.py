@@ -121,7 +121,6 @@ TABLE2_ROWS = {
     "time-of-day Markov": (("table2", "markov"), ("table2", "markov")),
     "FreMEn": (("table2", "fremen"), ("table2", "fremen")),
     "Oracle": (("table2", "oracle"), ("table2", "oracle")),
-    "do nothing": (("table2", "nothing"), ("table2", "nothing")),
 }
 METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
 SEED_SUFFIX = "__seeds"  # a headline sweep's extra seeds (experiments/seeds.py)
