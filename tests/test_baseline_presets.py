@@ -323,6 +323,16 @@ def test_table2_has_a_harness_row_for_every_learned_method_under_both_users(data
     label = p.row_label({"robot": "streak", "robot_options": {**chain.last_run_step("streak")[0].options,
                                                                **STREAK_SAFEGUARDS}})
     assert label.startswith("STREAK (reference knobs without:") and label.endswith("(safeguards)")
+    # household A's counts beside the reference cell's (the stored totals: NOPA A corrected_repeated 93)
+    from initiative.experiments.reproduce.paper_sections import _counts_section
+
+    counts = {"skipped": 600, "skipped_repeated": 50, "corrected": 300, "corrected_repeated": 90,
+              "done_as_is": 4000, "robot_moves": 2000, "unseen": 300}
+    rows["paper_table2_nopa_harness"][0]["households"] = {"A": {"counts": counts}}
+    table = "\n".join(_counts_section(rows))
+    line = next(ln for ln in table.splitlines() if ln.startswith("| NOPA"))
+    assert [c.strip() for c in line.strip("|").split("|")][1:5] == ["600 / 588", "50 / 52", "300 / 374", "90 / 93"]
+    assert _counts_section({}) == []
 
 
 def test_the_shipped_line_is_generated_from_the_chain_and_keeps_the_default_honestly():

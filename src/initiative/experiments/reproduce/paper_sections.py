@@ -123,6 +123,38 @@ def _paper_table2_section(rows: dict, rep: dict, include_expensive: bool = False
             "no reset)", "", markdown_table(header, body), "", _paper_table2_note(table), ""]
 
 
+COUNT_KEYS = ("skipped", "skipped_repeated", "corrected", "corrected_repeated", "done_as_is", "robot_moves", "unseen")
+
+
+def reference_counts(method: str, household: str) -> dict[str, int] | None:
+    """The reference cell's counts on one household: GAP's from experiments/paper.py, the baselines' from the
+    stored per-window file's totals (experiments/windows.py)."""
+    from ..windows import reference_windows
+
+    if method in paper.REFERENCE_COUNTS:
+        return paper.REFERENCE_COUNTS[method].get(household)
+    ref = reference_windows()
+    entry = ref["methods"].get(method, {}).get(household)
+    return dict(zip(ref["fields"], entry["totals"])) if entry else None
+
+
+def _counts_section(rows: dict, include_expensive: bool = False, household: str = "A") -> list[str]:
+    """Household A's ledger counts: each harness row (scripted user, seed 0) beside the reference's cell, so a
+    reader sees which outcome carries a difference (issue 32: GAP's corrected_repeated against its 185)."""
+    body = []
+    for _key, (robot, name, rr) in _harness_rows(rows, include_expensive).items():
+        r = _row(rr, robot, "scripted")
+        counts = ((r or {}).get("households", {}).get(household) or {}).get("counts")
+        ref = reference_counts(robot, household)
+        if not counts or not ref:
+            continue
+        body.append([name, *[f"{int(counts.get(k, 0)):,} / {int(ref[k]):,}" for k in COUNT_KEYS]])
+    if not body:
+        return []
+    return [f"**Household {household}'s counts, ours / the reference's** (harness rows, scripted user, seed 0):", "",
+            markdown_table(["row", *COUNT_KEYS], body), ""]
+
+
 def _paper_table2_note(table: dict) -> str:
     """The reference's rows this run lacks, the paper's older GAP row, and what the adaptive column stands for."""
     keys = KEYS
@@ -242,6 +274,7 @@ def _assemble_paper(plan: Plan, rows: dict, out: Path | None = None) -> tuple[li
           "their own moves and each object's net change per tick (`--observe ticks`, the default).", ""]
     rep: dict[str, Any] = {}
     md += _paper_table2_section(rows, rep, plan.opts.chain_full)
+    md += _counts_section(rows, plan.opts.chain_full, plan.households[0] if plan.households else "A")
     md += _chain_section(rows, rep["table2"], out, rep, plan.opts.chain_full)
     md += _act_reset_section(plan, rows, rep)
     main = _row(rows.get("paper_table2", []), "gap", "scripted")
