@@ -200,11 +200,14 @@ def test_readme_paper_protocol_table_equals_results_csv():
         assert table[name][6] == shown, name
 
 
-def report_table(heading: str) -> dict[str, dict[str, str]]:
+GENERATED_REPORT = ROOT / "docs" / "results" / "generated" / "report.md"  # the generated households' part
+
+
+def report_table(heading: str, report: Path = GENERATED_REPORT) -> dict[str, dict[str, str]]:
     """The first markdown table after the report line that starts with ``heading``: method -> column -> cell."""
-    lines = REPORT.read_text(encoding="utf-8").splitlines()
+    lines = report.read_text(encoding="utf-8").splitlines()
     start = next((i for i, line in enumerate(lines) if line.startswith(heading)), None)
-    assert start is not None, f"docs/results/report.md has no {heading!r} (run `initiative reproduce --generated N`)"
+    assert start is not None, f"{report} has no {heading!r} (run `initiative reproduce --generated N`)"
     rows = []
     for line in lines[start + 1:]:
         if line.startswith("|"):
