@@ -179,12 +179,12 @@ def test_readme_learned_rows_are_over_three_seeds():
 PAPER_ROWS = {"Oracle": (("paper_table2", "oracle"),) * 2, "GAP (shipped)": (("paper_table2", "gap"),) * 2,
               "GAP (`preset=harness`)": (("paper_table2_gap_harness", "gap"),) * 2,
               "SLaTe-PRO": (("paper_table2", "slatepro"),) * 2,
-              "SLaTe-PRO (reference knobs¹, privileged)": (("paper_table2_slatepro_harness", "slatepro"),) * 2,
+              "SLaTe-PRO (harness¹, privileged)": (("paper_table2_slatepro_harness", "slatepro"),) * 2,
               "STREAK": (("paper_table2_streak", "streak"), ("paper_table2_streak_guarded", "streak")),
-              "STREAK (reference knobs¹)": (("paper_table2_streak_harness", "streak"),
+              "STREAK (harness¹)": (("paper_table2_streak_harness", "streak"),
                                             ("paper_table2_streak_harness_guarded", "streak")),
               "NOPA": (("paper_table2", "nopa"),) * 2,
-              "NOPA (`preset=harness`, privileged)": (("paper_table2_nopa_harness", "nopa"),) * 2,
+              "NOPA (harness, privileged)": (("paper_table2_nopa_harness", "nopa"),) * 2,
               "time-of-day Markov": (("paper_table2", "markov"),) * 2}
 
 
