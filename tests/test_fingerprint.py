@@ -159,15 +159,22 @@ def test_an_offline_evaluation_is_reused_across_commits_until_a_file_it_imported
     file they imported recomputes them, and one without a fingerprint is kept only at its own code version."""
     import json
 
+    from initiative.experiments.offline import offline_to_file
     from initiative.experiments.reproduce import run as R
 
     from initiative.experiments.runner import code_version
 
     want = {"data_version": "d", "code_version": code_version(), "days": 8}
     path = tmp_path / "offline" / "markov-A.json"
-    R._offline_one("markov", "A", str(data_root), 8, str(path), want)
+    # in a fresh process, as a reproduce worker runs it: the report's own code is not among its files
+    code = ("import sys; from initiative.experiments.offline import offline_to_file; "
+            "offline_to_file('markov', 'A', sys.argv[1], 8, sys.argv[2], {})")
+    subprocess.run([sys.executable, "-c", code, str(data_root), str(path)], check=True,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     fp = json.loads(path.read_text())["fingerprint"]
     assert "robots/simple.py" in fp and "robots/gap/robot.py" not in fp
+    assert not [f for f in fp if f.startswith("experiments/reproduce/")], sorted(fp)
+    offline_to_file("markov", "A", str(data_root), 8, str(path), want)
     assert R._reusable(path, want) and R._reusable(path, {**want, "code_version": "0.3.0+gbbbb"})
     assert not R._reusable(path, {**want, "days": 9})
     package_copy = tmp_path / "pkg"  # then its checks read a copy of the package, edited below

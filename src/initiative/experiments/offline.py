@@ -511,3 +511,30 @@ def offline_table(results: Mapping) -> str:
     rows.append(["mean ± std", *wcells, f"{ev['mean']:.3f} ± {ev['std']:.3f}",
                  f"{s['event_precision']['mean']:.3f}", f"{s['event_recall']['mean']:.3f}", ""])
     return markdown_table(header, rows)
+
+
+def offline_to_file(method: str, household: str, data: str, days: int | None, path: str,
+                    versions: dict[str, str] | None = None) -> str:
+    """One (method, household) offline evaluation, as ``initiative reproduce`` runs it in a worker process,
+    written to its own file with the fingerprint of the package files it imported (experiments/fingerprint.py),
+    as a closed-loop cell has. It lives here, not in the reproduce package, so that a worker unpickling it
+    imports only what the evaluation needs: a change to the report's code leaves Table I current."""
+    import json
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    from ..atomic import atomic_write
+    from .fingerprint import fingerprint, fresh_robot_modules
+
+    fresh_robot_modules()  # a worker's earlier evaluation of another method must not count for this one
+    r = evaluate_offline(method, households=[household], data=data, progress=False, days=days)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    r = {k: v for k, v in r.items() if not k.startswith("_")}
+    r["reuse_key"] = versions or {}  # the data it was computed with, checked before reuse
+    r["fingerprint"] = fingerprint()
+    atomic_write(p, json.dumps(r, default=str))
+    return path

@@ -157,28 +157,6 @@ def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> 
     return out
 
 
-def _offline_one(method: str, household: str, data: str, days: int | None, path: str,
-                 versions: dict[str, str] | None = None) -> str:
-    """One (method, household) offline evaluation in a worker process, written to its own file with the
-    fingerprint of the package files it imported (experiments/fingerprint.py), as a closed-loop cell has."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
-
-    torch.set_num_threads(1)
-    from ..fingerprint import fingerprint, fresh_robot_modules
-    from ..offline import evaluate_offline
-
-    fresh_robot_modules()  # a worker's earlier evaluation of another method must not count for this one
-    r = evaluate_offline(method, households=[household], data=data, progress=False, days=days)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    r = {k: v for k, v in r.items() if not k.startswith("_")}
-    r["reuse_key"] = versions or {}  # the data it was computed with, checked before reuse
-    r["fingerprint"] = fingerprint()
-    atomic_write(p, json.dumps(r, default=str))
-    return path
-
-
 def _reusable(path: Path, want: dict[str, str]) -> bool:
     """An offline result on disk computed on the same data and days (and parses), every package file it
     imported unchanged since: reused across commits as a closed-loop cell is. A result without a fingerprint
@@ -204,7 +182,7 @@ def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log, versions: 
     """Table I's offline column: one resumable offline evaluation per (method, household), in parallel."""
     methods = [m for m in OFFLINE_METHODS if m in ROBOTS]
     try:
-        from ..offline import summarize_offline
+        from ..offline import offline_to_file, summarize_offline
     except ImportError:
         return {"available": False, "why": "offline evaluation (`initiative evaluate-offline`) is not installed"}
     import joblib
@@ -216,7 +194,7 @@ def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log, versions: 
     if missing:
         log(f"offline evaluation: {len(missing)} (method, household) runs")
         joblib.Parallel(n_jobs=jobs if len(missing) > 1 else 1)(
-            joblib.delayed(_offline_one)(m, hk, str(root), plan.opts.days, str(p), want[hk]) for m, hk, p in missing)
+            joblib.delayed(offline_to_file)(m, hk, str(root), plan.opts.days, str(p), want[hk]) for m, hk, p in missing)
     res = {}
     for m in methods:
         per = {hk: json.loads((out / "offline" / f"{m}-{hk}.json").read_text())["households"][hk] for hk in keys}
