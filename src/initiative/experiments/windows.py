@@ -84,7 +84,7 @@ def window_figure(method: str, results: Mapping[str, Mapping[str, Any]], path: s
             ax = axes[i][j]
             ax.plot([w["start"] for w in theirs], [w[k] for w in theirs], "o-", color="0.4", label="reference")
             if ours:
-                ax.plot([w["start"] for w in ours], [w[k] for w in ours], "s-", color="C0", label=label)
+                ax.plot([w["start"] for w in ours], [w[k] for w in ours], "s-", color="C0", label="ours")
             ax.set_ylabel(name if j == 0 else "")
             if i == 0:
                 ax.set_title(f"household {h}")
@@ -92,7 +92,12 @@ def window_figure(method: str, results: Mapping[str, Mapping[str, Any]], path: s
                 ax.set_xlabel("first day of the 5-day window")
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
-    fig.suptitle(f"{method}: per 5-day window (paper protocol, scripted user)", fontsize=9)
+    # the row's full name (what of the reference's knobs it lacks) goes in the title, wrapped: in the legend a
+    # long name squeezes the panels
+    import textwrap
+
+    fig.suptitle("\n".join(textwrap.wrap(f"{method}: per 5-day window (paper protocol, scripted user); ours: {label}",
+                                          140)), fontsize=9)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
