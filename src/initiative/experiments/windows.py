@@ -96,7 +96,7 @@ def window_figure(method: str, results: Mapping[str, Mapping[str, Any]], path: s
     # long name squeezes the panels
     import textwrap
 
-    fig.suptitle("\n".join(textwrap.wrap(f"{method}: per 5-day window (paper protocol, scripted user); ours: {label}",
+    fig.suptitle("\n".join(textwrap.wrap(f"{method}: per 5-day window (paper protocol, scripted user); {label}",
                                           140)), fontsize=9)
     fig.tight_layout()
     path = Path(path)
