@@ -10,10 +10,10 @@ import time
 from ..atomic import atomic_write, lock_output_dir, remove_stale_temps
 from ..data.paths import load_households, parse_households, resolve_data_root
 from ..errors import UsageError
-from ..experiments.closure import set_aside_stale
-from ..experiments.runner import code_version, public_llm_settings
+from ..experiments.closure import run_current_cells
+from ..experiments.runner import public_llm_settings
 from ..experiments.sweep import (MAX_CELLS, SweepConfig, check_cell_count, check_keep_days, group_results,
-                                 run_cells, write_summary)
+                                 write_summary)
 from ..robots import robot_factory
 from ..sim.loop import LoopConfig
 from ..sim.protocols import get_protocol
@@ -93,12 +93,10 @@ def main(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temps(out)
     t0 = time.perf_counter()
-    code = code_version()
-    say = lambda line: print(f"sweep: {line}", file=sys.stderr)  # noqa: E731
-    set_aside_stale(out, code, log=say)  # a finished cell whose unrecorded imports changed (experiments/closure.py)
-    records = run_cells(cells, out, jobs=jobs, backend=args.backend, ray_address=args.ray_address,
-                        progress=not args.quiet, data_versions={h.key: h.data_version for h in households},
-                        code=code, log=say)
+    # reuses only current cells: the recorded fingerprint and its unrecorded imports (experiments/closure.py)
+    records = run_current_cells(cells, out, jobs=jobs, backend=args.backend, ray_address=args.ray_address,
+                                progress=not args.quiet, data_versions={h.key: h.data_version for h in households},
+                                log=lambda line: print(f"sweep: {line}", file=sys.stderr))
     rows = group_results(records.values())
     public = {**cfg.__dict__, "llm": public_llm_settings(cfg.llm)}
     atomic_write(out / "config.json", json.dumps({"config": public, "cells": len(cells)}, indent=1, default=str))

@@ -65,8 +65,6 @@ def _top_level_imports(body: list[ast.stmt]) -> Iterable[ast.Import | ast.Import
                 inner = getattr(node, field, None)
                 if isinstance(inner, list):
                     yield from _top_level_imports([n for n in inner if isinstance(n, ast.AST)])
-            if isinstance(node, ast.ExceptHandler):
-                yield from _top_level_imports(node.body)
 
 
 def _type_checking(test: ast.expr) -> bool:
@@ -132,10 +130,8 @@ def _git(*args: str) -> str | None:
 
 @lru_cache(maxsize=64)
 def _blobs_at(sha: str) -> dict[str, str] | None:
-    """``{package-relative path: git blob id}`` of the package at commit ``sha``; None when git cannot tell."""
-    prefix = _git("rev-parse", "--show-prefix")
-    if prefix is None:
-        return None
+    """``{package-relative path: git blob id}`` of the package at commit ``sha``; None when git cannot tell. Run
+    from the package directory, ``ls-tree`` names each path relative to it."""
     listing = _git("ls-tree", "-r", sha, "--", ".")
     if listing is None:
         return None
@@ -144,7 +140,7 @@ def _blobs_at(sha: str) -> dict[str, str] | None:
         meta, _, path = line.partition("\t")
         fields = meta.split()
         if len(fields) == 3 and fields[1] == "blob":
-            out[path[len(prefix):] if path.startswith(prefix) else path] = fields[2]
+            out[path] = fields[2]
     return out
 
 
@@ -226,4 +222,4 @@ def run_current_cells(cells: list[dict], out: str | Path, log=None, **kw) -> dic
 
     code = code_version()
     set_aside_stale(out, code, log)
-    return run_cells(cells, out, code=code, **kw)
+    return run_cells(cells, out, code=code, log=log, **kw)

@@ -11,6 +11,7 @@ effort-ledger formulas (:func:`initiative.metrics.paper_figures`).
 from __future__ import annotations
 
 import json
+import textwrap
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -94,8 +95,6 @@ def window_figure(method: str, results: Mapping[str, Mapping[str, Any]], path: s
     axes[0][0].legend(fontsize=8)
     # the row's full name (what of the reference's knobs it lacks) goes in the title, wrapped: in the legend a
     # long name squeezes the panels
-    import textwrap
-
     fig.suptitle("\n".join(textwrap.wrap(f"{method}: per 5-day window (paper protocol, scripted user); {label}",
                                           140)), fontsize=9)
     fig.tight_layout()

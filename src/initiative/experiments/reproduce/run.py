@@ -74,9 +74,8 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         f"{jobs} worker(s); results in {out}")
     if seed_sweeps:
         _log_seed_cost(out, by_exp, seed_sweeps, versions, code, n_seeds, jobs, log)
-    from ..sweep import finished_cells
-
     from ..closure import set_aside_stale
+    from ..sweep import finished_cells
 
     # a finished cell whose unrecorded top-level imports changed is recomputed (experiments/closure.py)
     set_aside_stale(out, code, log=lambda line: log(f"reproduce: {line}"))
@@ -161,20 +160,18 @@ def _reusable(path: Path, want: dict[str, str]) -> bool:
     """An offline result on disk computed on the same data and days (and parses), every package file it
     imported unchanged since: reused across commits as a closed-loop cell is. A result without a fingerprint
     (an older reproduce's) is reused only at the code version it records."""
-    from ..fingerprint import changed_files
+    from ..closure import closure_stale
+    from ..sweep import stale_code
 
     try:
         r = json.loads(path.read_text(encoding="utf-8"))
-        key, fp = dict(r.get("reuse_key") or {}), r.get("fingerprint")
+        key = dict(r.get("reuse_key") or {})
     except (OSError, ValueError, AttributeError, TypeError):
         return False
-    if not isinstance(fp, dict) or not fp:
-        return key == want
-    from ..closure import closure_stale
-
-    ran = key.pop("code_version", None)
-    return (key == {k: v for k, v in want.items() if k != "code_version"} and not changed_files(fp)
-            and closure_stale({"fingerprint": fp, "code_version": ran}, want.get("code_version")) is None)
+    rec = {"fingerprint": r.get("fingerprint"), "code_version": key.pop("code_version", None)}
+    code = want.get("code_version")
+    return (key == {k: v for k, v in want.items() if k != "code_version"} and stale_code(rec, code) is None
+            and closure_stale(rec, code) is None)
 
 
 def _offline_table(plan: Plan, keys, root, out: Path, jobs: int, log, versions: dict[str, str] | None = None,
