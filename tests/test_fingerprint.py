@@ -250,3 +250,14 @@ def test_the_packages_blobs_at_its_own_commit_match_an_unchanged_file():
     assert blobs is not None and "robots/gap/planner.py" in blobs
     if not m.group(2):  # a clean checkout: every file is as at that commit
         assert blobs["robots/gap/planner.py"] == closure._blob_id(F.PACKAGE_DIR / "robots" / "gap" / "planner.py")
+
+
+def test_a_cell_that_ran_on_the_installed_uncommitted_code_is_current(monkeypatch):
+    """Its code version names the commit and the hash of the uncommitted diff: the same version is the same
+    files, as the closure module's docstring says, so a resumed run on a dirty tree keeps it."""
+    from initiative.experiments import closure
+
+    rec = {"fingerprint": {"robots/gap/robot.py": F.file_sha256(F.PACKAGE_DIR / "robots" / "gap" / "robot.py")},
+           "code_version": "0.2.0+gabcdef123456.dirty.0badcafe"}
+    assert closure.closure_stale(rec, installed_code=rec["code_version"]) is None
+    assert closure.closure_stale(rec, installed_code="0.2.0+gabcdef123456.dirty.12345678") is not None

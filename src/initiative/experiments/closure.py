@@ -165,7 +165,7 @@ def unrecorded_changes(rec: Mapping, installed_code: str | None = None) -> list[
     m = _SHA.search(code)
     blobs = _blobs_at(m.group(1)) if m and not m.group(2) else None
     if blobs is None:
-        return [] if installed_code is not None and code == installed_code and ".dirty" not in code else None
+        return [] if installed_code is not None and code == installed_code else None
     return [rel for rel in extra if blobs.get(rel) is None or blobs[rel] != _blob_id(F.PACKAGE_DIR / rel)]
 
 
