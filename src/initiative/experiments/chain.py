@@ -27,6 +27,7 @@ class Step:
     knobs: Mapping[str, Any]
     options: Mapping[str, Any] = field(default_factory=dict)
     privileged: bool = False  # the step hands the robot the data set's activity labels
+    robot: str | None = None  # a probe's robot (``module:factory``); None: the method itself
 
 
 # (slug, label, knob names, privileged): the harness preset's knobs in named groups, in the order they are added
@@ -70,6 +71,23 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
     ],
 }
 METHODS = tuple(GROUPS)
+# Steps past preset=harness: the reference's components that no knob of ours covers, each measured by a diagnostic
+# variant of the robot (robots/gap/probes.py), cumulative like the knob groups: (slug, label, robot, extra options)
+PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
+    "gap": [
+        ("history", "the heaviest particle's segments as the transformer's history (the reference's map_segments; "
+         "a diagnostic variant, not a knob)", "initiative.robots.gap.probes:heaviest_particle", {}),
+        ("transformer", "the transformer trained as the reference's (no end-of-day class, 2 noisy copies of each "
+         "day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
+         "initiative.robots.gap.probes:reference_transformer",
+         {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
+    ],
+}
+# What the reference ran that no step measures, and why (the report prints it under the chain)
+UNMEASURED = {
+    "gap": "the reference's goal names come from a gpt-4o LLM curator (ours from the offline one); `curator=llm` "
+           "runs ours with a configured endpoint, which this reproduce had none of",
+}
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
 EXPENSIVE = {
@@ -121,6 +139,16 @@ def chain_steps(method: str) -> list[Step]:
         steps.append(Step("harness", "preset=harness" + (" (our shipped extras off)" if method == "gap" else ""),
                           left, {"preset": "harness"}, privileged))
     return steps
+
+
+def probe_steps(method: str) -> list[Step]:
+    """The diagnostic steps after ``preset=harness`` (:data:`PROBES`), each on top of the one before it."""
+    out: list[Step] = []
+    options: dict[str, Any] = {"preset": "harness"}
+    for slug, label, robot, extra in PROBES.get(method, []):
+        options = {**options, **extra}
+        out.append(Step(slug, label, dict(extra), dict(options), False, robot))
+    return out
 
 
 def last_run_step(method: str, include_expensive: bool = False) -> tuple[Step, list[Step]]:
@@ -189,12 +217,12 @@ def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, 
 
     out: dict[str, Any] = {}
     for m in methods:
-        for st in chain_steps(m)[1:]:
+        for st in chain_steps(m)[1:] + probe_steps(m):
             if (m, st.slug) in EXPENSIVE and not include_expensive:
                 break
             if m == "gap" and st.slug == "harness" and have_rows and "paper_table2_gap_harness" in have_rows:
                 continue
-            out[sweep_name(m, st)] = SweepConfig(name=sweep_name(m, st), robots=[m], users=["scripted"],
+            out[sweep_name(m, st)] = SweepConfig(name=sweep_name(m, st), robots=[st.robot or m], users=["scripted"],
                                                  loop={"protocol": "paper"}, robot_options=dict(st.options),
                                                  households=list(households), days=days, llm=dict(llm))
     return out
@@ -212,7 +240,7 @@ def not_run(methods: Sequence[str], include_expensive: bool = False) -> list[str
 def measured_chain(method: str, rows: Mapping[str, list[dict]]) -> list[dict]:
     """[{step, label, privileged, summary}] for every step whose cell ran, from the reproduce's rows."""
     out = []
-    for st in chain_steps(method):
+    for st in chain_steps(method) + probe_steps(method):
         if st.slug == "shipped":
             src = [r for n in ("paper_table2", "paper_table2_streak") for r in rows.get(n, [])]
             r = next((r for r in src if r["robot"] == method and r["user"] == "scripted"
@@ -222,7 +250,8 @@ def measured_chain(method: str, rows: Mapping[str, list[dict]]) -> list[dict]:
         else:
             r = next((r for r in rows.get(sweep_name(method, st), []) if r["user"] == "scripted"), None)
         if r is not None:
-            out.append({"step": st.slug, "label": st.label, "privileged": st.privileged, "summary": r["summary"]})
+            out.append({"step": st.slug, "label": st.label, "privileged": st.privileged, "summary": r["summary"],
+                        "probe": st.robot is not None})
     return out
 
 
@@ -250,8 +279,12 @@ def cause_line(method: str, chain: Sequence[Mapping[str, Any]], top: int = 2,
     ranked = sorted(deltas, key=lambda d: -(abs(d["net_saved_pct"]) + abs(d["perturbed_pct"])))[:top]
     parts = [f"{d['label']} ({d['net_saved_pct']:+.1f} net saved, {d['perturbed_pct']:+.1f} perturbed)"
              for d in ranked]
-    complete = method not in GROUPS or chain[-1]["step"] == chain_steps(method)[-1].slug
-    end = "preset=harness" if complete else f"'{chain[-1]['label']}' (the later steps were not run)"
+    knobs = _knob_steps(chain)
+    complete = method not in GROUPS or knobs[-1]["step"] == chain_steps(method)[-1].slug
+    end = "preset=harness" if complete else f"'{knobs[-1]['label']}' (the later steps were not run)"
+    beyond = len(chain) - len(knobs)
+    if beyond:
+        end += f" and {beyond} diagnostic step{'s' if beyond > 1 else ''} past it"
     text = f"measured chain from shipped to {end}: the largest steps are " + "; ".join(parts)
     ref = reference if reference is not None else paper.REFERENCE_TABLE2.get(method, {}).get("scripted")
     if ref:
@@ -261,10 +294,16 @@ def cause_line(method: str, chain: Sequence[Mapping[str, Any]], top: int = 2,
     return text
 
 
+def _knob_steps(chain: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The chain without its diagnostic steps past ``preset=harness`` (:data:`PROBES`)."""
+    return [c for c in chain if not c.get("probe")]
+
+
 def shipped_line(method: str, chain: Sequence[Mapping[str, Any]]) -> str:
     """One sentence from the measured chain: the shipped robot against the chain's last step, and why the shipped
     configuration stays the default either way (a default picked on these households' closed-loop figures would
     be fitted to the test; ours were chosen on generated households and training days)."""
+    chain = _knob_steps(chain)  # the robot as its options can run it: the diagnostic variants are no default
     if len(chain) < 2 or chain[0]["step"] != "shipped":
         return "not compared in this run"
     first, last = chain[0]["summary"], chain[-1]["summary"]
@@ -311,10 +350,13 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
                    "Rows marked privileged hand the robot the data set's activity labels.", ""]
         md += [f"**{m}**", "", markdown_table(["step", "Net Saved (%)", "Perturbed (%)", "F1",
                                                "change: net / perturbed / F1"], body), "",
-               f"Cause ({m}): {causes[m]}.", "", f"Shipped ({m}): {shipped_line(m, chain)}.", ""]
+               f"Cause ({m}): {causes[m]}.", ""]
+        if m in UNMEASURED:
+            md += [f"Not measured ({m}): {UNMEASURED[m]}.", ""]
+        md += [f"Shipped ({m}): {shipped_line(m, chain)}.", ""]
     return md, causes
 
 
-__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "not_run", "chain_steps", "chain_sweeps", "harness_sweep",
+__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "PROBES", "UNMEASURED", "not_run", "chain_steps", "probe_steps", "chain_sweeps", "harness_sweep",
            "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
            "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label", "shipped_line"]

@@ -1,0 +1,125 @@
+"""GAP's diagnostic variants (robots/gap/probes.py) and the chain steps that run them past preset=harness."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from gap_toys import FakeEmbedder, routine_household
+
+from initiative.errors import UsageError
+from initiative.experiments import chain
+from initiative.robots import robot_factory
+from initiative.robots.base import RobotContext
+from initiative.robots.gap import robot as gap_robot
+from initiative.robots.gap.anticipation import AnticipationModel
+from initiative.robots.gap.probes import ReferenceTrainedAnticipation, heaviest_particle_segments
+from initiative.sim.loop import LoopConfig, run_stream
+from initiative.sim.users import ScriptedUser
+
+TICKS = range(360, 1441, 10)
+
+
+def _filter(logw, hlen, hist, open_goal=None):
+    """A stand-in with the particle filter's arrays: 3 particles, 2 open slots, goal 9 = empty."""
+    N, K, E = len(logw), 2, 9
+    pf = SimpleNamespace(logw=np.array(logw, float), hlen=np.array(hlen), K=K, EMPTY=E,
+                         hist_goal=np.full((N, 4), -1), hist_start=np.zeros((N, 4), int), hist_end=np.zeros((N, 4), int),
+                         goal=np.full((K, N), E), hslot=np.zeros((K, N), int), last_t=np.zeros((K, N)))
+    for n, segs in enumerate(hist):
+        for i, (g, s, e) in enumerate(segs):
+            pf.hist_goal[n, i], pf.hist_start[n, i], pf.hist_end[n, i] = g, s, e
+    if open_goal is not None:
+        n, slot, i, g, last = open_goal
+        pf.goal[slot, n], pf.hslot[slot, n], pf.last_t[slot, n] = g, i, last
+    return pf
+
+
+def test_heaviest_particle_takes_the_first_of_equal_weights_and_ends_open_goals_at_their_last_step():
+    hist = [[(1, 480, 500)], [(2, 600, 610), (3, 420, 430)], [(4, 700, 710)]]
+    # after a resample every weight is equal: the reference's max() takes particle 0
+    assert heaviest_particle_segments(_filter([0.0, 0.0, 0.0], [1, 2, 1], hist)) == [(1, 480, 500)]
+    # the heaviest particle, its segments sorted by start, its open goal (slot 1, history index 0) ended at last_t
+    pf = _filter([-3.0, -0.5, -0.5], [1, 2, 1], hist, open_goal=(1, 1, 0, 2, 655.0))
+    assert heaviest_particle_segments(pf) == [(3, 420, 430), (2, 600, 655)]
+    assert heaviest_particle_segments(_filter([0.0, -1.0, -1.0], [0, 2, 1], hist)) == []
+
+
+def test_reference_trained_transformer_has_no_end_of_day_target_and_a_day_long_duration_scale():
+    emb = FakeEmbedder(8).encode(["a", "b"])
+    ours = AnticipationModel(emb, TICKS, seed=0)
+    ref = ReferenceTrainedAnticipation(emb, TICKS, seed=0)
+    day = [(0, 480, 660), (1, 700, 710)]
+    assert (ours._batch([day])[3] == 2).sum() == 1  # ours: the position after the last segment is "end of day"
+    tg = ref._batch([day])[3]
+    assert (tg == 2).sum() == 0 and tg.tolist() == [[0, 1, -1]]
+    assert np.isclose(ours._tokens(day)[1][0, -1], 1.0) and np.isclose(ref._tokens(day)[1][0, -1], 180 / 1440)
+
+
+def test_reference_trained_transformer_is_seeded_augments_and_learns_the_order():
+    emb = FakeEmbedder(8).encode(["a", "b", "c"])
+    days = [[(0, 480, 500), (1, 600, 650), (2, 900, 930)]] * 12
+    a = ReferenceTrainedAnticipation(emb, TICKS, max_epochs=80, patience=20, batch_days=1000, seed=3)
+    b = ReferenceTrainedAnticipation(emb, TICKS, max_epochs=80, patience=20, batch_days=1000, seed=3)
+    ra, rb = a.fit(days, [1.0] * 12), b.fit(days, [1.0] * 12)
+    assert ra.sequences == 12 and ra.best_epoch == rb.best_epoch and np.allclose(a.predict([])[0], b.predict([])[0])
+    p, _, _ = a.predict([(0, 480, 500)])
+    assert int(np.argmax(p)) == 1
+    rng = np.random.default_rng(0)
+    copies = [a._augmented(days[0], rng) for _ in range(200)]
+    assert any(len(c) < 3 for c in copies) and any(c != days[0] for c in copies if len(c) == 3)
+    assert all(abs(s - s0) <= 10 for c in copies if len(c) == 3 for (_, s, _), (_, s0, _) in zip(c, days[0]))
+
+
+@pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer"])
+def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
+    h = routine_household(9)
+    make = robot_factory(f"initiative.robots.gap.probes:{factory}")
+    ctx = RobotContext(h.info, options={"preset": "harness", "max_epochs": 40, "patience": 10}, seed=0,
+                       loop=LoopConfig(protocol="net"), embedder=FakeEmbedder())
+    robot = make(ctx)
+    ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net"))
+    assert sum(len(led.robot_moves) for led in ledgers) > 0
+    assert gap_robot.AnticipationModel is AnticipationModel  # the swap lasts the retraining only
+    if factory == "reference_transformer":
+        assert isinstance(robot.model, ReferenceTrainedAnticipation)
+    with pytest.raises(UsageError, match="preset=harness"):
+        make(RobotContext(h.info, options={}, seed=0, loop=LoopConfig(protocol="net"), embedder=FakeEmbedder()))
+
+
+def test_probe_steps_follow_the_harness_step_cumulatively_and_run_their_own_robot():
+    from initiative.experiments.reproduce import Plan, ReproduceOptions
+
+    probes = chain.probe_steps("gap")
+    assert [p.slug for p in probes] == ["history", "transformer"] and all(p.robot for p in probes)
+    assert probes[0].options == {"preset": "harness"} and probes[1].options["preset"] == "harness"
+    assert probes[1].options["max_epochs"] == 400 and chain.probe_steps("nopa") == []
+    assert chain.harness_sweep("gap") == "paper_chain_gap_harness"  # the knob chain's end is unchanged
+    plan = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    for p in probes:
+        cfg = plan.sweeps[chain.sweep_name("gap", p)]
+        assert cfg.robots == [p.robot] and cfg.robot_options == dict(p.options) and cfg.users == ["scripted"]
+
+
+def _rows(values):
+    summ = [{"net_saved_pct": {"mean": n}, "perturbed_pct": {"mean": q}, "f1": {"mean": 0.4}} for n, q in values]
+    rows = {"paper_table2": [{"robot": "gap", "user": "scripted", "robot_options": {}, "summary": summ[0]}]}
+    steps = chain.chain_steps("gap")[1:] + chain.probe_steps("gap")
+    for st, s in zip(steps, summ[1:]):
+        rows[chain.sweep_name("gap", st)] = [{"robot": st.robot or "gap", "user": "scripted", "summary": s}]
+    return rows
+
+
+def test_cause_and_shipped_lines_with_probe_steps():
+    knobs = len(chain.chain_steps("gap"))
+    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (31.0, 11.5), (33.0, 10.6)]
+    measured = chain.measured_chain("gap", _rows(vals))
+    assert [c["probe"] for c in measured[-3:]] == [False, True, True]
+    cause = chain.cause_line("gap", measured)
+    assert "to preset=harness and 2 diagnostic steps past it" in cause
+    assert "net saved -0.6" in cause  # the last probe (33.0) against the reference's 33.6
+    assert "+11.0 net saved" in chain.shipped_line("gap", measured)  # shipped against preset=harness, not a probe
+    md, _ = chain.chain_section(_rows(vals), ["gap"])
+    assert any(line.startswith("Not measured (gap):") and "gpt-4o" in line for line in md)
+
