@@ -221,7 +221,7 @@ def test_window_figure_pools_a_runs_days_into_the_references_windows(tmp_path):
     assert series[0]["robot_moves"] == 5
     path = windows.window_figure("nopa", {"A": fake}, tmp_path / "w.png")
     assert path.is_file() and path.stat().st_size > 1000
-    rows = {"paper_chain_nopa_network": [{"user": "scripted", "households": {"A": fake}}]}
+    rows = {chain.harness_sweep("nopa"): [{"user": "scripted", "households": {"A": fake}}]}
     md = windows.window_section(rows, tmp_path, sweep_of={"nopa": chain.harness_sweep("nopa")})
     assert "![nopa per window against the reference](figures/windows_nopa.png)" in md
     assert (tmp_path / "figures" / "windows_nopa.png").is_file()

@@ -204,3 +204,37 @@ def test_hold_keeps_the_robots_own_untouched_placements(house, trained):
     finally:
         trained.cfg.hold = False
         trained._tracker.robot_placed.pop(o, None)
+
+
+def test_plan_order_gate_keeps_one_edge_per_object_and_none_once_it_is_there(house, trained):
+    """The reference's plan-order gate (``plan_order_gate=true``, in ``preset=harness``): an object's only
+    candidate is the destination some particle plans earliest, and it has none when it is already there, so the
+    robot does not move its own placement on to a later particle's destination. Off (ours), it may."""
+    from initiative.robots.nopa import Particle
+
+    day = house.days[12]
+    arr, _ = _drive(trained, house, day, until=490)
+    state = trained.builder.state_of(arr)
+    trained._prepare(490, state)
+    saved = trained._particles
+    o = 0
+    here, there = int(state[o]), next(d for d in house.info.nodes if d != int(state[o]))
+    early = Particle({o: there}, {o: 495.0}, set())
+    other = next(d for d in house.info.nodes if d not in (here, there))
+    late = Particle({o: other}, {o: 600.0}, set())
+
+    def edges():
+        return {(c[1], c[2]) for c in trained.candidates(490, state) if c[3] == "goal"}
+
+    try:
+        trained._particles = [early, late]
+        assert edges() == {(o, there), (o, other)}
+        trained.cfg.plan_order_gate = True
+        assert edges() == {(o, there)}  # the earliest planned destination only
+        state[o] = there  # the robot put it there: the gate leaves the object no candidate
+        assert edges() == set()
+        trained.cfg.plan_order_gate = False
+        assert edges() == {(o, other)}  # ours moves it on
+    finally:
+        trained.cfg.plan_order_gate = False
+        trained._particles = saved

@@ -56,6 +56,8 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("labels", "episodes from the data set's activity segments (privileged)", ("episodes",), True),
         ("resample", "resample only when every particle is rejected", ("replenish",), False),
         ("network", "the larger goal network with a weighted loss", ("hidden", "weighted"), False),
+        ("gate", "the plan-order gate (one edge per object: its earliest planned destination)",
+         ("plan_order_gate",), False),
     ],
     "gap": [
         ("lead_gate", "no lead-time gate", ("lead_gate",), False),

@@ -67,6 +67,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "replenish": False,  # particles are resampled only when every one is rejected (or after T_prop steps)
         "hidden": 256,  # a larger goal network (theirs ~279k parameters) ...
         "weighted": True,  # ... trained with a weighted cross-entropy
+        "plan_order_gate": True,  # policy.plan_order_gate: true (one edge per object, gated before "already there")
     },
 }
 
@@ -105,6 +106,12 @@ class NopaConfig:
     replenish: bool = True  # refill rejected particles with fresh proposals (false: only when all are rejected)
     hold: bool = False  # never move the robot's own placement again (but to put it back) until the person has
     # touched it: a guard against self-churn that NOPA does not have (off: docs/nopa.md measures both)
+    # one candidate edge per object: the destination some particle plans earliest (the smallest sampled arrival),
+    # and none when the object is already there (the reference's plan-order gate, which runs before its "already
+    # at the destination" filter: a placement the robot made stays every particle's earliest predicate until the
+    # person makes the move, so the object is not moved on to another particle's destination). Off (ours): every
+    # (object, destination) of the particles is a candidate
+    plan_order_gate: bool = False
     max_moves: int = 1  # subgoals per tick (NOPA's Alg. 3: one)
     sigma_floor: float = 20.0  # minutes, floor of a predicate's arrival-time spread (the reference's)
     hidden: int = 96  # width of the goal proposal network's two hidden layers
@@ -654,11 +661,14 @@ class NopaRobot(PredictiveRobot):
             return []
         support: dict[tuple[int, int], int] = {}
         lm: dict[tuple[int, int], float] = {}
+        first: dict[int, tuple[float, int]] = {}  # object -> (earliest planned arrival, its destination)
         steps = cfg.lm_units == "steps"
         for p in self._particles:
             rank = {o: r for r, o in enumerate(sorted(p.tau, key=lambda o: p.tau[o]))} if steps else {}
             for o, tau in p.tau.items():
                 key = (o, p.goal[o])
+                if tau < first.get(o, (math.inf, -1))[0]:
+                    first[o] = (tau, p.goal[o])
                 support[key] = support.get(key, 0) + 1
                 if steps:  # the predicate's plan step (1 = next), L_max beyond the checked prefix
                     v = float(rank[o] + 1) if rank[o] < cfg.T_prop else cfg.L_max
@@ -670,8 +680,9 @@ class NopaRobot(PredictiveRobot):
                     lm[key] = lm.get(key, 0.0) + v
         out = []
         held = self._tracker.robot_placed if cfg.hold else {}
+        gate = cfg.plan_order_gate
         for (o, d), c in support.items():
-            if state[o] == d or o in held:
+            if (gate and first[o][1] != d) or state[o] == d or o in held:
                 continue
             # L_M: the mean (or the minimum) over the particles that hold e
             p_e, l_m = c / n, (lm[(o, d)] if cfg.lm_reduce == "min" else lm[(o, d)] / c)
