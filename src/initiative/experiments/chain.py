@@ -89,6 +89,10 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
 UNMEASURED = {
     "gap": "the reference's goal names come from a gpt-4o LLM curator (ours from the offline one); `curator=llm` "
            "runs ours with a configured endpoint, which this reproduce had none of",
+    "nopa": "the reference's goal is a multiset of realised (object, destination) moves in 4 count bins, and its "
+            "label episodes end only where the label changes; ours is an end state with one destination per object, "
+            "so a person's second move of an object opens a new episode even under label episodes. That is the "
+            "goal network's form, not a knob: docs/nopa.md",
 }
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
