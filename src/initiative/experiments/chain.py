@@ -351,8 +351,9 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
             body.append(["reference harness (its own cell)", *[f"{ref[k][0]:.{d}f}" for k, _l, d in KEYS], "–"])
         if not md:
             md += ["### From our shipped robot to the reference's knobs, one knob group at a time", "",
-                   "Paper protocol, scripted user, mean over the run's households; each step adds the named knobs "
-                   "to the step above it (docs/baselines-harness.md maps each to the reference's flag or file). "
+                   "Paper protocol, scripted user, mean over the run's households, one run per step (seed 0; "
+                   "the seed spread of the shipped and harness rows is in the headline tables); each step adds the "
+                   "named knobs to the step above it (docs/baselines-harness.md maps each to the reference's flag or file). "
                    "Rows marked privileged hand the robot the data set's activity labels.", ""]
         md += [f"**{m}**", "", markdown_table(["step", "Net Saved (%)", "Perturbed (%)", "F1",
                                                "change: net / perturbed / F1"], body), "",
@@ -363,6 +364,6 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
     return md, causes
 
 
-__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "PROBES", "UNMEASURED", "not_run", "chain_steps", "probe_steps", "chain_sweeps", "harness_sweep",
-           "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
+__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "PROBES", "UNMEASURED", "not_run", "chain_steps", "probe_steps",
+           "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
            "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label", "shipped_line"]
