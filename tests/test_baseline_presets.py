@@ -95,8 +95,8 @@ def test_nopa_lm_in_plan_steps_is_the_min_rank_over_particles():
     if len(o) < 3:
         pytest.skip("toy household with fewer than three objects")
     # particle 1 plans o0 then o1 then o2; particle 2 plans o1 first
-    p1 = Particle({o[0]: 7, o[1]: 8, o[2]: 9}, {o[0]: 10.0, o[1]: 20.0, o[2]: 30.0}, set())
-    p2 = Particle({o[1]: 8}, {o[1]: 50.0}, set())
+    p1 = Particle({o[0]: 7, o[1]: 8, o[2]: 9}, {(o[0], 7): 10.0, (o[1], 8): 20.0, (o[2], 9): 30.0}, set())
+    p2 = Particle({o[1]: 8}, {(o[1], 8): 50.0}, set())
     robot._particles = [p1, p2]
     lm = {(c[1], c[2]): c[5] for c in robot.candidates(0, state)}
     assert lm[(o[0], 7)] == 1.0 and lm[(o[1], 8)] == 1.0  # min over particles: p2 has o1 as its next step

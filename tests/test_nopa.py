@@ -219,9 +219,9 @@ def test_plan_order_gate_keeps_one_edge_per_object_and_none_once_it_is_there(hou
     saved = trained._particles
     o = 0
     here, there = int(state[o]), next(d for d in house.info.nodes if d != int(state[o]))
-    early = Particle({o: there}, {o: 495.0}, set())
+    early = Particle({o: there}, {(o, there): 495.0}, set())
     other = next(d for d in house.info.nodes if d not in (here, there))
-    late = Particle({o: other}, {o: 600.0}, set())
+    late = Particle({o: other}, {(o, other): 600.0}, set())
 
     def edges():
         return {(c[1], c[2]) for c in trained.candidates(490, state) if c[3] == "goal"}
@@ -238,3 +238,102 @@ def test_plan_order_gate_keeps_one_edge_per_object_and_none_once_it_is_there(hou
     finally:
         trained.cfg.plan_order_gate = False
         trained._particles = saved
+
+
+def test_counts_goals_keep_a_repeated_object_in_its_episode_and_count_each_move(house):
+    """``goals=counts`` (the reference's goal form): a person's second move of an object stays in the episode
+    (no repeat cut), and the episode counts every move by (object, destination)."""
+    info = house.info
+    index = {o: i for i, o in enumerate(info.objects)}
+    start = np.array([info.initial_arrangement[o] for o in info.objects])
+    bowl, table, cupboard = (_id(house, n) for n in ("bowl", "table", "cupboard"))
+    tr = EpisodeTracker(index, start, info.dt, info.day_start, "gap", gap=2, cut_repeats=False)
+    moves = {480: [Event(480, bowl, cupboard, table, USER)], 490: [Event(490, bowl, table, cupboard, USER)],
+             500: [Event(500, bowl, cupboard, table, USER)]}
+    for t in (480, 490, 500):
+        assert not tr.before_act(t)
+        _ev, opened = tr.apply(t, moves[t])
+        assert not opened
+    i = index[bowl]
+    assert tr.current.moves == {(i, table): 2, (i, cupboard): 1}
+    assert tr.current.move_ticks[(i, table)] == [480, 500]
+
+
+@pytest.fixture(scope="module")
+def counting(house):
+    robot = _robot(house, goals="counts", weighted=True)
+    feed_training_days(robot, house, house.days[:-1])
+    assert robot.train_pending()
+    return robot
+
+
+def test_counts_goals_infer_the_routine_and_help_with_its_next_object(house, counting):
+    robot = counting
+    day = house.days[12]
+    arr, _ = _drive(robot, house, day, until=490)
+    state = robot.builder.state_of(arr)
+    robot._prepare(490, state)
+    probs = robot._goal_probs(490, state)
+    assert probs.shape == (robot.vocab.P, 4) and np.allclose(probs.sum(axis=1), 1.0)
+    cands = {(robot.objects[o], d): p for _v, o, d, kind, p, _l in robot.candidates(490, state) if kind == "goal"}
+    table, sofa = _id(house, "table"), _id(house, "sofa")
+    spoon, milk, book = _id(house, "spoon"), _id(house, "milk"), _id(house, "book")
+    assert cands.get((spoon, table), 0) > 0.5 and cands.get((milk, table), 0) > 0.5
+    assert cands.get((book, sofa), 0) < cands.get((spoon, table), 0)
+
+
+def test_counts_particles_hold_what_is_left_and_the_gate_keeps_the_earliest_destination(house, counting):
+    """A particle draws each predicate's count (at least what the person has done of it in the episode) and
+    plans only what is still to do, including a predicate true now; several destinations of one object may be
+    planned, and the plan-order gate keeps the earliest."""
+    robot = counting
+    day = house.days[12]
+    arr, _ = _drive(robot, house, day, until=490)
+    state = robot.builder.state_of(arr)
+    robot._prepare(490, state)
+    v, ep = robot.vocab, robot._tracker.current
+    saved, saved_moves = robot._particles, dict(ep.moves)
+    by_obj: dict = {}
+    for k, (o, d) in enumerate(v.predicates):
+        by_obj.setdefault(o, []).append(k)
+    o, (a, b) = next((o, ks[:2]) for o, ks in by_obj.items() if len(ks) >= 2)
+    probs = np.tile([1.0, 0.0, 0.0, 0.0], (v.P, 1))
+    probs[a], probs[b] = [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]  # a once, b twice
+    done = next(k for k in range(v.P) if k not in (a, b))
+    try:
+        ep.moves = {v.predicates[done]: 1}  # the person has made this move once; the network says 0 times
+        robot._resample_counts(490, probs, [])
+        for p in robot._particles:
+            assert p.goal == {v.predicates[a]: 1, v.predicates[b]: 2, v.predicates[done]: 1}
+            assert set(p.tau) == {v.predicates[a], v.predicates[b]}  # the done one is not planned again
+        robot.cfg.plan_order_gate = True
+        first = {}
+        for p in robot._particles:
+            for key, tau in p.tau.items():
+                if tau < first.get(key[0], (np.inf, None))[0]:
+                    first[key[0]] = (tau, key)
+        there = state.copy()
+        there[o] = -1  # neither destination holds yet
+        edges = {(c[1], c[2]) for c in robot.candidates(490, there) if c[3] == "goal"}
+        assert edges == {first[o][1]}
+    finally:
+        robot.cfg.plan_order_gate = False
+        robot._particles, ep.moves = saved, saved_moves
+
+
+def test_counts_goals_run_in_the_closed_loop_and_keep_their_checkpoint(house, counting, tmp_path):
+    path = tmp_path / "counts.pt"
+    counting.save_checkpoint(path)
+    other = _robot(house, goals="counts", weighted=True, checkpoint=str(path))
+    state = counting.builder.initial.copy()
+    for r in (counting, other):
+        r.start_day(12, house.info.initial_arrangement)
+    np.testing.assert_allclose(other._goal_probs(480, state), counting._goal_probs(480, state), rtol=1e-6)
+    with pytest.raises(UsageError, match="goals"):
+        _robot(house, checkpoint=str(path))  # an end-state robot cannot load a counts checkpoint
+    with pytest.raises(UsageError, match="end_state or counts"):
+        _robot(house, goals="count")
+    spec = RunSpec(robot="nopa", households=[house.key], robot_options={"goals": "counts", "weighted": True},
+                   loop=LoopConfig(protocol="net", warmup_days=5))
+    res = run_household(spec, house.subset(range(8)))
+    assert res["robot_report"]["config"]["goals"] == "counts" and res["counts"]["robot_moves"] > 0

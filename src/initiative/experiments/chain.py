@@ -58,6 +58,8 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("network", "the larger goal network with a weighted loss", ("hidden", "weighted"), False),
         ("gate", "the plan-order gate (one edge per object: its earliest planned destination)",
          ("plan_order_gate",), False),
+        ("counts", "the reference's goal form (how often each (object, destination) move is made in the episode, "
+         "4 count bins, one softmax per predicate; no repeat cut)", ("goals",), False),
     ],
     "gap": [
         ("lead_gate", "no lead-time gate", ("lead_gate",), False),
@@ -89,10 +91,6 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
 UNMEASURED = {
     "gap": "the reference's goal names come from a gpt-4o LLM curator (ours from the offline one); `curator=llm` "
            "runs ours with a configured endpoint, which this reproduce had none of",
-    "nopa": "the reference's goal is a multiset of realised (object, destination) moves in 4 count bins, and its "
-            "label episodes end only where the label changes; ours is an end state with one destination per object, "
-            "so a person's second move of an object opens a new episode even under label episodes. That is the "
-            "goal network's form, not a knob: docs/nopa.md",
 }
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.

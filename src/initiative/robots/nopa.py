@@ -25,6 +25,9 @@ move after ``episode_gap`` idle ticks starts a new episode, and so does a person
 one object within an episode (so each goal is a consistent end state, one destination per object).
 ``episodes=labels`` is the privileged ablation that cuts episodes where the data set's activity
 label changes (the reference's ``task_episodes``); its results are marked privileged.
+``goals=counts`` is the reference's goal form instead of the end state: how many times the person makes
+each (object, destination) move in the episode, in count bins {0, 1, 2, 3+}, one softmax per predicate
+(so a goal may hold several destinations of one object, and a repeated object does not cut the episode).
 
 What it sees: the events with their actor, the arrangement and the time (and, with
 ``episodes=labels`` only, the activity labels).
@@ -46,6 +49,8 @@ from .base import RobotContext
 from .predict import CheckpointFieldError, DayTrace, PredictiveRobot, Rollout, parse_options
 
 EPISODE_RULES = ("gap", "labels")
+GOAL_FORMS = ("end_state", "counts")
+COUNT_BINS = 4  # goals=counts: a predicate's count in the episode, 0, 1, 2 or 3+ (the reference's n_counts)
 NO_ACTIVITY = ("idle", "unknown", "")
 REACTION_WINDOW = 20  # minutes: a person's move returning a robot placement this soon is an undo (the reference's)
 CLOCK_PERIODS = (1440.0, 720.0, 360.0, 180.0)
@@ -68,6 +73,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "hidden": 256,  # a larger goal network (theirs ~279k parameters) ...
         "weighted": True,  # ... trained with a weighted cross-entropy
         "plan_order_gate": True,  # policy.plan_order_gate: true (one edge per object, gated before "already there")
+        "goals": "counts",  # model/nopa_gpn.py: per-predicate count bins of the realised moves, not an end state
     },
 }
 
@@ -112,6 +118,10 @@ class NopaConfig:
     # person makes the move, so the object is not moved on to another particle's destination). Off (ours): every
     # (object, destination) of the particles is a candidate
     plan_order_gate: bool = False
+    # the goal's form: "end_state" (ours: where each object ends the episode, one softmax per object, a person's
+    # second move of an object opens a new episode); "counts" (the reference's: how often the person makes each
+    # (object, destination) move in the episode, 4 count bins, one softmax per predicate, no repeat cut)
+    goals: str = "end_state"
     max_moves: int = 1  # subgoals per tick (NOPA's Alg. 3: one)
     sigma_floor: float = 20.0  # minutes, floor of a predicate's arrival-time spread (the reference's)
     hidden: int = 96  # width of the goal proposal network's two hidden layers
@@ -136,6 +146,8 @@ class NopaConfig:
         for name in ("w_r", "w_c", "w_m", "sigma_floor"):
             if getattr(self, name) < 0:
                 raise UsageError(f"nopa option {name}={getattr(self, name)!r}: must be >= 0")
+        if self.goals not in GOAL_FORMS:
+            raise UsageError(f"nopa option goals={self.goals!r}: choose end_state or counts")
         if self.lm_units not in ("ticks", "steps") or self.lm_reduce not in ("mean", "min"):
             raise UsageError(f"nopa options lm_units={self.lm_units!r}, lm_reduce={self.lm_reduce!r}: choose "
                              "ticks|steps and mean|min")
@@ -169,6 +181,8 @@ class Episode:
     end: np.ndarray | None = None  # [O] parents when it closed
     arrival: dict | None = None  # obj -> tick of the move that put it where it ended
     first_user: int | None = None  # tick of the person's first move in it
+    moves: dict | None = None  # (obj, dst) -> how many times the person made that move in it (evidence only)
+    move_ticks: dict | None = None  # (obj, dst) -> the ticks of those moves
 
     def goal(self) -> dict[int, int]:
         """Object index -> destination, for every object whose end place differs from its start place."""
@@ -184,8 +198,9 @@ class EpisodeTracker:
     """
 
     def __init__(self, index: Mapping[int, int], start: np.ndarray, dt: int, day_start: int, rule: str, gap: int,
-                 labels: Sequence[str] | None = None):
+                 labels: Sequence[str] | None = None, cut_repeats: bool = True):
         self.index, self.dt, self.day_start, self.rule, self.gap = index, dt, day_start, rule, gap
+        self.cut_repeats = cut_repeats  # a person's second move of an object opens a new episode
         self.labels = labels
         self.state = start.copy()
         self.episodes: list[Episode] = []
@@ -203,7 +218,7 @@ class EpisodeTracker:
     def _open(self, t: int, label: str) -> None:
         if self.episodes:
             self._close()
-        self.episodes.append(Episode(t, self.state.copy(), label, set(), None, {}))
+        self.episodes.append(Episode(t, self.state.copy(), label, set(), None, {}, moves={}, move_ticks={}))
 
     def _close(self) -> None:
         ep = self.episodes[-1]
@@ -254,7 +269,7 @@ class EpisodeTracker:
                 continue
             self.robot_placed.pop(i, None)
             ep = self.current
-            if i in ep.user_moved and not opened:
+            if self.cut_repeats and i in ep.user_moved and not opened:
                 self._open(t, ep.label if self.rule == "labels" else "")
                 opened = True
                 ep = self.current
@@ -264,7 +279,10 @@ class EpisodeTracker:
             self.state[i] = e.dst
             ep.arrival[i] = t
             self.last_user = t
-            evidence.append((i, int(e.dst)))
+            key = (i, int(e.dst))
+            ep.moves[key] = ep.moves.get(key, 0) + 1
+            ep.move_ticks.setdefault(key, []).append(t)
+            evidence.append(key)
         for i in np.flatnonzero(self.state != self.current.s0):  # robot-made changes arrive too
             self.current.arrival.setdefault(int(i), t)
         return evidence, opened
@@ -298,6 +316,25 @@ class Vocabulary:
         """[R, 2P] Δs: each predicate true now, true at the episode's start."""
         return np.concatenate([(st[:, self.p_obj] == self.p_dst), (s0[:, self.p_obj] == self.p_dst)],
                               axis=1).astype(np.float32)
+
+    def count_features(self, s0: np.ndarray, so_far: Sequence[Mapping[tuple[int, int], int]]) -> np.ndarray:
+        """goals=counts: [R, P·(C+1)] per predicate the one-hot of its count so far in the episode and whether it
+        held at s0 (the reference's encode_gpn_input without its clock, which ``time_features`` gives)."""
+        out = np.zeros((len(so_far), self.P, COUNT_BINS + 1), dtype=np.float32)
+        counts = self.count_matrix(so_far)
+        np.put_along_axis(out, counts[:, :, None], 1.0, axis=2)
+        out[:, :, COUNT_BINS] = s0[:, self.p_obj] == self.p_dst
+        return out.reshape(len(so_far), -1)
+
+    def count_matrix(self, counts: Sequence[Mapping[tuple[int, int], int]]) -> np.ndarray:
+        """[R, P] each predicate's count, clipped to the last bin (3+); moves outside the vocabulary are dropped."""
+        out = np.zeros((len(counts), self.P), dtype=np.int64)
+        for r, c in enumerate(counts):
+            for key, n in c.items():
+                k = self.pid.get(key)
+                if k is not None:
+                    out[r, k] = min(n, COUNT_BINS - 1)
+        return out
 
     def targets(self, goals: Sequence[Mapping[int, int]]) -> np.ndarray:
         """[R, G] column index of each object's end state (its "unchanged" column if not in the vocabulary)."""
@@ -349,14 +386,14 @@ def group_log_softmax(logits, mask, col_group, n_groups: int):
 
 @dataclass
 class Particle:
-    goal: dict[int, int]  # obj index -> destination (the unmet part and the met part of the goal)
-    tau: dict[int, float]  # obj index -> sampled arrival (minutes) of each unmet predicate
+    goal: dict  # end_state: obj index -> destination (the unmet and the met part); counts: (obj, dst) -> count
+    tau: dict[tuple[int, int], float]  # (obj, dst) -> sampled arrival (minutes) of each unmet predicate
     prefix: set  # (obj, dst) of the first T_prop unmet predicates, by tau
 
 
 class NopaRobot(PredictiveRobot):
     name = "nopa"
-    architecture_fields = ("hidden", "episodes", "episode_gap")
+    architecture_fields = ("hidden", "episodes", "episode_gap", "goals")
 
     def __init__(self, ctx: RobotContext):
         super().__init__(ctx)
@@ -365,6 +402,7 @@ class NopaRobot(PredictiveRobot):
 
         set_torch_threads(self.cfg.threads)
         self.privileged = self.cfg.episodes == "labels"
+        self.counts = self.cfg.goals == "counts"
         self.labels: dict[int, Sequence[str]] = {}
         if self.privileged:
             if ctx.privileged_days is None:
@@ -403,7 +441,7 @@ class NopaRobot(PredictiveRobot):
         if any(not 0 <= int(o) < O or int(d) not in self.household.nodes for o, d in preds):
             raise CheckpointFieldError("predicates", "names an object or destination this household does not have")
         vocab = Vocabulary([tuple(p) for p in preds], O)
-        net = _gpn(2 * vocab.P + N_TIME, vocab.P + vocab.G, self.cfg.hidden)
+        net = _gpn(*self._net_shape(vocab), self.cfg.hidden)
         net.load_state_dict(state["net"])
         clock = {int(k): (float(v[0]), float(v[1])) for k, v in dict(state["clock"]).items()}
         if set(clock) != set(range(vocab.P)):
@@ -411,13 +449,19 @@ class NopaRobot(PredictiveRobot):
         self.vocab, self.net, self.clock = vocab, net.eval(), clock
         self.train_log = list(state.get("training", []))
 
+    def _net_shape(self, vocab: Vocabulary) -> tuple[int, int]:
+        """(inputs, outputs) of the goal network for this goal form."""
+        if self.counts:
+            return vocab.P * (COUNT_BINS + 1) + N_TIME, vocab.P * COUNT_BINS
+        return 2 * vocab.P + N_TIME, vocab.P + vocab.G
+
     # -- data -----------------------------------------------------------------------------
     def _replay(self, day: int, start: np.ndarray, events: Sequence[Event]) -> tuple[list[Episode], list[tuple]]:
         """Run the episode rule over a past day: its episodes and one row per tick
         (episode number, s0, state, tick, minutes since the episode opened, person's moves in it)."""
         info = self.household
         tr = EpisodeTracker(self.builder.index, start, info.dt, info.day_start, self.cfg.episodes,
-                            self.cfg.episode_gap, self.labels.get(day))
+                            self.cfg.episode_gap, self.labels.get(day), cut_repeats=not self.counts)
         by_t: dict[int, list[Event]] = {}
         for e in events:
             by_t.setdefault(e.t, []).append(e)
@@ -425,7 +469,8 @@ class NopaRobot(PredictiveRobot):
         for t in info.ticks:
             tr.before_act(t)
             ep = tr.current
-            rows.append((len(tr.episodes) - 1, ep.s0, tr.state.copy(), t, t - ep.start, len(ep.user_moved)))
+            rows.append((len(tr.episodes) - 1, ep.s0, tr.state.copy(), t, t - ep.start, len(ep.user_moved),
+                         dict(ep.moves)))
             tr.apply(t, by_t.get(t, ()))
         return tr.finish(), rows
 
@@ -441,13 +486,18 @@ class NopaRobot(PredictiveRobot):
         day_rows, preds, arrivals = [], set(), {}
         for day, start, events in self.days:
             eps, rows = self._replay(day, start, events)
-            goals = [ep.goal() for ep in eps]
+            goals = [ep.moves if self.counts else ep.goal() for ep in eps]
             for ep, g in zip(eps, goals):
+                # arrival as an offset from the person's first move of the episode (the reference's
+                # task-relative clock): a routine's order is steadier than its time of day
+                ref = ep.first_user if ep.first_user is not None else ep.start
+                if self.counts:  # every realised move of a predicate is a sample of its arrival
+                    for key, ticks in ep.move_ticks.items():
+                        preds.add(key)
+                        arrivals.setdefault(key, []).extend(max(t - ref, 0) for t in ticks)
+                    continue
                 for o, dst in g.items():
                     preds.add((o, dst))
-                    # arrival as an offset from the person's first move of the episode (the reference's
-                    # task-relative clock): a routine's order is steadier than its time of day
-                    ref = ep.first_user if ep.first_user is not None else ep.start
                     arrivals.setdefault((o, dst), []).append(max(ep.arrival.get(o, ref) - ref, 0))
             day_rows.append((rows, goals))
         if not preds:
@@ -465,9 +515,13 @@ class NopaRobot(PredictiveRobot):
             goals = [gs[r[0]] for rs, gs in chunk for r in rs]
             s0 = np.stack([r[1] for r in rows])
             st = np.stack([r[2] for r in rows])
-            x = np.concatenate([vocab.features(s0, st), time_features(np.array([r[3] for r in rows]),
-                                                                        np.array([r[4] for r in rows]),
-                                                                        np.array([r[5] for r in rows]))], axis=1)
+            tf = time_features(np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
+                               np.array([r[5] for r in rows]))
+            if self.counts:  # no mask: a predicate true at s0 can still be made later in the episode
+                x = np.concatenate([vocab.count_features(s0, [r[6] for r in rows]), tf], axis=1)
+                return (torch.from_numpy(x), torch.zeros((len(rows), 0), dtype=torch.bool),
+                        torch.from_numpy(vocab.count_matrix(goals)))
+            x = np.concatenate([vocab.features(s0, st), tf], axis=1)
             mask = np.concatenate([s0[:, vocab.p_obj] == vocab.p_dst, np.zeros((len(rows), vocab.G), bool)], axis=1)
             return torch.from_numpy(x), torch.from_numpy(mask), torch.from_numpy(vocab.targets(goals))
 
@@ -477,16 +531,22 @@ class NopaRobot(PredictiveRobot):
         seed = self.ctx.seed * 1000 + len(self.days)
         torch.manual_seed(seed)
         gen = torch.Generator().manual_seed(seed)
-        net = _gpn(x.shape[1], vocab.P + vocab.G, cfg.hidden)
+        net = _gpn(*self._net_shape(vocab), cfg.hidden)
         opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
 
         col_w = None
-        if cfg.weighted:  # inverse frequency of each target column in the training rows, mean weight 1
+        if cfg.weighted and self.counts:  # inverse frequency of each count bin (the reference's count_bin_weights)
+            counts = torch.bincount(y.reshape(-1), minlength=COUNT_BINS).float()
+            col_w = torch.where(counts > 0, counts.sum() / (counts.clamp(min=1) * COUNT_BINS), torch.ones_like(counts))
+        elif cfg.weighted:  # inverse frequency of each target column in the training rows, mean weight 1
             counts = torch.bincount(y.reshape(-1), minlength=vocab.P + vocab.G).float()
             col_w = torch.where(counts > 0, counts.sum() / (counts.clamp(min=1) * int((counts > 0).sum())),
                                 torch.zeros_like(counts))
 
         def nll(xb, mb, yb):
+            if self.counts:  # one softmax over the count bins per predicate
+                logits = net(xb).view(len(xb) * vocab.P, COUNT_BINS)
+                return torch.nn.functional.cross_entropy(logits, yb.reshape(-1), weight=col_w)
             logp = group_log_softmax(net(xb), mb, vocab.col_group, vocab.G).gather(1, yb)
             if col_w is None:
                 return -logp.mean()
@@ -528,7 +588,7 @@ class NopaRobot(PredictiveRobot):
             raise UsageError(f"nopa episodes=labels: no activity labels for day {day}")
         self._tracker = EpisodeTracker(self.builder.index, self._start_state, self.household.dt,
                                        self.household.day_start, self.cfg.episodes, self.cfg.episode_gap,
-                                       self.labels.get(day))
+                                       self.labels.get(day), cut_repeats=not self.counts)
         self._particles, self._steps, self._need, self._prepared_t, self._mine = [], 0, "day_start", None, {}
 
     def end_of_day(self, log: DayLog) -> None:
@@ -563,7 +623,7 @@ class NopaRobot(PredictiveRobot):
             self.stats["rejected_particles"] += len(self._particles) - len(alive)
             self._particles = alive
             for p in self._particles:
-                p.tau.pop(i, None)
+                p.tau.pop((i, d), None)
                 p.prefix.discard((i, d))
         for p in self._particles:
             self._refresh_prefix(p)
@@ -593,8 +653,13 @@ class NopaRobot(PredictiveRobot):
 
         v, ep = self.vocab, self._tracker.current
         s0, st = ep.s0[None], state[None]
-        x = np.concatenate([v.features(s0, st), time_features(np.array([t]), np.array([t - ep.start]),
-                                                              np.array([len(ep.user_moved)]))], axis=1)
+        tf = time_features(np.array([t]), np.array([t - ep.start]), np.array([len(ep.user_moved)]))
+        if self.counts:  # [P, C]: each predicate's count-bin distribution
+            x = np.concatenate([v.count_features(s0, [ep.moves]), tf], axis=1)
+            with torch.inference_mode():
+                logits = self.net(torch.from_numpy(x)).view(v.P, COUNT_BINS)
+                return torch.softmax(logits, dim=-1).numpy().astype(np.float64)
+        x = np.concatenate([v.features(s0, st), tf], axis=1)
         mask = np.concatenate([s0[:, v.p_obj] == v.p_dst, np.zeros((1, v.G), bool)], axis=1)
         with torch.inference_mode():
             logp = group_log_softmax(self.net(torch.from_numpy(x)), torch.from_numpy(mask), v.col_group, v.G)
@@ -607,6 +672,9 @@ class NopaRobot(PredictiveRobot):
         keep = self._particles if reason == "replenish" else []
         v = self.vocab
         probs = self._goal_probs(t, state)
+        if self.counts:
+            self._resample_counts(t, probs, keep)
+            return
         # one categorical draw per object over its columns (destinations, then "unchanged")
         cols_of = [np.flatnonzero(v.col_group == g) for g in range(v.G)]
         draws = []
@@ -632,7 +700,34 @@ class NopaRobot(PredictiveRobot):
                 if state[o] == d:
                     continue
                 mu, sd = self.clock.get(v.pid.get((o, d), -1), (0.0, self.cfg.sigma_floor))
-                tau[o] = ref + self._truncated(mu, sd, float(t - ref))
+                tau[(o, d)] = ref + self._truncated(mu, sd, float(t - ref))
+            p = Particle(goal, tau, set())
+            self._refresh_prefix(p)
+            self._particles.append(p)
+        if not keep:
+            self._steps = 0
+
+    def _resample_counts(self, t: int, probs: np.ndarray, keep: list[Particle]) -> None:
+        """goals=counts: each new particle draws every predicate's count from its own softmax (at least what the
+        person has already done of it in this episode); its plan is the predicates it still lacks, each with an
+        arrival drawn from its clock prior, including those already true now (the reference's _make_plan)."""
+        v, ep = self.vocab, self._tracker.current
+        so_far = v.count_matrix([ep.moves])[0]
+        n_new = self.cfg.K - len(keep)
+        cum = probs.cumsum(axis=1)
+        u = self.rng.random((n_new, v.P))
+        draws = np.minimum((u[:, :, None] > cum[None, :, :]).sum(axis=2), COUNT_BINS - 1)
+        draws = np.maximum(draws, so_far[None, :])
+        ref = ep.first_user if ep.first_user is not None else t  # not begun yet: as if beginning now
+        self._particles = list(keep)
+        for k in range(n_new):
+            goal, tau = {}, {}
+            for c in np.flatnonzero(draws[k]):
+                key = v.predicates[c]
+                goal[key] = int(draws[k, c])
+                if draws[k, c] > so_far[c]:
+                    mu, sd = self.clock.get(int(c), (0.0, self.cfg.sigma_floor))
+                    tau[key] = ref + self._truncated(mu, sd, float(t - ref))
             p = Particle(goal, tau, set())
             self._refresh_prefix(p)
             self._particles.append(p)
@@ -640,8 +735,7 @@ class NopaRobot(PredictiveRobot):
             self._steps = 0
 
     def _refresh_prefix(self, p: Particle) -> None:
-        order = sorted(p.tau, key=lambda o: p.tau[o])[:self.cfg.T_prop]
-        p.prefix = {(o, p.goal[o]) for o in order}
+        p.prefix = set(sorted(p.tau, key=lambda key: p.tau[key])[:self.cfg.T_prop])
 
     def _truncated(self, mu: float, sd: float, low: float) -> float:
         """A draw of N(mu, sd) truncated below at ``low`` (inverse CDF)."""
@@ -664,14 +758,14 @@ class NopaRobot(PredictiveRobot):
         first: dict[int, tuple[float, int]] = {}  # object -> (earliest planned arrival, its destination)
         steps = cfg.lm_units == "steps"
         for p in self._particles:
-            rank = {o: r for r, o in enumerate(sorted(p.tau, key=lambda o: p.tau[o]))} if steps else {}
-            for o, tau in p.tau.items():
-                key = (o, p.goal[o])
+            rank = {k: r for r, k in enumerate(sorted(p.tau, key=lambda k: p.tau[k]))} if steps else {}
+            for key, tau in p.tau.items():
+                o = key[0]
                 if tau < first.get(o, (math.inf, -1))[0]:
-                    first[o] = (tau, p.goal[o])
+                    first[o] = (tau, key[1])
                 support[key] = support.get(key, 0) + 1
                 if steps:  # the predicate's plan step (1 = next), L_max beyond the checked prefix
-                    v = float(rank[o] + 1) if rank[o] < cfg.T_prop else cfg.L_max
+                    v = float(rank[key] + 1) if rank[key] < cfg.T_prop else cfg.L_max
                 else:  # ticks until the person is expected to have made it, this tick counting as one
                     v = max(tau - t, 0.0) / self.household.dt + 1.0
                 if cfg.lm_reduce == "min":
