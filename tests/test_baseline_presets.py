@@ -237,7 +237,7 @@ def test_window_figure_pools_a_runs_days_into_the_references_windows(tmp_path):
     rows = {chain.table_harness_sweep("streak"): [{"user": "scripted", "households": {"A": fake}}]}
     md = windows.window_section(rows, tmp_path, sweep_of={"streak": chain.table_harness_sweep("streak")},
                                 label_of={"streak": label})
-    assert f"*streak*: ours is {label}." in md and (tmp_path / "figures" / "windows_streak.png").is_file()
+    assert f"*streak*: {label}." in md and (tmp_path / "figures" / "windows_streak.png").is_file()
 
 
 def test_the_full_reproduce_runs_every_chain_step_and_the_core_none():
@@ -343,3 +343,20 @@ def test_the_shipped_line_is_generated_from_the_chain_and_keeps_the_default_hone
     assert "step that moves it most is 'act'" in stronger and "fitted to the scored households" in weaker
     partial = chain.shipped_line("slatepro", _fake([(25.0, 10.0), (20.0, 15.0)]))
     assert "shipped against 'act'" in partial
+
+
+def test_flood_rule_names_the_references_streak_floods_and_a_hand_made_one():
+    """The report's flood line (docs/baselines-harness.md): the reference's STREAK B and C flood from day 25,
+    its A does not; ours is judged by the same rule, per seed and household."""
+    from initiative.experiments import windows
+
+    starts = {h: windows.flood_start([w["robot_moves"] for w in windows.reference_series("streak", h)])
+              for h in "ABC"}
+    assert starts["A"] is None and starts["B"] == 4 and starts["C"] == 4  # window 4 = days 25-29
+    assert windows.flood_start([100, 100, 100, 399, 1101]) == 4  # 4x the first three and 1,000 more
+    assert windows.flood_start([100, 100, 100, 1000, 1099]) is None  # 4x, but not 1,000 more
+    calm = [{"start": 5 + 5 * i, "robot_moves": 50, "net_saved_pct": 0.0, "perturbed_pct": 0.0} for i in range(14)]
+    wild = [dict(w, robot_moves=50 if i < 6 else 5000) for i, w in enumerate(calm)]
+    line = windows.flood_line("streak", [(0, "A", calm), (1, "A", wild)])
+    assert "ours A, seed 1 from day 35" in line and "the reference B from day 25; C from day 25" in line
+    assert "ours none on seed 0, largest window 50 moves" in windows.flood_line("streak", [(0, "A", calm)])

@@ -105,6 +105,50 @@ def window_figure(method: str, results: Mapping[str, Mapping[str, Any]], path: s
     return path
 
 
+# A flood: a 5-day window in which the robot makes at least FLOOD_RATIO times the mean robot moves of the run's
+# first FLOOD_BASE windows (days 5-19) and at least FLOOD_MARGIN more. Set to name the reference's STREAK B and C
+# (774-1,448 moves a window, then 7,429 and 4,686 from day 25) and none of its A (699-1,016).
+FLOOD_RATIO, FLOOD_MARGIN, FLOOD_BASE = 4.0, 1000, 3
+
+
+def flood_start(moves: Sequence[int]) -> int | None:
+    """Index of the first flood window of a run's per-window robot moves, or None."""
+    if len(moves) <= FLOOD_BASE:
+        return None
+    base = sum(moves[:FLOOD_BASE]) / FLOOD_BASE
+    return next((i for i, m in enumerate(moves) if i >= FLOOD_BASE and m >= FLOOD_RATIO * base
+                 and m >= base + FLOOD_MARGIN), None)
+
+
+def flood_line(method: str, ours: Sequence[tuple[int, str, Sequence[dict]]]) -> str:
+    """Whether ours floods, on which seeds and households, beside the reference's cell, by :func:`flood_start`;
+    ``ours``: (seed, household, our_series) of each run."""
+    def say(runs: Sequence[tuple[str, Sequence[dict]]]) -> list[str]:
+        out = []
+        for who, series in runs:
+            i = flood_start([w["robot_moves"] for w in series])
+            if i is not None:
+                out.append(f"{who} from day {series[i]['start']}")
+        return out
+
+    def largest(runs: Sequence[tuple[str, Sequence[dict]]]) -> str:
+        who, w = max(((who, w) for who, series in runs for w in series), key=lambda x: x[1]["robot_moves"])
+        return f"{w['robot_moves']:,} moves ({who}, days {w['start']}-{w['start'] + WINDOW - 1})"
+
+    mine = [(f"{h}, seed {s}", series) for s, h, series in sorted(ours) if series]
+    theirs = [(h, reference_series(method, h)) for h in sorted(reference_windows()["methods"][method])]
+    if not mine:
+        return ""
+    ours_f, ref_f = say(mine), say(theirs)
+    seeds = sorted({s for s, _h, _ in ours})
+    return (f"Floods ({method}; a 5-day window with at least {FLOOD_RATIO:g}x the robot moves of the run's first "
+            f"{FLOOD_BASE} windows and {FLOOD_MARGIN:,} more): ours "
+            + ("; ".join(ours_f) if ours_f else f"none on seed{'s' if len(seeds) > 1 else ''} "
+               + ", ".join(map(str, seeds)))
+            + f", largest window {largest(mine)}; the reference "
+            + ("; ".join(ref_f) if ref_f else "none") + f", largest window {largest(theirs)}.")
+
+
 def reference_methods() -> tuple[str, ...]:
     """The methods whose per-window reference counts are stored."""
     return tuple(reference_windows()["methods"])
@@ -123,7 +167,13 @@ def window_section(rows: Mapping[str, Sequence[dict]], out: Path, methods: Seque
             continue
         label = (label_of or {}).get(m, "ours (preset=harness)")
         fig = window_figure(m, row["households"], out / "figures" / f"windows_{m}.png", label=label)
-        md += [f"![{m} per window against the reference](figures/{fig.name})", "", f"*{m}*: ours is {label}.", ""]
+        md += [f"![{m} per window against the reference](figures/{fig.name})", "", f"*{m}*: {label}.", ""]
+        runs = [(int(r.get("seed", 0)), h, our_series(res)) for r in rows.get(name, []) + rows.get(name + "__seeds", [])
+                if r["user"] == "scripted" for h, res in r["households"].items()
+                if h in reference_windows()["methods"][m]]
+        line = flood_line(m, runs)
+        if line:
+            md += [line, ""]
     if md:
         md = ["### Window by window against the reference (harness rows, scripted user)", "",
               "Net saved and perturbed per 5-day window, ours beside the reference's `results_final` counts "
@@ -131,4 +181,5 @@ def window_section(rows: Mapping[str, Sequence[dict]], out: Path, methods: Seque
     return md
 
 
-__all__ = ["reference_windows", "reference_series", "our_series", "window_figure", "window_section"]
+__all__ = ["reference_windows", "reference_series", "our_series", "window_figure", "window_section", "flood_start",
+           "flood_line"]
