@@ -76,8 +76,7 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
 }
 METHODS = tuple(GROUPS)
 # Steps past preset=harness: the reference's components that no knob of ours covers, each measured by a diagnostic
-# variant of the robot (robots/gap/probes.py, robots/slatepro_probes.py), cumulative like the knob groups:
-# (slug, label, robot, extra options)
+# variant of the robot (robots/gap/probes.py), cumulative like the knob groups: (slug, label, robot, extra options)
 PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
     "gap": [
         ("history", "the heaviest particle's segments as the transformer's history (the reference's map_segments; "
@@ -86,13 +85,6 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
          "day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
          "initiative.robots.gap.probes:reference_transformer",
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
-    ],
-    # after the expensive fresh step, so with it: reproduce --chain-full only
-    "slatepro": [
-        ("schedule", "the reference's training schedule (Adam at 1e-3 without a schedule, validation every 5th "
-         "epoch, patience 40 validations on SLaTe-PRO's moved-object accuracy, the last epoch's weights kept; a "
-         "diagnostic variant, not a knob)", "initiative.robots.slatepro_probes:reference_schedule",
-         {"es_metric": "moved_accuracy", "lr": 1e-3, "lr_patience": 0}),
     ],
 }
 # What the reference ran that no step measures, and why (the report prints it under the chain)
