@@ -292,7 +292,7 @@ def test_counts_particles_hold_what_is_left_and_the_gate_keeps_the_earliest_dest
     state = robot.builder.state_of(arr)
     robot._prepare(490, state)
     v, ep = robot.vocab, robot._tracker.current
-    saved, saved_moves = robot._particles, dict(ep.moves)
+    saved, saved_moves = robot._particles, dict(ep.move_ticks)
     by_obj: dict = {}
     for k, (o, d) in enumerate(v.predicates):
         by_obj.setdefault(o, []).append(k)
@@ -301,7 +301,7 @@ def test_counts_particles_hold_what_is_left_and_the_gate_keeps_the_earliest_dest
     probs[a], probs[b] = [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]  # a once, b twice
     done = next(k for k in range(v.P) if k not in (a, b))
     try:
-        ep.moves = {v.predicates[done]: 1}  # the person has made this move once; the network says 0 times
+        ep.move_ticks = {v.predicates[done]: [480]}  # the person has made this move once; the network says 0 times
         robot._resample_counts(490, probs, [])
         for p in robot._particles:
             assert p.goal == {v.predicates[a]: 1, v.predicates[b]: 2, v.predicates[done]: 1}
@@ -318,7 +318,7 @@ def test_counts_particles_hold_what_is_left_and_the_gate_keeps_the_earliest_dest
         assert edges == {first[o][1]}
     finally:
         robot.cfg.plan_order_gate = False
-        robot._particles, ep.moves = saved, saved_moves
+        robot._particles, ep.move_ticks = saved, saved_moves
 
 
 def test_counts_goals_run_in_the_closed_loop_and_keep_their_checkpoint(house, counting, tmp_path):

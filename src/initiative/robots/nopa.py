@@ -181,8 +181,12 @@ class Episode:
     end: np.ndarray | None = None  # [O] parents when it closed
     arrival: dict | None = None  # obj -> tick of the move that put it where it ended
     first_user: int | None = None  # tick of the person's first move in it
-    moves: dict | None = None  # (obj, dst) -> how many times the person made that move in it (evidence only)
-    move_ticks: dict | None = None  # (obj, dst) -> the ticks of those moves
+    move_ticks: dict | None = None  # (obj, dst) -> the ticks of the person's moves in it (evidence only)
+
+    @property
+    def moves(self) -> dict[tuple[int, int], int]:
+        """(obj, dst) -> how many times the person made that move in it."""
+        return {key: len(ticks) for key, ticks in self.move_ticks.items()}
 
     def goal(self) -> dict[int, int]:
         """Object index -> destination, for every object whose end place differs from its start place."""
@@ -218,7 +222,7 @@ class EpisodeTracker:
     def _open(self, t: int, label: str) -> None:
         if self.episodes:
             self._close()
-        self.episodes.append(Episode(t, self.state.copy(), label, set(), None, {}, moves={}, move_ticks={}))
+        self.episodes.append(Episode(t, self.state.copy(), label, set(), None, {}, move_ticks={}))
 
     def _close(self) -> None:
         ep = self.episodes[-1]
@@ -280,7 +284,6 @@ class EpisodeTracker:
             ep.arrival[i] = t
             self.last_user = t
             key = (i, int(e.dst))
-            ep.moves[key] = ep.moves.get(key, 0) + 1
             ep.move_ticks.setdefault(key, []).append(t)
             evidence.append(key)
         for i in np.flatnonzero(self.state != self.current.s0):  # robot-made changes arrive too
@@ -458,7 +461,8 @@ class NopaRobot(PredictiveRobot):
     # -- data -----------------------------------------------------------------------------
     def _replay(self, day: int, start: np.ndarray, events: Sequence[Event]) -> tuple[list[Episode], list[tuple]]:
         """Run the episode rule over a past day: its episodes and one row per tick
-        (episode number, s0, state, tick, minutes since the episode opened, person's moves in it)."""
+        (episode number, s0, state, tick, minutes since the episode opened, person's moves in it, and with
+        goals=counts their counts so far by predicate)."""
         info = self.household
         tr = EpisodeTracker(self.builder.index, start, info.dt, info.day_start, self.cfg.episodes,
                             self.cfg.episode_gap, self.labels.get(day), cut_repeats=not self.counts)
@@ -470,7 +474,7 @@ class NopaRobot(PredictiveRobot):
             tr.before_act(t)
             ep = tr.current
             rows.append((len(tr.episodes) - 1, ep.s0, tr.state.copy(), t, t - ep.start, len(ep.user_moved),
-                         dict(ep.moves)))
+                         ep.moves if self.counts else None))  # goals=counts: the counts so far
             tr.apply(t, by_t.get(t, ()))
         return tr.finish(), rows
 
