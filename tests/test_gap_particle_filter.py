@@ -116,6 +116,46 @@ def test_robot_action_advances_about_half_of_the_matching_markers_and_undo_downw
     assert not (pf.rmark_node == v).any()
 
 
+@pytest.mark.parametrize("mode", ["best", "reference"])
+def test_robot_action_advances_forward_in_both_modes(setup, mode):
+    h, tg = setup
+    pf = pf_of(setup, robot_advance=mode)
+    milk, table = node_id(h, "milk"), node_id(h, "table")
+    pf.observe_user(480, node_id(h, "bowl"), table)
+    pf.end_tick(480, True)
+    pf.observe_robot(490, milk, table)  # the meal's next step: a path from every meal marker
+    assert 0.4 < (pf.marker == tg.node(milk, table)).any(axis=0).mean() < 0.6
+
+
+def test_reference_robot_advance_never_jumps_a_marker_back(setup):
+    """The reference's observe_robot advances a marker only along a path to the node: a robot move of a step the
+    person has already passed leaves every marker where it is, where ours (``best``) moves about half back. With
+    the reference's smoothing (over observed successors only) the meal has no path back; ours (over every node
+    of the goal) reaches every node, so there the two modes differ only in their draws."""
+    h, _ = setup
+    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
+    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
+    tg = TaskGraphs.fit(cur, days, gamma=1.0, alpha=0.5, hops=4, smoothing="successors")
+    milk, table = node_id(h, "milk"), node_id(h, "table")
+    behind = tg.node(milk, table)
+    on = {}
+    for mode in ("best", "reference"):
+        pf = ParticleFilter(tg, h.ticks, h.dt, seed=0, robot_advance=mode)
+        run(pf, h, meal(480)[:4], upto=520)  # the person is at bowl -> sink, past milk -> table
+        before = pf.marker.copy()
+        pf.observe_robot(530, milk, table)
+        on[mode] = (pf.marker == behind).any(axis=0).mean() - (before == behind).any(axis=0).mean()
+        if mode == "reference":
+            assert np.array_equal(pf.marker, before)
+            assert not (pf.rmark_node == behind).any()
+    assert on["best"] > 0.3 and on["reference"] == 0.0  # the share of particles moved back onto milk -> table
+
+
+def test_robot_advance_mode_is_checked(setup):
+    with pytest.raises(ValueError, match="robot_advance"):
+        pf_of(setup, robot_advance="sideways")
+
+
 def test_idle_time_closes_goals_and_resampling_keeps_n(setup):
     h, tg = setup
     pf = pf_of(setup)

@@ -72,6 +72,8 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
          ("score", "smoothing", "one_per_object", "rank_by", "skip_done"), False),
         ("upcoming", "the reference's upcoming goals (next goal only, P(next) >= 0.5 within 60 min, open goals in, "
          "prepared goals out of the history)", ("upcoming", "upcoming_open", "history_prepared"), False),
+        ("robot_advance", "a robot move advances each open goal's marker that has a path to it, each by its own "
+         "draw (never a jump back)", ("robot_advance",), False),
     ],
 }
 METHODS = tuple(GROUPS)

@@ -54,7 +54,10 @@ class ParticleFilter:
     def __init__(self, graphs: TaskGraphs, ticks: range, dt: int, n_particles: int = 1000, max_open: int = 3,
                  epsilon: float = 1e-3, robot_advance_p: float = 0.5, std_floor: float = 20.0,
                  idle_tau: float = 240.0, stale_minutes: float = 60.0, end_close_p: float = 0.5,
-                 resample_frac: float = 0.5, seed: int = 0):
+                 resample_frac: float = 0.5, seed: int = 0, robot_advance: str = "best"):
+        if robot_advance not in ("best", "reference"):
+            raise ValueError(f"robot_advance must be best or reference, not {robot_advance!r}")
+        self.robot_advance = robot_advance
         self.g = graphs
         self.N, self.K = n_particles, max_open
         self.G = len(graphs.goals)
@@ -216,13 +219,21 @@ class ParticleFilter:
 
     # -- robot actions ---------------------------------------------------------------------
     def observe_robot(self, t: int, obj: int, dst: int) -> None:
-        """A robot move advances a matching marker with probability ``robot_advance_p``."""
+        """A robot move advances a matching marker with probability ``robot_advance_p``.
+
+        ``best`` (ours): each particle's open goal that holds the node and reaches it best, wherever its marker
+        is (a marker may jump back). ``reference`` (the reference's ``observe_robot``): every open goal whose
+        marker has a path to the node within ``cont_hops``, each with its own draw. A marker that can jump back
+        keeps offering the step it jumped over: the robot then moves an object there and back, tick after tick."""
         v = self.g.node(obj, dst)
         if v is None:
             return
         self.stats["robot_updates"] += 1
         match = self.member[self.goal, v]  # [K, N]
         if not match.any():
+            return
+        if self.robot_advance == "reference":
+            self._advance_reachable(v, match)
             return
         score = np.where(match, self.best_col[v][self.goal * self.S + self.marker], -1.0)
         slot = np.argmax(score, axis=0)
@@ -236,6 +247,22 @@ class ParticleFilter:
             self.rmark_node[r, n] = v
             self.rmark_p[r, n] = np.maximum(self.p_node[self.goal[s, n], v], 1e-6)
             self.rmark_pos[n] = (r + 1) % ROBOT_MARKS
+
+    def _advance_reachable(self, v: int, match: np.ndarray) -> None:
+        """``robot_advance="reference"``: each open goal with a path from its marker to ``v`` advances by its
+        own draw; the particle remembers ``v`` once (with the largest p_node among the goals that advanced)."""
+        credit = np.where(match, self.best_col[v].take(self.goal * self.S + self.marker), 0.0)  # [K, N]
+        adv = (credit > 0) & (self.rng.random(credit.shape) < self.robot_p)
+        moved = adv.any(axis=0)
+        if not moved.any():
+            return
+        self.marker[adv] = v
+        n = np.flatnonzero(moved)
+        pn = np.where(adv, self.p_node[self.goal, v], 0.0).max(axis=0)[n]
+        r = self.rmark_pos[n]
+        self.rmark_node[r, n] = v
+        self.rmark_p[r, n] = np.maximum(pn, 1e-6)
+        self.rmark_pos[n] = (r + 1) % ROBOT_MARKS
 
     def observe_undo(self, t: int, obj: int, robot_dst: int) -> None:
         """The user returned an object the robot had placed: down-weight particles that counted on it."""
