@@ -116,10 +116,10 @@ def test_robot_action_advances_about_half_of_the_matching_markers_and_undo_downw
     assert not (pf.rmark_node == v).any()
 
 
-@pytest.mark.parametrize("mode", ["best", "reference"])
+@pytest.mark.parametrize("mode", ["ours", "reference"])
 def test_robot_action_advances_forward_in_both_modes(setup, mode):
     h, tg = setup
-    pf = pf_of(setup, robot_advance=mode)
+    pf = pf_of(setup, robot_filter=mode)
     milk, table = node_id(h, "milk"), node_id(h, "table")
     pf.observe_user(480, node_id(h, "bowl"), table)
     pf.end_tick(480, True)
@@ -127,9 +127,9 @@ def test_robot_action_advances_forward_in_both_modes(setup, mode):
     assert 0.4 < (pf.marker == tg.node(milk, table)).any(axis=0).mean() < 0.6
 
 
-def test_reference_robot_advance_never_jumps_a_marker_back(setup):
+def test_reference_robot_filter_never_jumps_a_marker_back(setup):
     """The reference's observe_robot advances a marker only along a path to the node: a robot move of a step the
-    person has already passed leaves every marker where it is, where ours (``best``) moves about half back. With
+    person has already passed leaves every marker where it is, where ours (``ours``) moves about half back. With
     the reference's smoothing (over observed successors only) the meal has no path back; ours (over every node
     of the goal) reaches every node, so there the two modes differ only in their draws."""
     h, _ = setup
@@ -139,8 +139,8 @@ def test_reference_robot_advance_never_jumps_a_marker_back(setup):
     milk, table = node_id(h, "milk"), node_id(h, "table")
     behind = tg.node(milk, table)
     on = {}
-    for mode in ("best", "reference"):
-        pf = ParticleFilter(tg, h.ticks, h.dt, seed=0, robot_advance=mode)
+    for mode in ("ours", "reference"):
+        pf = ParticleFilter(tg, h.ticks, h.dt, seed=0, robot_filter=mode)
         run(pf, h, meal(480)[:4], upto=520)  # the person is at bowl -> sink, past milk -> table
         before = pf.marker.copy()
         pf.observe_robot(530, milk, table)
@@ -148,12 +148,34 @@ def test_reference_robot_advance_never_jumps_a_marker_back(setup):
         if mode == "reference":
             assert np.array_equal(pf.marker, before)
             assert not (pf.rmark_node == behind).any()
-    assert on["best"] > 0.3 and on["reference"] == 0.0  # the share of particles moved back onto milk -> table
+    assert on["ours"] > 0.3 and on["reference"] == 0.0  # the share of particles moved back onto milk -> table
 
 
-def test_robot_advance_mode_is_checked(setup):
-    with pytest.raises(ValueError, match="robot_advance"):
-        pf_of(setup, robot_advance="sideways")
+def test_reference_robot_filter_opens_a_goal_from_a_robot_placed_node(setup):
+    """The reference lets a person's move open a goal with the path credit from a node the robot placed that
+    day: the robot took the bowl to the sink (the meal's fourth step), and the person's bowl -> cupboard (its
+    fifth) then opens the meal, which from START it cannot (five steps, beyond ``cont_hops`` = 4)."""
+    h, _ = setup
+    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
+    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
+    tg = TaskGraphs.fit(cur, days, gamma=1.0, alpha=0.5, hops=4, smoothing="successors")
+    meal_goal = tg.goals.index("meal")
+    share = {}
+    for mode in ("ours", "reference"):
+        pf = ParticleFilter(tg, h.ticks, h.dt, seed=0, robot_filter=mode)
+        pf.observe_robot(470, node_id(h, "bowl"), node_id(h, "sink"))  # no goal open: no marker to advance
+        pf.end_tick(470, False)
+        pf.observe_user(490, node_id(h, "bowl"), node_id(h, "cupboard"))
+        # the meal's last step closes it at once: it is in the particles' history of today
+        share[mode] = float(((pf.hist_goal == meal_goal).any(axis=1) * pf.weights()).sum())
+        pf.reset()
+        assert pf._robot_nodes == []  # a new day forgets the robot's placements
+    assert share["ours"] == 0.0 and share["reference"] > 0.9
+
+
+def test_robot_filter_mode_is_checked(setup):
+    with pytest.raises(ValueError, match="robot_filter must be ours or reference"):
+        pf_of(setup, robot_filter="sideways")
 
 
 def test_idle_time_closes_goals_and_resampling_keeps_n(setup):

@@ -72,8 +72,9 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
          ("score", "smoothing", "one_per_object", "rank_by", "skip_done"), False),
         ("upcoming", "the reference's upcoming goals (next goal only, P(next) >= 0.5 within 60 min, open goals in, "
          "prepared goals out of the history)", ("upcoming", "upcoming_open", "history_prepared"), False),
-        ("robot_advance", "a robot move advances each open goal's marker that has a path to it, each by its own "
-         "draw (never a jump back)", ("robot_advance",), False),
+        ("robot_filter", "robot moves in the particle filter as the reference's (each open goal's marker with a "
+         "path to the node advances by its own draw, never back; a person's move may open a goal from a node the "
+         "robot placed today)", ("robot_filter",), False),
     ],
 }
 METHODS = tuple(GROUPS)

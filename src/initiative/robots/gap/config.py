@@ -32,7 +32,7 @@ SCORES = ("path", "decayed_sum")
 SMOOTHINGS = ("goal", "successors")
 RANKS = ("utility", "confidence")
 UPCOMINGS = ("chain", "reference")
-ROBOT_ADVANCES = ("best", "reference")
+ROBOT_FILTERS = ("ours", "reference")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
@@ -79,9 +79,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "upcoming": "reference",  # one step ahead: P(next) >= 0.5, expected start within 60 min, weight P(next)
         "upcoming_open": True,  # open activities are not left out
         "history_prepared": False,  # its transformer's history is the particle filter's segments only
-        # a robot move advances each open goal's marker that has a path to it, each by its own draw
-        # (agents/activity_particle_filter.py observe_robot: `_draw(ADVANCE_P)` and `_path_credit(...) > 0`)
-        "robot_advance": "reference",
+        # a robot move advances each open goal's marker that has a path to it, each by its own draw, and a
+        # person's move may open a goal from a node the robot placed today (agents/activity_particle_filter.py
+        # observe_robot: `_draw(ADVANCE_P)`, `_path_credit(...) > 0`; _update_particle_state: `_robot_keys_today`)
+        "robot_filter": "reference",
     },
 }
 DEFAULT_PRESET = "shipped"
@@ -122,9 +123,10 @@ class GapConfig:
     cont_hops: int = 4  # CONT_HOPS continuation look-ahead
     epsilon: float = 0.001  # unclear-action probability
     robot_advance_p: float = 0.5  # a robot action advances a matching marker with this probability
-    robot_advance: str = "best"  # which markers a robot move may advance: best (ours: each particle's best-matching
-    # open goal holding the node, wherever its marker is) | reference (its observe_robot: every open goal whose
-    # marker has a path to the node within cont_hops, each with its own draw; never a jump back along the graph)
+    robot_filter: str = "ours"  # what a robot move does in the filter: ours (it advances each particle's
+    # best-matching open goal holding the node, wherever its marker is) | reference (its observe_robot: every open
+    # goal whose marker has a path to the node within cont_hops advances, each by its own draw, never a jump back;
+    # and a person's later move may open a goal with the path credit from a node the robot placed that day)
     time_prior_std_floor: float = 20.0  # minutes, floor of the opening time prior's std
     idle_tau: float = 240.0  # minutes, idle hazard exp(-dt |open| / tau)  # not given in the paper
     stale_minutes: float = 60.0  # minutes, stale closing 1 - exp(-dt / stale)  # not given in the paper
@@ -250,7 +252,7 @@ class GapConfig:
         _choice("smoothing", self.smoothing, SMOOTHINGS)
         _choice("rank_by", self.rank_by, RANKS)
         _choice("upcoming", self.upcoming, UPCOMINGS)
-        _choice("robot_advance", self.robot_advance, ROBOT_ADVANCES)
+        _choice("robot_filter", self.robot_filter, ROBOT_FILTERS)
         if any(not (m > 0 and math.isfinite(m)) for m in self.backoff_minutes):
             raise UsageError(f"GAP option backoff_minutes must be minutes, each > 0, got {self.backoff_minutes!r}")
         _choice("preset", self.preset, tuple(PRESETS))

@@ -54,10 +54,10 @@ class ParticleFilter:
     def __init__(self, graphs: TaskGraphs, ticks: range, dt: int, n_particles: int = 1000, max_open: int = 3,
                  epsilon: float = 1e-3, robot_advance_p: float = 0.5, std_floor: float = 20.0,
                  idle_tau: float = 240.0, stale_minutes: float = 60.0, end_close_p: float = 0.5,
-                 resample_frac: float = 0.5, seed: int = 0, robot_advance: str = "best"):
-        if robot_advance not in ("best", "reference"):
-            raise ValueError(f"robot_advance must be best or reference, not {robot_advance!r}")
-        self.robot_advance = robot_advance
+                 resample_frac: float = 0.5, seed: int = 0, robot_filter: str = "ours"):
+        if robot_filter not in ("ours", "reference"):
+            raise ValueError(f"robot_filter must be ours or reference, not {robot_filter!r}")
+        self.robot_filter = robot_filter
         self.g = graphs
         self.N, self.K = n_particles, max_open
         self.G = len(graphs.goals)
@@ -108,6 +108,7 @@ class ParticleFilter:
         self.rmark_pos = np.zeros(N, dtype=ix)
         self.logw = np.zeros(N)
         self._w = np.ones(N)  # exp(logw), kept up to date by _normalise
+        self._robot_nodes: list[int] = []  # robot_filter="reference": the nodes the robot placed today
         self._rows = np.arange(N)
         self.last_loglik = 0.0  # log P(last user action | past), the filter's evidence
         self._hist_version: tuple | None = None
@@ -126,7 +127,10 @@ class ParticleFilter:
         self.stats["user_updates"] += 1
         goal, N, S, K = self.goal, self.N, self.S, self.K
         scores = self.best_col[v].take(goal * S + self.marker)  # [K, N]; empty slots give 0
-        newg = self.prior[:, self._tick(t)] * self.start_best[:, v]  # [G + 1]
+        entry = self.start_best[:, v]  # [G + 1]: the path credit of opening each goal at v
+        if self._robot_nodes:  # robot_filter="reference": or from a node the robot placed today, the better
+            entry = np.maximum(entry, self.best_col[v].reshape(self.G + 1, S)[:, self._robot_nodes].max(axis=1))
+        newg = self.prior[:, self._tick(t)] * entry
         cum = [scores[0]]  # running sums over slots (numpy reduces a short axis slowly)
         for k in range(1, K):
             cum.append(cum[-1] + scores[k])
@@ -221,18 +225,21 @@ class ParticleFilter:
     def observe_robot(self, t: int, obj: int, dst: int) -> None:
         """A robot move advances a matching marker with probability ``robot_advance_p``.
 
-        ``best`` (ours): each particle's open goal that holds the node and reaches it best, wherever its marker
-        is (a marker may jump back). ``reference`` (the reference's ``observe_robot``): every open goal whose
-        marker has a path to the node within ``cont_hops``, each with its own draw. A marker that can jump back
-        keeps offering the step it jumped over: the robot then moves an object there and back, tick after tick."""
+        ``ours``: each particle's open goal that holds the node and reaches it best, wherever its marker is (a
+        marker may jump back). ``reference`` (the reference's ``observe_robot``): every open goal whose marker has
+        a path to the node within ``cont_hops``, each with its own draw, and the node is remembered for the day
+        (a person's later move may open a goal from it: :meth:`observe_user`). A marker that can jump back keeps
+        offering the step it jumped over: the robot then moves an object there and back, tick after tick."""
         v = self.g.node(obj, dst)
         if v is None:
             return
         self.stats["robot_updates"] += 1
+        if self.robot_filter == "reference" and v not in self._robot_nodes:
+            self._robot_nodes.append(v)
         match = self.member[self.goal, v]  # [K, N]
         if not match.any():
             return
-        if self.robot_advance == "reference":
+        if self.robot_filter == "reference":
             self._advance_reachable(v, match)
             return
         score = np.where(match, self.best_col[v][self.goal * self.S + self.marker], -1.0)
@@ -249,7 +256,7 @@ class ParticleFilter:
             self.rmark_pos[n] = (r + 1) % ROBOT_MARKS
 
     def _advance_reachable(self, v: int, match: np.ndarray) -> None:
-        """``robot_advance="reference"``: each open goal with a path from its marker to ``v`` advances by its
+        """``robot_filter="reference"``: each open goal with a path from its marker to ``v`` advances by its
         own draw; the particle remembers ``v`` once (with the largest p_node among the goals that advanced)."""
         credit = np.where(match, self.best_col[v].take(self.goal * self.S + self.marker), 0.0)  # [K, N]
         adv = (credit > 0) & (self.rng.random(credit.shape) < self.robot_p)

@@ -353,7 +353,7 @@ class GapRobot(BaseRobot):
             self.pf_stats.update(self.pf.stats)
         self.pf = ParticleFilter(graphs, info.ticks, info.dt, n_particles=cfg.n_particles, max_open=cfg.max_open,
                                  epsilon=cfg.epsilon, robot_advance_p=cfg.robot_advance_p,
-                                 robot_advance=cfg.robot_advance,
+                                 robot_filter=cfg.robot_filter,
                                  std_floor=cfg.time_prior_std_floor, idle_tau=cfg.idle_tau,
                                  stale_minutes=cfg.stale_minutes, end_close_p=cfg.end_close_p,
                                  resample_frac=cfg.resample_frac, seed=cfg.pf_seed)
