@@ -232,6 +232,9 @@ def test_an_edit_to_a_file_a_cell_ran_but_did_not_record_makes_it_stale(tmp_path
     cells.mkdir(parents=True)
     (cells / "abc.json").write_text(json.dumps(rec))
     (cells / "ok.json").write_text(json.dumps({"fingerprint": {}, "code_version": "x"}))
+    # a run that will not compute it (another plan over the same store) leaves it where it is
+    assert closure.set_aside_stale(tmp_path / "out", only={"ok", "other"}) == []
+    assert (cells / "abc.json").is_file()
     assert closure.set_aside_stale(tmp_path / "out") == ["abc"]
     assert (cells / "stale" / "abc.json").is_file() and (cells / "ok.json").is_file()
     # without a readable commit the cell is stale unless it ran the installed code version

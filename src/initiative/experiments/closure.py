@@ -24,7 +24,7 @@ import re
 import subprocess
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Collection, Iterable, Mapping
 
 from . import fingerprint as F
 
@@ -180,14 +180,19 @@ def closure_stale(rec: Mapping, installed_code: str | None = None) -> str | None
     return None
 
 
-def set_aside_stale(out_dir: str | Path, installed_code: str | None = None, log=None) -> list[str]:
+def set_aside_stale(out_dir: str | Path, installed_code: str | None = None, log=None,
+                    only: Collection[str] | None = None) -> list[str]:
     """Move the finished cells of ``out_dir/cells`` that :func:`closure_stale` finds stale to
-    ``out_dir/cells/stale/`` (kept, not deleted), so that the next run recomputes them; return their ids."""
+    ``out_dir/cells/stale/`` (kept, not deleted), so that the next run recomputes them; return their ids.
+    ``only``: the ids of the cells this run will compute; any other cell stays where it is (a run over other
+    households or options leaves a shared store's other cells alone)."""
     import json
 
     cells = Path(out_dir) / "cells"
     moved = []
     for p in sorted(cells.glob("*.json")) if cells.is_dir() else []:
+        if only is not None and p.stem not in only:
+            continue
         try:
             rec = json.loads(p.read_text(encoding="utf-8"))
         except (OSError, ValueError):
@@ -221,5 +226,5 @@ def run_current_cells(cells: list[dict], out: str | Path, log=None, **kw) -> dic
     from .sweep import run_cells
 
     code = code_version()
-    set_aside_stale(out, code, log)
+    set_aside_stale(out, code, log, only={c["id"] for c in cells})
     return run_cells(cells, out, code=code, log=log, **kw)

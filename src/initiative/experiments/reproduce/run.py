@@ -78,7 +78,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     from ..sweep import finished_cells
 
     # a finished cell whose unrecorded top-level imports changed is recomputed (experiments/closure.py)
-    set_aside_stale(out, code, log=lambda line: log(f"reproduce: {line}"))
+    set_aside_stale(out, code, log=lambda line: log(f"reproduce: {line}"), only=set(pool))
     reused = set(finished_cells(out, versions, code)) & set(pool)
     records = run_cells(_order(list(pool.values())), out, jobs=jobs, backend=opts.backend,
                         ray_address=opts.ray_address, progress=opts.progress, data_versions=versions, code=code,
