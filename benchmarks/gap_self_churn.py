@@ -24,6 +24,7 @@ def run(mode: str, household: str, data: str | None) -> dict:
     from initiative.data import load_households, resolve_data_root
     from initiative.experiments.runner import RunSpec, run_household
     from initiative.robots.gap import robot as gap
+    from initiative.sim.events import ROBOT
     from initiative.sim.loop import LoopConfig
 
     counts: Counter = Counter()
@@ -44,7 +45,7 @@ def run(mode: str, household: str, data: str | None) -> dict:
 
     def counted_observe(self, t, events):
         for e in events:
-            if e.actor != "robot":
+            if e.actor != ROBOT:
                 mine.pop(e.obj, None)
         return observe(self, t, events)
 

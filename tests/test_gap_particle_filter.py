@@ -37,6 +37,15 @@ def setup():
     return h, tg
 
 
+@pytest.fixture(scope="module")
+def successors(setup):
+    """The same household's graphs with the reference's smoothing (over observed successors only)."""
+    h, _ = setup
+    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
+    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
+    return h, TaskGraphs.fit(cur, days, gamma=1.0, alpha=0.5, hops=4, smoothing="successors")
+
+
 def pf_of(setup, **kw):
     h, tg = setup
     return ParticleFilter(tg, h.ticks, h.dt, seed=0, **kw)
@@ -127,15 +136,12 @@ def test_robot_action_advances_forward_in_both_modes(setup, mode):
     assert 0.4 < (pf.marker == tg.node(milk, table)).any(axis=0).mean() < 0.6
 
 
-def test_reference_robot_filter_never_jumps_a_marker_back(setup):
+def test_reference_robot_filter_never_jumps_a_marker_back(successors):
     """The reference's observe_robot advances a marker only along a path to the node: a robot move of a step the
     person has already passed leaves every marker where it is, where ours (``ours``) moves about half back. With
     the reference's smoothing (over observed successors only) the meal has no path back; ours (over every node
     of the goal) reaches every node, so there the two modes differ only in their draws."""
-    h, _ = setup
-    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
-    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
-    tg = TaskGraphs.fit(cur, days, gamma=1.0, alpha=0.5, hops=4, smoothing="successors")
+    h, tg = successors
     milk, table = node_id(h, "milk"), node_id(h, "table")
     behind = tg.node(milk, table)
     on = {}
@@ -151,14 +157,11 @@ def test_reference_robot_filter_never_jumps_a_marker_back(setup):
     assert on["ours"] > 0.3 and on["reference"] == 0.0  # the share of particles moved back onto milk -> table
 
 
-def test_reference_robot_filter_opens_a_goal_from_a_robot_placed_node(setup):
+def test_reference_robot_filter_opens_a_goal_from_a_robot_placed_node(successors):
     """The reference lets a person's move open a goal with the path credit from a node the robot placed that
     day: the robot took the bowl to the sink (the meal's fourth step), and the person's bowl -> cupboard (its
     fifth) then opens the meal, which from START it cannot (five steps, beyond ``cont_hops`` = 4)."""
-    h, _ = setup
-    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
-    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
-    tg = TaskGraphs.fit(cur, days, gamma=1.0, alpha=0.5, hops=4, smoothing="successors")
+    h, tg = successors
     meal_goal = tg.goals.index("meal")
     share = {}
     for mode in ("ours", "reference"):
