@@ -123,3 +123,27 @@ def test_cause_and_shipped_lines_with_probe_steps():
     md, _ = chain.chain_section(_rows(vals), ["gap"])
     assert any(line.startswith("Not measured (gap):") and "gpt-4o" in line for line in md)
 
+
+
+def test_the_curator_bound_runs_gap_itself_beside_the_chain_and_its_line_comes_from_its_cells():
+    from initiative.experiments.reproduce import Plan, ReproduceOptions
+
+    (bound,) = chain.bound_steps("gap")
+    assert bound.options == {"preset": "harness", "curator": "label"} and bound.privileged and bound.robot is None
+    assert chain.bound_steps("nopa") == []
+    plan = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
+    cfg = plan.sweeps[chain.bound_sweep("gap", bound)]
+    assert cfg.robots == ["gap"] and cfg.robot_options == dict(bound.options) and cfg.users == ["scripted"]
+    knobs = len(chain.chain_steps("gap"))
+    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (31.0, 11.5), (33.0, 10.6)]
+    rows = _rows(vals)
+    md, _ = chain.chain_section(rows, ["gap"])
+    assert not any(line.startswith("Bound (gap") for line in md)  # no cells, no line
+    for net in (32.5, 29.0):
+        rows[chain.bound_sweep("gap", bound)] = [{"robot": "gap", "user": "scripted", "summary": {
+            "net_saved_pct": {"mean": net}, "perturbed_pct": {"mean": 12.5}, "f1": {"mean": 0.45}}}]
+        md, causes = chain.chain_section(rows, ["gap"])
+        (line,) = [x for x in md if x.startswith("Bound (gap, curator; privileged):")]
+        assert f"{net:.1f} / 12.5 / 0.450" in line
+        assert f"net saved {net - 30.0:+.1f}, perturbed +0.5" in line  # from the preset=harness step (30.0 / 12.0)
+        assert "net saved -0.6" in causes["gap"]  # the cause line still ends at the last probe, not the bound

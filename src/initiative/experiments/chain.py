@@ -90,10 +90,20 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
     ],
 }
+# Bounds beside a chain, not steps of it: ``preset=harness`` with one component handed privileged information no
+# deployable robot has, to measure how far that component moves the harness figures when it is as good as the
+# data set can make it: (slug, label, extra options). Each runs the method itself (no probe variant).
+BOUNDS: dict[str, list[tuple[str, str, dict[str, Any]]]] = {
+    "gap": [
+        ("curator", "preset=harness with the data set's activity labels as its curator (`curator=label`: "
+         "the most accurate grounding there is; a bound beside the chain, not a step of it)", {"curator": "label"}),
+    ],
+}
 # What the reference ran that no step measures, and why (the report prints it under the chain)
 UNMEASURED = {
     "gap": "the reference's goal names come from a gpt-4o LLM curator (ours from the offline one); `curator=llm` "
-           "runs ours with a configured endpoint, which this reproduce had none of",
+           "runs ours with a configured endpoint, which this reproduce had none of; the bound below hands the harness "
+           "the data set's own activity labels as its curator instead",
 }
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
@@ -156,6 +166,16 @@ def probe_steps(method: str) -> list[Step]:
         options = {**options, **extra}
         out.append(Step(slug, label, dict(extra), dict(options), False, robot))
     return out
+
+
+def bound_steps(method: str) -> list[Step]:
+    """The :data:`BOUNDS` of ``method``, each on top of ``preset=harness`` alone (not of each other)."""
+    return [Step(slug, label, dict(extra), {"preset": "harness", **extra}, True)
+            for slug, label, extra in BOUNDS.get(method, [])]
+
+
+def bound_sweep(method: str, step: Step) -> str:
+    return f"paper_chain_{method}_bound_{step.slug}"
 
 
 def last_run_step(method: str, include_expensive: bool = False) -> tuple[Step, list[Step]]:
@@ -232,6 +252,10 @@ def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, 
             out[sweep_name(m, st)] = SweepConfig(name=sweep_name(m, st), robots=[st.robot or m], users=["scripted"],
                                                  loop={"protocol": "paper"}, robot_options=dict(st.options),
                                                  households=list(households), days=days, llm=dict(llm))
+        for st in bound_steps(m):
+            out[bound_sweep(m, st)] = SweepConfig(name=bound_sweep(m, st), robots=[m], users=["scripted"],
+                                                  loop={"protocol": "paper"}, robot_options=dict(st.options),
+                                                  households=list(households), days=days, llm=dict(llm))
     return out
 
 
@@ -260,6 +284,29 @@ def measured_chain(method: str, rows: Mapping[str, list[dict]]) -> list[dict]:
             out.append({"step": st.slug, "label": st.label, "privileged": st.privileged, "summary": r["summary"],
                         "probe": st.robot is not None})
     return out
+
+
+def measured_bounds(method: str, chain: Sequence[Mapping[str, Any]], rows: Mapping[str, list[dict]]) -> list[dict]:
+    """[{step, label, summary, change}] for every bound whose cells ran; ``change`` is from the chain's
+    ``preset=harness`` step (None when that step did not run)."""
+    base = next((c["summary"] for c in chain if c["step"] == "harness"), None)
+    out = []
+    for st in bound_steps(method):
+        r = next((r for r in rows.get(bound_sweep(method, st), []) if r["user"] == "scripted"), None)
+        if r is None:
+            continue
+        change = None if base is None else {k: _mean(r["summary"], k) - _mean(base, k) for k, _l, _d in KEYS}
+        out.append({"step": st.slug, "label": st.label, "summary": r["summary"], "change": change})
+    return out
+
+
+def bound_line(bound: Mapping[str, Any]) -> str:
+    """One sentence from a measured bound: its figures and how far it moves ``preset=harness``."""
+    s = bound["summary"]
+    text = f"{bound['label']}: " + " / ".join(f"{_mean(s, k):.{d}f}" for k, _l, d in KEYS) + " (net saved / perturbed / F1)"
+    if bound["change"] is not None:
+        text += ", from preset=harness " + ", ".join(f"{label} {bound['change'][k]:+.{d}f}" for k, label, d in KEYS)
+    return text
 
 
 def _mean(summary: Mapping[str, Any], key: str) -> float:
@@ -361,10 +408,13 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
                f"Cause ({m}): {causes[m]}.", ""]
         if m in UNMEASURED:
             md += [f"Not measured ({m}): {UNMEASURED[m]}.", ""]
+        for b in measured_bounds(m, chain, rows):
+            md += [f"Bound ({m}, {b['step']}; privileged): {bound_line(b)}.", ""]
         md += [f"Shipped ({m}): {shipped_line(m, chain)}.", ""]
     return md, causes
 
 
-__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "PROBES", "UNMEASURED", "not_run", "chain_steps", "probe_steps",
+__all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "PROBES", "BOUNDS", "UNMEASURED", "not_run", "chain_steps",
+           "probe_steps", "bound_steps", "bound_sweep", "measured_bounds", "bound_line",
            "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
            "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label", "shipped_line"]
