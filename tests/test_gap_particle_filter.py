@@ -198,3 +198,129 @@ def test_seeded_filter_is_deterministic(setup):
     for pf in (a, b):
         run(pf, h, DAY, 800)
     assert np.array_equal(a.goal, b.goal) and np.array_equal(a.marker, b.marker) and np.allclose(a.logw, b.logw)
+
+
+# -- filter_rules="reference": the reference's GraphParticleFilter bookkeeping --------------------------------------
+def test_derived_timescales_are_the_reference_percentile_and_mean(setup):
+    from initiative.robots.gap.curators import LabelCurator
+    from initiative.robots.gap.particle_filter import derived_timescales
+    from initiative.robots.gap.robot import segment_gaps
+
+    h, _ = setup
+    days = {d.index: ObservedDay.from_plan(d) for d in h.days}
+    cur = LabelCurator(h.days, h.day_start, h.dt).update(list(days.values()))
+    gaps = segment_gaps(cur, days)
+    # each day: two meals (moves at +0, +10, +30, +40, +50) and two tv sessions (+0, +40)
+    assert sorted(gaps) == sorted([10.0, 20.0, 10.0, 10.0, 40.0] * 2 * len(days))
+    assert derived_timescales(gaps) == (40.0, 40.0)  # 95th percentile 40; mean 18 is below it
+    assert derived_timescales([0.0] * 19 + [30.0]) == (0.0, 1.5)  # tau is at least the mean (and 1 minute)
+    assert derived_timescales([]) == (120.0, 120.0)
+
+
+def _meal_open_everywhere(pf, tg, h):
+    """Every particle with the meal open at its first step (bowl -> table) at 480, as the person's move leaves it
+    where the goal did not close at once."""
+    v = tg.node(node_id(h, "bowl"), node_id(h, "table"))
+    pf.goal[0], pf.marker[0], pf.open_t[0], pf.last_t[0] = tg.goals.index("meal"), v, 480, 480
+    if pf.ref_rules:
+        pf.done[0, :, v], pf.touch_t[0] = True, 480
+    return v
+
+
+def test_reference_rules_give_a_done_step_the_reobservation_credit_not_a_path(setup):
+    h, tg = setup
+    bowl, table = node_id(h, "bowl"), node_id(h, "table")
+    pf = pf_of(setup, filter_rules="reference")
+    pf.observe_user(480, bowl, table)  # a real opening marks its step done in the goal it opened
+    v = tg.node(bowl, table)
+    open_ = pf.goal != pf.EMPTY
+    assert open_.any() and np.array_equal(pf.done[:, :, v], open_)
+    lik = {}
+    for rules in ("ours", "reference"):
+        pf = pf_of(setup, filter_rules=rules)
+        v = _meal_open_everywhere(pf, tg, h)
+        pf.observe_user(490, bowl, table)  # the same step again
+        lik[rules] = pf.last_loglik
+        if rules == "ours":
+            meal_goal = tg.goals.index("meal")
+            assert lik[rules] == pytest.approx(np.log(tg.best[meal_goal, v, v] + 1e-3))
+    # once per meal: multiplicity 1, no re-observation credit, so only eps continues it (and eps explains it)
+    assert lik["reference"] == pytest.approx(np.log(2 * 1e-3))
+    assert lik["ours"] > lik["reference"] + 1.0  # ours: a path from the step back to itself
+
+
+def test_reference_rules_open_nothing_in_a_full_particle(setup):
+    h, tg = setup
+    opened = {}
+    for rules in ("ours", "reference"):
+        pf = pf_of(setup, filter_rules=rules, max_open=1, stale_minutes=1e9, idle_tau=1e9)  # nothing goes stale
+        _meal_open_everywhere(pf, tg, h)
+        pf.observe_user(600, node_id(h, "remote"), node_id(h, "sofa"))  # the tv's first step, the meal open
+        opened[rules] = float((pf.goal[0] == tg.goals.index("tv")).mean())
+    assert opened["ours"] > 0.9 and opened["reference"] == 0.0
+
+
+def test_reference_rules_charge_idle_time_at_the_next_move_and_close_at_the_end_by_chance(setup):
+    h, tg = setup
+    bowl, milk, table = node_id(h, "bowl"), node_id(h, "milk"), node_id(h, "table")
+    pf = pf_of(setup, filter_rules="reference")
+    pf.observe_user(480, bowl, table)
+    goal, logw = pf.goal.copy(), pf.logw.copy()
+    for t in range(480, 880, 10):
+        pf.end_tick(t, False)  # nothing charged per tick
+    assert np.array_equal(pf.goal, goal) and np.array_equal(pf.logw, logw) and (goal != pf.EMPTY).any()
+    pf.observe_user(880, node_id(h, "remote"), node_id(h, "sofa"))  # 400 minutes later
+    meal_goal = tg.goals.index("meal")
+    assert (pf.goal == meal_goal).any(axis=0).mean() < 0.01  # 1 - exp(-400 / 60) of them closed as stale
+
+    v = tg.node(milk, table)
+    p_end = float(tg.P[meal_goal, v, tg.END])
+    assert 0.01 < p_end < 0.5  # below end_close_p: ours never closes the meal here
+    closed = {}
+    for rules in ("ours", "reference"):
+        pf = pf_of(setup, filter_rules=rules)
+        pf.observe_user(480, bowl, table)
+        pf.observe_user(490, milk, table)
+        cont = (pf.marker == v) & (pf.goal == meal_goal)
+        closed[rules] = 1.0 - cont.any(axis=0).mean()
+    assert closed["ours"] < 0.01 and abs(closed["reference"] - closed["ours"] - p_end) < 0.03  # (a few chose ε)
+
+
+def test_reference_rules_mark_robot_steps_done_and_an_undo_penalises_each_goal_once(setup):
+    h, tg = setup
+    milk, table = node_id(h, "milk"), node_id(h, "table")
+    pf = pf_of(setup, filter_rules="reference", robot_filter="reference")
+    pf.observe_user(480, node_id(h, "bowl"), table)
+    v = tg.node(milk, table)
+    pf.observe_robot(490, milk, table)
+    meal_open = pf.goal == tg.goals.index("meal")
+    assert np.array_equal(pf.robot_done[:, :, v], meal_open) and np.array_equal(pf.done[:, :, v], meal_open)
+    advanced = pf.marker == v
+    assert 0.4 < advanced.any(axis=0).mean() < 0.6
+    assert (pf.touch_t[advanced] == 490).all() and (pf.last_t[advanced] == 480).all()  # the pace stays the person's
+    w = pf.weights().copy()
+    pf.observe_undo(490, milk, table)
+    assert not pf.done[:, :, v].any() and not pf.robot_done[:, :, v].any()
+    # every particle with the meal open had the step robot-done: all are penalised alike, so the weights stay equal
+    assert np.allclose(pf.weights(), w)
+
+
+def test_reference_rules_keep_done_sets_aligned_through_resampling(setup):
+    h, tg = setup
+    pf = pf_of(setup, filter_rules="reference", robot_filter="reference")
+    run(pf, h, DAY, 1000)
+    assert pf.stats["resamples"] > 0
+    empty = pf.goal == pf.EMPTY
+    assert not pf.done[empty].any()
+    k, n = np.nonzero(~empty)
+    assert pf.done[k, n, pf.marker[k, n]].all()  # an open goal's marker step is done in it
+
+
+def test_filter_rules_is_checked(setup):
+    from initiative.errors import UsageError
+    from initiative.robots.gap.config import GapConfig
+
+    with pytest.raises(ValueError, match="filter_rules must be ours or reference"):
+        pf_of(setup, filter_rules="both")
+    with pytest.raises(UsageError, match="filter_rules"):
+        GapConfig(filter_rules="both").check() if hasattr(GapConfig, "check") else GapConfig(filter_rules="both")

@@ -75,6 +75,9 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("robot_filter", "robot moves in the particle filter as the reference's (each open goal's marker with a "
          "path to the node advances by its own draw, never back; a person's move may open a goal from a node the "
          "robot placed today)", ("robot_filter",), False),
+        ("filter_rules", "the filter's bookkeeping as the reference's (a done set with the re-observation credit, "
+         "timescales from the curation, time charged at each person's move, no opening when full, a stochastic "
+         "close at the end)", ("filter_rules",), False),
     ],
 }
 METHODS = tuple(GROUPS)

@@ -33,6 +33,7 @@ SMOOTHINGS = ("goal", "successors")
 RANKS = ("utility", "confidence")
 UPCOMINGS = ("chain", "reference")
 ROBOT_FILTERS = ("ours", "reference")
+FILTER_RULES = ("ours", "reference")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
@@ -83,6 +84,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         # person's move may open a goal from a node the robot placed today (agents/activity_particle_filter.py
         # observe_robot: `_draw(ADVANCE_P)`, `_path_credit(...) > 0`; _update_particle_state: `_robot_keys_today`)
         "robot_filter": "reference",
+        # the filter's own bookkeeping as the reference's GraphParticleFilter keeps it: a done set per open
+        # activity with the re-observation credit (`_reobs_credit`), timescales derived from the curation
+        # (`derive_priors`), hazard and stale closing charged at each person's move (`observe`), no opening when
+        # MAX_OPEN are open, a stochastic close at the graph's end (`_maybe_close`), robot advances refreshing
+        # `last_t` against stale closing, the undo penalty per robot-done activity (`observe_reaction`)
+        "filter_rules": "reference",
     },
 }
 DEFAULT_PRESET = "shipped"
@@ -127,6 +134,11 @@ class GapConfig:
     # best-matching open goal holding the node, wherever its marker is) | reference (its observe_robot: every open
     # goal whose marker has a path to the node within cont_hops advances, each by its own draw, never a jump back;
     # and a person's later move may open a goal with the path credit from a node the robot placed that day)
+    filter_rules: str = "ours"  # the filter's bookkeeping: ours (module docstring of particle_filter.py) |
+    # reference (its GraphParticleFilter: a done set per open goal and the re-observation credit, stale gap and
+    # idle tau derived from the curation at each retraining instead of stale_minutes / idle_tau, time charged at
+    # each person's move, no opening in a full particle, a stochastic close at the end, robot advances refresh
+    # the stale clock, the undo penalty per robot-done goal; docs/gap-harness.md)
     time_prior_std_floor: float = 20.0  # minutes, floor of the opening time prior's std
     idle_tau: float = 240.0  # minutes, idle hazard exp(-dt |open| / tau)  # not given in the paper
     stale_minutes: float = 60.0  # minutes, stale closing 1 - exp(-dt / stale)  # not given in the paper
@@ -253,6 +265,7 @@ class GapConfig:
         _choice("rank_by", self.rank_by, RANKS)
         _choice("upcoming", self.upcoming, UPCOMINGS)
         _choice("robot_filter", self.robot_filter, ROBOT_FILTERS)
+        _choice("filter_rules", self.filter_rules, FILTER_RULES)
         if any(not (m > 0 and math.isfinite(m)) for m in self.backoff_minutes):
             raise UsageError(f"GAP option backoff_minutes must be minutes, each > 0, got {self.backoff_minutes!r}")
         _choice("preset", self.preset, tuple(PRESETS))
@@ -400,10 +413,10 @@ PROVENANCE: dict[str, str] = {
     **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
        for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence", "score", "score_decay",
                  "future_depth", "one_per_object", "skip_done", "rank_by", "smoothing", "upcoming", "upcoming_open",
-                 "history_prepared")},
+                 "history_prepared", "robot_filter", "filter_rules")},
 }
 
 
 __all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "SCORES",
-           "SMOOTHINGS", "RANKS", "UPCOMINGS", "PRESETS",
+           "SMOOTHINGS", "RANKS", "UPCOMINGS", "ROBOT_FILTERS", "FILTER_RULES", "PRESETS",
            "DEFAULT_PRESET", "PROVENANCE"]

@@ -24,6 +24,16 @@ user then exactly undoes that placement, those particles are down-weighted by
 ``exp(-dt |open| / τ)``, and each open goal that did not advance closes as stale with
 probability ``1 - exp(-dt / stale)``. The filter resamples (systematically) when the
 effective sample size drops below ``N / 2``.
+
+``filter_rules="reference"`` keeps the books as the reference's ``GraphParticleFilter`` does
+(``agents/activity_particle_filter.py``): each open goal remembers the nodes done in it (by the person or
+the robot) and a person's move onto a done node continues it with the node's re-observation credit
+``max(m - 1, 0) / max(m, 1)``, ``m`` its count per segment, floored at ``ε``; the idle hazard and the stale
+closing are charged at each person's move for the time since the previous one (not once per tick); a particle
+with ``MAX_OPEN`` open goals opens none; a goal closes at a node with probability ``P(END | v)``; a robot
+advance refreshes the goal's stale clock (not its pace, which stays the person's); an undo down-weights a
+particle once per open goal the robot's move was done in. Its timescales come from the curation
+(:func:`derived_timescales`, the robot's job).
 """
 
 from __future__ import annotations
@@ -50,14 +60,27 @@ class OpenGoal:
     open_t: float
 
 
+def derived_timescales(gaps: list[float]) -> tuple[float, float]:
+    """(stale minutes, idle tau) from the gaps between a curated segment's consecutive moves, as the reference's
+    ``derive_priors`` computes them: the 95th percentile of the gaps, and the larger of it and their mean (120 and
+    30 minutes when there are none)."""
+    g = sorted(gaps)
+    stale = float(g[int(0.95 * (len(g) - 1))]) if g else 120.0
+    mean = sum(g) / len(g) if g else 30.0
+    return stale, max(stale, mean, 1.0)
+
+
 class ParticleFilter:
     def __init__(self, graphs: TaskGraphs, ticks: range, dt: int, n_particles: int = 1000, max_open: int = 3,
                  epsilon: float = 1e-3, robot_advance_p: float = 0.5, std_floor: float = 20.0,
                  idle_tau: float = 240.0, stale_minutes: float = 60.0, end_close_p: float = 0.5,
-                 resample_frac: float = 0.5, seed: int = 0, robot_filter: str = "ours"):
+                 resample_frac: float = 0.5, seed: int = 0, robot_filter: str = "ours", filter_rules: str = "ours"):
         if robot_filter not in ("ours", "reference"):
             raise ValueError(f"robot_filter must be ours or reference, not {robot_filter!r}")
+        if filter_rules not in ("ours", "reference"):
+            raise ValueError(f"filter_rules must be ours or reference, not {filter_rules!r}")
         self.robot_filter = robot_filter
+        self.ref_rules = filter_rules == "reference"
         self.g = graphs
         self.N, self.K = n_particles, max_open
         self.G = len(graphs.goals)
@@ -79,6 +102,10 @@ class ParticleFilter:
         self.p_end[:G] = graphs.P[:, :, graphs.END]
         self.p_node = np.zeros((G + 1, V))
         self.p_node[:G] = graphs.p_node
+        if self.ref_rules:  # the re-observation credit of each goal's nodes (0 for the empty slot's goal)
+            mult = graphs.count / np.maximum(graphs.seg_weight[:, None], 1e-12)
+            self.reobs = np.zeros((G + 1, S))
+            self.reobs[:G, :V] = np.maximum(mult - 1.0, 0.0) / np.maximum(mult, 1.0)
         self.member = np.zeros((G + 1, V), dtype=bool)
         self.member[:G] = graphs.count > 0
         self.end_ok = self.p_end >= end_close_p  # [G + 1, S]: reaching v ends goal g
@@ -109,6 +136,11 @@ class ParticleFilter:
         self.logw = np.zeros(N)
         self._w = np.ones(N)  # exp(logw), kept up to date by _normalise
         self._robot_nodes: list[int] = []  # robot_filter="reference": the nodes the robot placed today
+        if self.ref_rules:  # filter_rules="reference": done nodes per slot, the robot's among them, stale clocks
+            self.done = np.zeros((K, N, self.S), dtype=bool)
+            self.robot_done = np.zeros((K, N, self.S), dtype=bool)
+            self.touch_t = np.zeros((K, N), dtype=i32)
+            self._t_last_obs: int | None = None
         self._rows = np.arange(N)
         self.last_loglik = 0.0  # log P(last user action | past), the filter's evidence
         self._hist_version: tuple | None = None
@@ -120,6 +152,8 @@ class ParticleFilter:
     # -- user actions ----------------------------------------------------------------------
     def observe_user(self, t: int, obj: int, dst: int) -> bool:
         """Score and propagate one user move. False when the node is unknown (then only ε explains it)."""
+        if self.ref_rules:
+            self._charge_time(t)
         v = self.g.node(obj, dst)
         if v is None:
             self.stats["unknown_nodes"] += 1
@@ -127,6 +161,10 @@ class ParticleFilter:
         self.stats["user_updates"] += 1
         goal, N, S, K = self.goal, self.N, self.S, self.K
         scores = self.best_col[v].take(goal * S + self.marker)  # [K, N]; empty slots give 0
+        if self.ref_rules:  # a done node continues its goal with the re-observation credit, not a path
+            again = self.done[:, :, v]
+            if again.any():
+                scores = np.where(again, np.maximum(self.reobs.take(goal * S + v), self.eps), scores)
         entry = self.start_best[:, v]  # [G + 1]: the path credit of opening each goal at v
         if self._robot_nodes:  # robot_filter="reference": or from a node the robot placed today, the better
             entry = np.maximum(entry, self.best_col[v].reshape(self.G + 1, S)[:, self._robot_nodes].max(axis=1))
@@ -140,6 +178,8 @@ class ParticleFilter:
         for k in range(1, K):
             ns -= taken[k]
         np.maximum(ns, 0.0, out=ns)
+        if self.ref_rules:  # a full particle opens nothing (the reference: only while fewer than MAX_OPEN)
+            ns[(goal != self.EMPTY).all(axis=0)] = 0.0
         tot = cs + ns
         tot += self.eps
         self.last_loglik = float(np.log(np.dot(self._w, tot) / self._w.sum()))
@@ -156,7 +196,9 @@ class ParticleFilter:
             f = (slot * N + self._rows)[pick_cont]
             self.marker.reshape(-1)[f] = v
             self.last_t.reshape(-1)[f] = t
-            done = end_ok.take(goal.take(f))
+            if self.ref_rules:
+                self._step_done(f, v, t)
+            done = self._ends(goal.take(f), v, end_ok)
             if done.any():
                 self._close(f[done])
 
@@ -180,11 +222,45 @@ class ParticleFilter:
             self.hist_end.reshape(-1)[hf] = t
             self.hslot.reshape(-1)[f] = h
             self.hlen[n_new] = h + 1
-            done = end_ok[gnew]
+            if self.ref_rules:
+                self.done.reshape(K * N, S)[f] = False
+                self.robot_done.reshape(K * N, S)[f] = False
+                self._step_done(f, v, t)
+            done = self._ends(gnew, v, end_ok)
             if done.any():
                 self._close(f[done])
         self._normalise()
         return True
+
+    def _ends(self, goals: np.ndarray, v: int, end_ok: np.ndarray) -> np.ndarray:
+        """Which of ``goals`` end at ``v``: ours when P(END | v) reaches ``end_close_p``; the reference's
+        ``_maybe_close`` with probability P(END | v)."""
+        if self.ref_rules:
+            return self.rng.random(len(goals)) < self.p_end[goals, v]
+        return end_ok.take(goals)
+
+    def _step_done(self, flat_slots: np.ndarray, v: int, t: int) -> None:
+        """``filter_rules="reference"``: ``v`` is done in these slots' goals, which advanced at ``t``."""
+        self.done.reshape(-1, self.S)[flat_slots, v] = True
+        self.touch_t.reshape(-1)[flat_slots] = t
+
+    def _charge_time(self, t: int) -> None:
+        """``filter_rules="reference"``: the idle hazard and the stale closing for the time since the person's
+        previous move (the reference's ``observe``), before this move is scored."""
+        last, self._t_last_obs = self._t_last_obs, t
+        dt = 0 if last is None else t - last
+        if dt <= 0:
+            return
+        valid = self.goal != self.EMPTY
+        if not valid.any():
+            return
+        self.logw -= dt / self.tau * valid.sum(axis=0)
+        p_close = 1.0 - math.exp(-dt / self.stale)
+        close = valid & (self.touch_t < t) & (self.rng.random(valid.shape) < p_close)
+        if close.any():
+            self._close(np.flatnonzero(close))
+        self.logw -= self.logw.max()  # no resampling here: the reference checks the ESS after the move only
+        np.exp(self.logw, out=self._w)
 
     def _sample_new(self, newg: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """A goal for each of ``rows``, drawn from ``newg`` without the goals already open there.
@@ -220,6 +296,9 @@ class ParticleFilter:
         n = flat_slots % self.N
         self.hist_end.reshape(-1)[n * HISTORY + self.hslot.take(flat_slots)] = self.last_t.take(flat_slots)
         self.goal.reshape(-1)[flat_slots] = self.EMPTY
+        if self.ref_rules:
+            self.done.reshape(-1, self.S)[flat_slots] = False
+            self.robot_done.reshape(-1, self.S)[flat_slots] = False
 
     # -- robot actions ---------------------------------------------------------------------
     def observe_robot(self, t: int, obj: int, dst: int) -> None:
@@ -239,8 +318,11 @@ class ParticleFilter:
         match = self.member[self.goal, v]  # [K, N]
         if not match.any():
             return
+        if self.ref_rules:  # done in every open goal that holds it, advanced or not (the reference's observe_robot)
+            self.done[:, :, v] |= match
+            self.robot_done[:, :, v] |= match
         if self.robot_filter == "reference":
-            self._advance_reachable(v, match)
+            self._advance_reachable(v, match, t)
             return
         score = np.where(match, self.best_col[v][self.goal * self.S + self.marker], -1.0)
         slot = np.argmax(score, axis=0)
@@ -250,12 +332,14 @@ class ParticleFilter:
         if len(n):
             s = slot[n]
             self.marker[s, n] = v
+            if self.ref_rules:
+                self.touch_t[s, n] = t
             r = self.rmark_pos[n]
             self.rmark_node[r, n] = v
             self.rmark_p[r, n] = np.maximum(self.p_node[self.goal[s, n], v], 1e-6)
             self.rmark_pos[n] = (r + 1) % ROBOT_MARKS
 
-    def _advance_reachable(self, v: int, match: np.ndarray) -> None:
+    def _advance_reachable(self, v: int, match: np.ndarray, t: int) -> None:
         """``robot_filter="reference"``: each open goal with a path from its marker to ``v`` advances by its
         own draw; the particle remembers ``v`` once (with the largest p_node among the goals that advanced)."""
         credit = np.where(match, self.best_col[v].take(self.goal * self.S + self.marker), 0.0)  # [K, N]
@@ -264,6 +348,8 @@ class ParticleFilter:
         if not moved.any():
             return
         self.marker[adv] = v
+        if self.ref_rules:
+            self.touch_t[adv] = t
         n = np.flatnonzero(moved)
         pn = np.where(adv, self.p_node[self.goal, v], 0.0).max(axis=0)[n]
         r = self.rmark_pos[n]
@@ -277,6 +363,15 @@ class ParticleFilter:
         if v is None:
             return
         self.stats["undos"] += 1
+        if self.ref_rules:  # the reference's observe_reaction: re-arm the node, once per goal the robot did it in
+            rd = self.robot_done[:, :, v]
+            if rd.any():
+                pen = np.log(self.eps / (self.eps + self.p_node[self.goal, v]))  # [K, N]
+                self.logw += np.where(rd, pen, 0.0).sum(axis=0)
+                self.done[:, :, v] &= ~rd
+                self.robot_done[:, :, v] = False
+                self._normalise()
+            return
         marked = self.rmark_node == v  # [R, N]
         if marked.any():
             p = np.where(marked, self.rmark_p, 0.0).max(axis=0)
@@ -287,7 +382,10 @@ class ParticleFilter:
 
     # -- time ------------------------------------------------------------------------------
     def end_tick(self, t: int, user_acted: bool) -> None:
-        """Idle hazard and stale closing, once per tick after its events."""
+        """Idle hazard and stale closing, once per tick after its events (``filter_rules="reference"``: at each
+        person's move instead, :meth:`_charge_time`)."""
+        if self.ref_rules:
+            return
         valid = self.goal != self.EMPTY
         if not valid.any():
             return
@@ -323,7 +421,8 @@ class ParticleFilter:
         w = self.weights()
         pos = (self.rng.random() + np.arange(self.N)) / self.N
         idx = np.minimum(np.searchsorted(np.cumsum(w), pos), self.N - 1)
-        for name in ("goal", "marker", "open_t", "last_t", "hslot", "rmark_node", "rmark_p"):
+        names = ("goal", "marker", "open_t", "last_t", "hslot", "rmark_node", "rmark_p")
+        for name in names + (("done", "robot_done", "touch_t") if self.ref_rules else ()):
             setattr(self, name, getattr(self, name).take(idx, axis=1))  # stays C-contiguous
         for name in ("hist_goal", "hist_start", "hist_end", "hlen", "rmark_pos"):
             setattr(self, name, getattr(self, name).take(idx, axis=0))

@@ -31,7 +31,7 @@ from .curators import Curator, LabelCurator, OfflineCurator
 from .embeddings import Embedder, make_embedder
 from .observations import (REJECTIONS, SUCCESSES, UNDONE, Habits, ObservedDay, PlacementTracker, accepted_only,
                            helpful_only, placements)
-from .particle_filter import ParticleFilter
+from .particle_filter import ParticleFilter, derived_timescales
 from .planner import (CURRENT, FUTURE, ROUTINE, STAGE_NAMES, LeadTimes, NextTickAcceptance, Planner, Trace,
                       make_acceptance)
 from .routine import ChainPrior, RoutinePrior
@@ -49,6 +49,18 @@ def make_curator(cfg: GapConfig, ctx: RobotContext) -> Curator:
 
         return LLMCurator(info, ctx.llm, max_unassigned=cfg.llm_max_unassigned, temperature=cfg.llm_temperature)
     raise UsageError(f"unknown curator {cfg.curator!r}")  # pragma: no cover - the config checks it
+
+
+def segment_gaps(curation: Any, days: Mapping[int, ObservedDay]) -> list[float]:
+    """Minutes between consecutive moves of every curated segment of ``days`` (the reference's derive_priors
+    reads its tagged days the same way: sorted move times per segment)."""
+    gaps: list[float] = []
+    for d in sorted(days):
+        moves = days[d].moves
+        for seg in curation.segments(d):
+            ts = sorted(moves[i].t for i in seg.moves)
+            gaps.extend(float(b - a) for a, b in zip(ts, ts[1:]))
+    return gaps
 
 
 def retime(day: ObservedDay, expected: Mapping[tuple[int, int], float], day_end: int) -> ObservedDay:
@@ -106,6 +118,7 @@ class GapRobot(BaseRobot):
         self.routine: RoutinePrior | ChainPrior | None = None
         self._routine_days: dict[int, ObservedDay] = {}  # the person's times: rejected moves out, retimed
         self.pf_stats: Counter = Counter()
+        self.timescales: list[dict[str, float]] = []  # filter_rules="reference": derived at each retraining
         self._day = -1
         self._tags: dict[tuple[int, int], str] = {}
         self._done: dict[tuple[int, int], int] = {}
@@ -351,11 +364,15 @@ class GapRobot(BaseRobot):
         self.graphs = graphs
         if self.pf is not None:
             self.pf_stats.update(self.pf.stats)
+        stale, tau = cfg.stale_minutes, cfg.idle_tau
+        if cfg.filter_rules == "reference":  # the reference's derive_priors: from the curated segments' gaps
+            stale, tau = derived_timescales(segment_gaps(curation, train))
+            self.timescales.append({"day": day, "stale_minutes": stale, "idle_tau": tau})
         self.pf = ParticleFilter(graphs, info.ticks, info.dt, n_particles=cfg.n_particles, max_open=cfg.max_open,
                                  epsilon=cfg.epsilon, robot_advance_p=cfg.robot_advance_p,
-                                 robot_filter=cfg.robot_filter,
-                                 std_floor=cfg.time_prior_std_floor, idle_tau=cfg.idle_tau,
-                                 stale_minutes=cfg.stale_minutes, end_close_p=cfg.end_close_p,
+                                 robot_filter=cfg.robot_filter, filter_rules=cfg.filter_rules,
+                                 std_floor=cfg.time_prior_std_floor, idle_tau=tau,
+                                 stale_minutes=stale, end_close_p=cfg.end_close_p,
                                  resample_frac=cfg.resample_frac, seed=cfg.pf_seed)
         self.planner = Planner(cfg, graphs, info, self.max_moves, proposed=self.proposed)
         if cfg.routine:
@@ -429,6 +446,7 @@ class GapRobot(BaseRobot):
             "placements_as_seen": dict(sorted(self.fates.items())),
             "particle_filter": dict(self.pf_stats + Counter(self.pf.stats if self.pf else {})),
             "seconds": {k: round(v, 2) for k, v in sorted(self.seconds.items())},
+            **({"filter_timescales": self.timescales} if self.timescales else {}),
         }
 
 
