@@ -324,3 +324,18 @@ def test_filter_rules_is_checked(setup):
         pf_of(setup, filter_rules="both")
     with pytest.raises(UsageError, match="filter_rules"):
         GapConfig(filter_rules="both").check() if hasattr(GapConfig, "check") else GapConfig(filter_rules="both")
+
+
+def test_the_reference_curations_stored_counts_agree_and_give_its_timescales():
+    from initiative.experiments.reference_curation import reference_curation, reference_gaps, reference_timescales
+
+    ref = reference_curation()
+    assert ref["source"]["repo"] == "Maithili/GAP" and len(ref["source"]["commit"]) == 40
+    days = ref["tagged_days"]["A"]
+    assert sorted(days) == [f"{d:03d}" for d in range(65)]
+    for d, e in days.items():  # a segment of k moves has k - 1 gaps
+        assert sum(e["gaps"].values()) == e["n_assigned"] - e["n_segments"], d
+        assert e["n_assigned"] <= e["n_events"]
+    assert sum(e["n_segments"] for e in days.values()) == ref["activities"]["A"]["segments"] == 804
+    assert len(reference_gaps("A")) == 3330
+    assert reference_timescales("A") == (20.0, 20.0)  # against our fixed 60 / 240 and, from our curation, ~50 / 50
