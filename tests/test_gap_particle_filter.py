@@ -323,7 +323,7 @@ def test_filter_rules_is_checked(setup):
     with pytest.raises(ValueError, match="filter_rules must be ours or reference"):
         pf_of(setup, filter_rules="both")
     with pytest.raises(UsageError, match="filter_rules"):
-        GapConfig(filter_rules="both").check() if hasattr(GapConfig, "check") else GapConfig(filter_rules="both")
+        GapConfig(filter_rules="both")  # checked in __post_init__
 
 
 def test_the_reference_curations_stored_counts_agree_and_give_its_timescales():

@@ -245,6 +245,10 @@ def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, 
     :data:`EXPENSIVE` steps (and every step after them) only with ``include_expensive``."""
     from .sweep import SweepConfig
 
+    def sweep(name: str, robot: str, st: Step) -> SweepConfig:
+        return SweepConfig(name=name, robots=[robot], users=["scripted"], loop={"protocol": "paper"},
+                           robot_options=dict(st.options), households=list(households), days=days, llm=dict(llm))
+
     out: dict[str, Any] = {}
     for m in methods:
         for st in chain_steps(m)[1:] + probe_steps(m):
@@ -252,13 +256,9 @@ def chain_sweeps(households: Sequence[str], days: int | None, llm: Mapping[str, 
                 break
             if m == "gap" and st.slug == "harness" and have_rows and "paper_table2_gap_harness" in have_rows:
                 continue
-            out[sweep_name(m, st)] = SweepConfig(name=sweep_name(m, st), robots=[st.robot or m], users=["scripted"],
-                                                 loop={"protocol": "paper"}, robot_options=dict(st.options),
-                                                 households=list(households), days=days, llm=dict(llm))
+            out[sweep_name(m, st)] = sweep(sweep_name(m, st), st.robot or m, st)
         for st in bound_steps(m):
-            out[bound_sweep(m, st)] = SweepConfig(name=bound_sweep(m, st), robots=[m], users=["scripted"],
-                                                  loop={"protocol": "paper"}, robot_options=dict(st.options),
-                                                  households=list(households), days=days, llm=dict(llm))
+            out[bound_sweep(m, st)] = sweep(bound_sweep(m, st), m, st)
     return out
 
 
