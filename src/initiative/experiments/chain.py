@@ -78,6 +78,9 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("filter_rules", "the filter's bookkeeping as the reference's (a done set with the re-observation credit, "
          "timescales from the curation, time charged at each person's move, no opening when full, a stochastic "
          "close at the end)", ("filter_rules",), False),
+        ("curator_fit", "the offline curator's thresholds fitted to cut recorded days as the reference's gpt-4o curator "
+         "did (its goals and segments per household, A's within-segment gaps; benchmarks/curator_fit.py, no closed "
+         "loop)", ("excursion_gap", "link_gap", "goal_match", "link_affinity", "link_same_room"), False),
     ],
 }
 METHODS = tuple(GROUPS)
@@ -104,9 +107,10 @@ BOUNDS: dict[str, list[tuple[str, str, dict[str, Any]]]] = {
 }
 # What the reference ran that no step measures, and why (the report prints it under the chain)
 UNMEASURED = {
-    "gap": "the reference's goal names come from a gpt-4o LLM curator (ours from the offline one); `curator=llm` "
-           "runs ours with a configured endpoint, which this reproduce had none of; the bound below hands the harness "
-           "the data set's own activity labels as its curator instead",
+    "gap": "the reference's goals come from a gpt-4o LLM curator (ours from the offline one, whose thresholds the "
+           "curator_fit step sets to cut days as finely as gpt-4o did: the same counts, not the same segments); "
+           "`curator=llm` runs ours with a configured endpoint, which this reproduce had none of; the bound below "
+           "hands the harness the data set's own activity labels as its curator instead",
 }
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 from ..robots.gap.particle_filter import derived_timescales
 
@@ -32,4 +32,37 @@ def reference_timescales(household: str = "A") -> tuple[float, float]:
     return derived_timescales(reference_gaps(household))
 
 
-__all__ = ["reference_curation", "reference_gaps", "reference_timescales", "FILE"]
+def offline_curation_counts(days: Mapping[str, tuple[Any, Sequence[Any]]],
+                            settings: Mapping[str, Any]) -> dict[str, tuple[int, int, float]]:
+    """household -> (goals, segments, stale minutes) of the offline curator with the GAP options ``settings``, run
+    on ``days`` (household -> (its info, its ObservedDays)) in batches of 5 days, growing, as GAP curates."""
+    from ..robots.gap.config import GapConfig
+    from ..robots.gap.curators import OfflineCurator
+    from ..robots.gap.robot import segment_gaps
+
+    out = {}
+    for key, (info, ods) in days.items():
+        cur = OfflineCurator.from_config(info, GapConfig(**settings))
+        for end in range(5, len(ods) + 5, 5):
+            cur.update(ods[:end])
+        c = cur.curation
+        segments = sum(len(c.segments(od.index)) for od in ods)
+        stale, _tau = derived_timescales(segment_gaps(c, {od.index: od for od in ods}))
+        out[key] = (len(c.goals), segments, stale)
+    return out
+
+
+def fit_objective(counts: Mapping[str, tuple[int, int, float]]) -> float:
+    """How far a curation's counts are from the reference's: the relative errors of goals and segments summed over
+    the households, plus that of household A's stale gap (the one the file holds the gaps of)."""
+    ref = reference_curation()["activities"]
+    j = sum(abs(counts[k][0] - r["goals"]) / r["goals"] + abs(counts[k][1] - r["segments"]) / r["segments"]
+            for k, r in ref.items() if k in counts)
+    if "A" in counts:
+        stale = reference_timescales("A")[0]
+        j += abs(counts["A"][2] - stale) / stale
+    return j
+
+
+__all__ = ["reference_curation", "reference_gaps", "reference_timescales", "offline_curation_counts", "fit_objective",
+           "FILE"]

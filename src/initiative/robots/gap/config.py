@@ -90,6 +90,14 @@ PRESETS: dict[str, dict[str, Any]] = {
         # MAX_OPEN are open, a stochastic close at the graph's end (`_maybe_close`), robot advances refreshing
         # `last_t` against stale closing, the undo penalty per robot-done activity (`observe_reaction`)
         "filter_rules": "reference",
+        # its curator is gpt-4o, which cuts a day into fewer, tighter segments than our offline curator's defaults;
+        # these thresholds make the offline curator cut recorded days as its curation did (goals and segments per
+        # household, A's 20-minute within-segment gaps: experiments/data/reference_curation.json), fitted on the
+        # recorded days with no closed loop (benchmarks/curator_fit.py); link_gap is already the fit's 20
+        "excursion_gap": 40,
+        "goal_match": 0.3,
+        "link_affinity": 0.2,
+        "link_same_room": False,
     },
 }
 DEFAULT_PRESET = "shipped"
