@@ -147,3 +147,31 @@ def test_the_curator_bound_runs_gap_itself_beside_the_chain_and_its_line_comes_f
         assert f"{net:.1f} / 12.5 / 0.450" in line
         assert f"net saved {net - 30.0:+.1f}, perturbed +0.5" in line  # from the preset=harness step (30.0 / 12.0)
         assert "net saved -0.6" in causes["gap"]  # the cause line still ends at the last probe, not the bound
+
+
+def test_the_curation_line_comes_from_the_cells_robot_reports():
+    (bound,) = chain.bound_steps("gap")
+    knobs = len(chain.chain_steps("gap"))
+    rows = _rows([(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (31.0, 11.5), (33.0, 10.6)])
+    md, _ = chain.chain_section(rows, ["gap"])
+    assert not any(line.startswith("Curation (gap") for line in md)  # no robot reports, no line
+
+    def report(n_goals, count, stale):
+        return {"robot_report": {"curator": {"goals": [{"name": f"g{i}", "count": count} for i in range(n_goals)]},
+                                 "filter_timescales": [{"day": 4, "stale_minutes": 60.0},
+                                                       {"day": 69, "stale_minutes": stale}]}}
+
+    summary = {"net_saved_pct": {"mean": 30.0}, "perturbed_pct": {"mean": 12.0}, "f1": {"mean": 0.4}}
+    rows["paper_table2_gap_harness"] = [
+        {"robot": "gap", "user": "adaptive", "summary": summary, "households": {"A": report(99, 1, 1.0)}},
+        {"robot": "gap", "user": "scripted", "summary": summary,
+         "households": {"A": report(7, 30, 10.0), "B": report(5, 20, 30.0)}}]
+    rows[chain.bound_sweep("gap", bound)] = [{"robot": "gap", "user": "scripted", "summary": {
+        "net_saved_pct": {"mean": 31.0}, "perturbed_pct": {"mean": 12.5}, "f1": {"mean": 0.45}},
+        "households": {"A": report(3, 100, 20.0)}}]
+    md, _ = chain.chain_section(rows, ["gap"])
+    (line,) = [x for x in md if x.startswith("Curation (gap")]
+    assert "preset=harness 7 / 5 goals and 210 / 100 segments on A / B, stale gap 10 / 30 min" in line
+    assert "the curator bound 3 goals and 300 segments on A, stale gap 20 min" in line
+    assert "gpt-4o 15 / 19 / 15 goals and 804 / 738 / 888 segments over 65 days, stale gap 20 min on A" in line
+    assert "99" not in line  # the scripted user's cells only

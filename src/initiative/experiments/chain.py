@@ -316,6 +316,50 @@ def bound_line(bound: Mapping[str, Any]) -> str:
     return text
 
 
+def _curation(row: Mapping[str, Any] | None) -> dict[str, tuple[int, int, float | None]]:
+    """household -> (goals, segments, stale minutes at the last retraining) from a GAP row's robot_report."""
+    out = {}
+    for hh, h in ((row or {}).get("households") or {}).items():
+        rr = h.get("robot_report") or {}
+        cur = rr.get("curator") or {}
+        if "goals" not in cur:
+            continue
+        ts = rr.get("filter_timescales") or []
+        out[hh] = (len(cur["goals"]), sum(int(g.get("count", 0)) for g in cur["goals"]),
+                   float(ts[-1]["stale_minutes"]) if ts else None)
+    return out
+
+
+def curation_line(rows: Mapping[str, list[dict]]) -> str | None:
+    """How finely GAP's ``preset=harness`` curator (and the curator bound's labels) cut the closed loop's days,
+    beside the reference's gpt-4o curation (experiments/data/reference_curation.json), from the cells' robot
+    reports: the goals kept, the segments, and the stale gap its filter derived at the last retraining."""
+    from .reference_curation import reference_curation, reference_timescales
+
+    def scripted(sweep: str) -> dict | None:
+        return next((r for r in rows.get(sweep, []) if r.get("user") == "scripted"), None)
+
+    parts = []
+    for name, sweep in [("preset=harness", "paper_table2_gap_harness"),
+                        *[(f"the {st.slug} bound", bound_sweep("gap", st)) for st in bound_steps("gap")]]:
+        c = _curation(scripted(sweep))
+        if not c:
+            continue
+        hh = sorted(c)
+        stale = " / ".join("–" if c[k][2] is None else f"{c[k][2]:.0f}" for k in hh)
+        parts.append(f"{name} {' / '.join(str(c[k][0]) for k in hh)} goals and "
+                     f"{' / '.join(f'{c[k][1]:,}' for k in hh)} segments on {' / '.join(hh)}, stale gap {stale} min")
+    if not parts:
+        return None
+    ref = reference_curation()["activities"]
+    hh = sorted(ref)
+    goals = " / ".join(str(ref[k]["goals"]) for k in hh)
+    segments = " / ".join(f"{ref[k]['segments']:,}" for k in hh)
+    parts.append(f"the reference's gpt-4o {goals} goals and {segments} segments over {ref[hh[0]]['curated_days']} "
+                 f"days, stale gap {reference_timescales('A')[0]:.0f} min on A")
+    return "; ".join(parts)
+
+
 def _mean(summary: Mapping[str, Any], key: str) -> float:
     v = summary[key]
     return float(v["mean"] if isinstance(v, Mapping) else v)
@@ -417,11 +461,13 @@ def chain_section(rows: Mapping[str, list[dict]], methods: Sequence[str] = METHO
             md += [f"Not measured ({m}): {UNMEASURED[m]}.", ""]
         for b in measured_bounds(m, chain, rows):
             md += [f"Bound ({m}, {b['step']}; privileged): {bound_line(b)}.", ""]
+        if m == "gap" and (cur := curation_line(rows)):
+            md += [f"Curation (gap; scripted user, seed 0, the closed loop's curated days): {cur}.", ""]
         md += [f"Shipped ({m}): {shipped_line(m, chain)}.", ""]
     return md, causes
 
 
 __all__ = ["Step", "GROUPS", "METHODS", "EXPENSIVE", "PROBES", "BOUNDS", "UNMEASURED", "not_run", "chain_steps",
-           "probe_steps", "bound_steps", "bound_sweep", "measured_bounds", "bound_line",
+           "probe_steps", "bound_steps", "bound_sweep", "measured_bounds", "bound_line", "curation_line",
            "chain_sweeps", "harness_sweep", "sweep_name", "measured_chain", "step_deltas", "cause_line", "chain_section", "harness_preset",
            "last_run_step", "table_harness_sweeps", "table_harness_sweep", "table_harness_label", "shipped_line"]
