@@ -34,9 +34,9 @@ from initiative.experiments.reference_curation import (fit_objective, offline_cu
 from initiative.robots.gap.config import PRESETS, GapConfig
 from initiative.robots.gap.observations import ObservedDay
 
-KNOBS = ("excursion_gap", "link_gap", "goal_match", "link_affinity", "link_same_room")
 GRID = {"excursion_gap": (20, 30, 40, 50, 60, 90, 120), "link_gap": (10, 20, 30, 40),
         "goal_match": (0.3, 0.4, 0.55), "link_affinity": (0.2, 0.35, 0.5, 0.65), "link_same_room": (True, False)}
+KNOBS = tuple(GRID)
 
 
 def main(argv=None) -> int:
