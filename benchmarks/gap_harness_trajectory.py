@@ -1,0 +1,173 @@
+"""GAP ``preset=harness`` trained on the days the reference harness hands its learner (issue 32).
+
+Usage: PYTHONPATH=src python benchmarks/gap_harness_trajectory.py [--data DIR] [--households A,B,C]
+       [--seeds 0,1,2] [--jobs 2]
+
+The reference harness does not train GAP on what its robot observed. ``scripts/closed_loop_eval.py`` writes each
+closed-loop day as a rebuilt trajectory: every move of the person, plus only those robot moves the person
+*skipped* because the robot had already made that planned move (its ``ADDED_BAD_PERC`` = 0, the "AB0" of the GAP
+cell); any other robot move is left out, and a move of the person that answered one starts where the object was
+in the rebuilt trajectory. Its curator (gpt-4o) and everything fitted from the curation learn from those days.
+The skip is the simulated person's decision, which no robot observes (a skipped line leaves no event), so
+``preset=harness`` approximates it with ``train_on=helpful`` (robots/gap/observations.py: ``helpful``).
+
+This script runs, side by side on each household (paper protocol, scripted user, one seed):
+
+- ``harness``: ``preset=harness`` as shipped;
+- ``harness, AB0 days``: the same, but each day's training day is rebuilt from the loop's own skip tags, as the
+  reference rebuilds it (``experiments/harness_days.py``; the loop hands the robot its ledger's fates at the end
+  of each day: privileged, as the reference's harness is, so it is a measurement and not an option of the robot).
+
+It prints the mean ± sd over seeds of the across-household mean of net saved, perturbed and F1 (the report's
+form), each household's mean over seeds with its training-day moves and closed-loop curation (goals and segments,
+against gpt-4o's), the person's counts against the reference's on A, and how the robot's own fate of each of its
+moves (``observations.placements``) lines up with the person's skips. The channel is a patch of
+``DaySim.finish`` in this process only: no cell of the reproduce uses it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics as st
+import sys
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from initiative import api
+from initiative.data.paths import load_households, parse_households, resolve_data_root
+from initiative.experiments.harness_days import fate_agreement, rebuilt_day, skipped_moves
+from initiative.experiments.paper import REFERENCE_COUNTS, REFERENCE_TABLE2
+from initiative.experiments.reference_curation import reference_curation
+from initiative.robots.gap import robot as gap_robot
+from initiative.robots.gap.observations import helpful
+from initiative.sim.loop import DaySim
+
+RUNS = {"shipped": "harness", "ab0": "harness, AB0 days"}
+COUNTS = ("skipped", "skipped_repeated", "corrected", "corrected_repeated", "done_as_is", "robot_moves", "unseen")
+_CURRENT: list = []  # the robot this process runs now (one at a time)
+
+
+class TaggedGap(gap_robot.GapRobot):
+    """GAP that is handed the loop's fates of its moves; trains on ``helpful`` days, or on AB0 days (``ab0``)."""
+
+    ab0 = False
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        self.harness_fates: dict[tuple[int, int, int], str] = {}
+        self.by_fate: Counter = Counter()
+        self.train_moves = 0
+        _CURRENT[:] = [self]
+
+    def end_of_day(self, log):
+        _CURRENT[:] = [self]
+        super().end_of_day(log)
+        self.train_moves += len(self.days[log.day])
+
+
+class AB0Gap(TaggedGap):
+    ab0 = True
+
+
+def _train_day(day, fates, habits):
+    """Stands in for robots/gap/robot.py's ``helpful_only`` (``train_on=helpful``) in this process."""
+    r = _CURRENT[0]
+    skipped = skipped_moves(day, r.harness_fates)
+    r.by_fate.update(fate_agreement(fates, skipped, habits.has))
+    keep = skipped if r.ab0 else {p.index for p in fates if p.index is not None and helpful(p, habits)}
+    return rebuilt_day(day, keep)
+
+
+def _finish(self, retrain_due, _orig=DaySim.finish):
+    if isinstance(self.robot, TaggedGap):
+        self.robot.harness_fates = {(r.t, r.obj, r.dst): r.fate for r in self.ledger.robot_moves}
+    return _orig(self, retrain_due)
+
+
+def run_one(job: tuple[str, str, int, str]) -> dict:
+    kind, hh, seed, data = job
+    DaySim.finish = _finish
+    gap_robot.helpful_only = _train_day
+    t0 = time.time()
+    res = api.run(AB0Gap if kind == "ab0" else TaggedGap, households=hh, data=data, seed=seed,
+                  robot_opts={"preset": "harness"}, loop={"protocol": "paper"})
+    r = _CURRENT[0]
+    cur = r.curator.curation
+    return {"kind": kind, "household": hh, "seed": seed, "net_saved_pct": res.metric("net_saved_pct", hh),
+            "perturbed_pct": res.metric("perturbed_pct", hh), "f1": res.metric("f1", hh),
+            "counts": dict(res["households"][hh].get("counts", {})), "goals": len(cur.goals),
+            "segments": sum(len(cur.segments(d)) for d in r.days), "train_moves": r.train_moves,
+            "by_fate": dict(r.by_fate), "seconds": time.time() - t0}
+
+
+def _mean(rows: list[dict], key: str) -> float:
+    return st.fmean(r[key] for r in rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", default=None)
+    ap.add_argument("--households", default="A,B,C")
+    ap.add_argument("--seeds", default="0", help="comma-separated robot seeds (default 0)")
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args(argv)
+    root = resolve_data_root(a.data)
+    keys = [h.key for h in load_households(parse_households(a.households, root), root)]
+    seeds = [int(s) for s in a.seeds.split(",")]
+    jobs = [(kind, k, s, str(root)) for s in seeds for k in keys for kind in RUNS]
+    with ProcessPoolExecutor(a.jobs) as pool:
+        rows = list(pool.map(run_one, jobs))
+    ref, band = reference_curation()["activities"], REFERENCE_TABLE2["gap"]["scripted"]
+    print(f"GAP preset=harness, paper protocol, scripted user, households {','.join(keys)}, seeds {a.seeds}")
+    print(f"{'run':<19}{'net saved':>16}{'perturbed':>16}{'F1':>16}")
+    for kind, name in RUNS.items():
+        cols = []
+        for m in ("net_saved_pct", "perturbed_pct", "f1"):
+            per_seed = [_mean([r for r in rows if r["kind"] == kind and r["seed"] == s], m) for s in seeds]
+            sd = st.stdev(per_seed) if len(per_seed) > 1 else 0.0
+            cols.append(f"{st.fmean(per_seed):.3f} ± {sd:.3f}" if m == "f1" else f"{st.fmean(per_seed):.1f} ± {sd:.1f}")
+        print(f"{name:<19}" + "".join(f"{c:>16}" for c in cols))
+    print(f"{'reference':<19}" + "".join(f"{f'{m:.3f} ± {s:.3f}' if k == 'f1' else f'{m:.1f} ± {s:.1f}':>16}"
+                                        for k, (m, s) in band.items()) + "   (± across households)")
+    print(f"\nper household, mean over seeds:\n{'run':<19}{'hh':<7}{'net':>6}{'pert':>6}{'F1':>7}{'train moves':>12}"
+          f"{'goals':>7}{'segments':>9}   gpt-4o goals/segments (65 days)")
+    for kind, name in RUNS.items():
+        for k in keys:
+            sel = [r for r in rows if r["kind"] == kind and r["household"] == k]
+            rc = ref.get(k, {})
+            print(f"{name:<19}{k:<7}{_mean(sel, 'net_saved_pct'):>6.1f}{_mean(sel, 'perturbed_pct'):>6.1f}"
+                  f"{_mean(sel, 'f1'):>7.3f}{_mean(sel, 'train_moves'):>12.0f}{_mean(sel, 'goals'):>7.0f}"
+                  f"{_mean(sel, 'segments'):>9.0f}   {rc.get('goals', '-')}/{rc.get('segments', '-')}")
+    print(f"\ncounts, seed {seeds[0]} ({', '.join(COUNTS)}):")
+    for r in rows:
+        if r["seed"] == seeds[0]:
+            print(f"  {RUNS[r['kind']]:<19}{r['household']:<7}" + " ".join(f"{r['counts'].get(c, 0):>6}" for c in COUNTS))
+    for k, c in REFERENCE_COUNTS["gap"].items():
+        print(f"  {'reference':<19}{k:<7}" + " ".join(f"{c.get(x, 0):>6}" for x in COUNTS))
+    fate: Counter = Counter()
+    for r in rows:
+        if r["kind"] == "shipped":
+            fate.update(r["by_fate"])
+    print("\nthe robot's fate of each of its moves (observations.placements) against the person's skips "
+          "(harness runs, all households and seeds):")
+    print(f"  {'fate':<12}{'':<10}{'moves':>7}{'skipped':>9}   train_on=helpful keeps it")
+    for f, h in sorted({(f, h) for f, h, _ in fate}):
+        n, s = fate[(f, h, True)] + fate[(f, h, False)], fate[(f, h, True)]
+        keeps = f == "built_upon" or (f in ("left", "continued") and h == "habit")
+        print(f"  {f:<12}{h:<10}{n:>7}{s:>9} ({s / n:4.0%})   {'yes' if keeps else 'no'}")
+    kept = sum(n for (f, h, _), n in fate.items() if f == "built_upon" or (f in ("left", "continued") and h == "habit"))
+    kept_s = sum(n for (f, h, s), n in fate.items() if s and (f == "built_upon" or (f in ("left", "continued")
+                                                                                    and h == "habit")))
+    skipped = sum(n for (_, _, s), n in fate.items() if s)
+    print(f"  helpful keeps {kept} moves, {kept_s / max(kept, 1):.0%} of them skipped; it keeps "
+          f"{kept_s / max(skipped, 1):.0%} of the {skipped} skipped")
+    print(f"({sum(r['seconds'] for r in rows):.0f} worker s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
