@@ -67,7 +67,8 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
          ("accept_rule", "accept_credit", "accept_prior_success", "accept_prior_reject", "accept_gamma",
           "backoff_minutes"), False),
         ("precedence", "graph-derived precedence factor", ("precedence", "epsilon"), False),
-        ("ab0", "AB0 training rows (only the robot's helpful moves)", ("train_on",), False),
+        ("ab0", "AB0 training rows as the robot can judge them (only its moves that ended helpful by what followed; "
+                "the reference keeps those the person skipped)", ("train_on",), False),
         ("scores", "the reference's candidate scores (decayed beam sum, successor smoothing, several per object)",
          ("score", "smoothing", "one_per_object", "rank_by", "skip_done"), False),
         ("upcoming", "the reference's upcoming goals (next goal only, P(next) >= 0.5 within 60 min, open goals in, "
@@ -110,7 +111,10 @@ UNMEASURED = {
     "gap": "the reference's goals come from a gpt-4o LLM curator (ours from the offline one, whose thresholds the "
            "curator_fit step sets to cut days as finely as gpt-4o did: the same counts, not the same segments); "
            "`curator=llm` runs ours with a configured endpoint, which this reproduce had none of; the bound below "
-           "hands the harness the data set's own activity labels as its curator instead",
+           "hands the harness the data set's own activity labels as its curator instead. And the reference trains "
+           "on days its harness rebuilds from the person's skips (only the robot moves the person skipped), which "
+           "no robot observes and the loop does not hand one: benchmarks/gap_harness_trajectory.py measures that "
+           "step outside the reproduce (docs/gap-harness.md, \"The days GAP learns from\")",
 }
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
