@@ -1,7 +1,7 @@
 """GAP ``preset=harness`` trained on the days the reference harness hands its learner (issue 32).
 
 Usage: PYTHONPATH=src python benchmarks/gap_harness_trajectory.py [--data DIR] [--households A,B,C]
-       [--seeds 0,1,2] [--jobs 2]
+       [--seeds 0,1,2] [--jobs 2] [--robot-opt KEY=VALUE ...]
 
 The reference harness does not train GAP on what its robot observed. ``scripts/closed_loop_eval.py`` writes each
 closed-loop day as a rebuilt trajectory: every move of the person, plus only those robot moves the person
@@ -18,7 +18,8 @@ This script runs, side by side on each household (paper protocol, scripted user,
   reference rebuilds it (``experiments/harness_days.py``; the loop hands the robot its ledger's fates at the end
   of each day: privileged, as the reference's harness is, so it is a measurement and not an option of the robot).
 
-It prints the mean ± sd over seeds of the across-household mean of net saved, perturbed and F1 (the report's
+``--robot-opt KEY=VALUE`` adds a GAP option to both runs (``curator=label``: the data set's labels as the curator,
+also privileged). It prints the mean ± sd over seeds of the across-household mean of net saved, perturbed and F1 (the report's
 form), each household's mean over seeds with its training-day moves and closed-loop curation (goals and segments,
 against gpt-4o's), the person's counts against the reference's on A, and how the robot's own fate of each of its
 moves (``observations.placements``) lines up with the person's skips. The channel is a patch of
@@ -35,10 +36,13 @@ import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 
+import yaml
+
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from initiative import api
 from initiative.data.paths import load_households, parse_households, resolve_data_root
+from initiative.experiments import runner
 from initiative.experiments.harness_days import fate_agreement, rebuilt_day, skipped_moves
 from initiative.experiments.paper import REFERENCE_COUNTS, REFERENCE_TABLE2
 from initiative.experiments.reference_curation import reference_curation
@@ -88,13 +92,20 @@ def _finish(self, retrain_due, _orig=DaySim.finish):
     return _orig(self, retrain_due)
 
 
-def run_one(job: tuple[str, str, int, str]) -> dict:
-    kind, hh, seed, data = job
+def _privileged_days(name, options, days, _orig=runner.privileged_days):
+    """The runner's privileged_days, with this script's robots (handed to ``api.run`` as classes, so named
+    ``initiative.api:...``) taken for GAP: ``curator=label`` reads the labels."""
+    return _orig("gap" if str(name).startswith("initiative.api:") else name, options, days)
+
+
+def run_one(job: tuple[str, str, int, str, dict]) -> dict:
+    kind, hh, seed, data, opts = job
+    runner.privileged_days = _privileged_days
     DaySim.finish = _finish
     gap_robot.helpful_only = _train_day
     t0 = time.time()
     res = api.run(AB0Gap if kind == "ab0" else TaggedGap, households=hh, data=data, seed=seed,
-                  robot_opts={"preset": "harness"}, loop={"protocol": "paper"})
+                  robot_opts={"preset": "harness", **opts}, loop={"protocol": "paper"})
     r = _CURRENT[0]
     cur = r.curator.curation
     return {"kind": kind, "household": hh, "seed": seed, "net_saved_pct": res.metric("net_saved_pct", hh),
@@ -114,15 +125,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--households", default="A,B,C")
     ap.add_argument("--seeds", default="0", help="comma-separated robot seeds (default 0)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--robot-opt", action="append", default=[], metavar="KEY=VALUE",
+                    help="a GAP option on top of preset=harness, for both runs (e.g. curator=label)")
     a = ap.parse_args(argv)
+    try:
+        opts = {k: yaml.safe_load(v) for k, _, v in (o.partition("=") for o in a.robot_opt)}
+    except yaml.YAMLError as e:
+        ap.error(f"--robot-opt: {e}")
     root = resolve_data_root(a.data)
     keys = [h.key for h in load_households(parse_households(a.households, root), root)]
     seeds = [int(s) for s in a.seeds.split(",")]
-    jobs = [(kind, k, s, str(root)) for s in seeds for k in keys for kind in RUNS]
+    jobs = [(kind, k, s, str(root), opts) for s in seeds for k in keys for kind in RUNS]
     with ProcessPoolExecutor(a.jobs) as pool:
         rows = list(pool.map(run_one, jobs))
     ref, band = reference_curation()["activities"], REFERENCE_TABLE2["gap"]["scripted"]
-    print(f"GAP preset=harness, paper protocol, scripted user, households {','.join(keys)}, seeds {a.seeds}")
+    extra = "".join(f" {k}={v}" for k, v in opts.items())
+    print(f"GAP preset=harness{extra}, paper protocol, scripted user, households {','.join(keys)}, seeds {a.seeds}")
     print(f"{'run':<19}{'net saved':>16}{'perturbed':>16}{'F1':>16}")
     for kind, name in RUNS.items():
         cols = []
