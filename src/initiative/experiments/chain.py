@@ -95,6 +95,9 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
          "day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
          "initiative.robots.gap.probes:reference_transformer",
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
+        ("done", "the precedence factor's P(step done) from the filter's own done sets (the reference's "
+         "actuation_view: a person's move counts in the goal its particle gave it to, an undone placement is "
+         "re-armed; a diagnostic variant, not a knob)", "initiative.robots.gap.probe_done:reference_done", {}),
     ],
 }
 # Bounds beside a chain, not steps of it: ``preset=harness`` with one component handed privileged information no
