@@ -1,7 +1,7 @@
 """GAP ``preset=harness`` trained on the days the reference harness hands its learner (issue 32).
 
 Usage: PYTHONPATH=src python benchmarks/gap_harness_trajectory.py [--data DIR] [--households A,B,C]
-       [--seeds 0,1,2] [--jobs 2] [--robot-opt KEY=VALUE ...]
+       [--seeds 0,1,2] [--jobs 2] [--probes] [--robot-opt KEY=VALUE ...]
 
 The reference harness does not train GAP on what its robot observed. ``scripts/closed_loop_eval.py`` writes each
 closed-loop day as a rebuilt trajectory: every move of the person, plus only those robot moves the person
@@ -18,7 +18,8 @@ This script runs, side by side on each household (paper protocol, scripted user,
   reference rebuilds it (``experiments/harness_days.py``; the loop hands the robot its ledger's fates at the end
   of each day: privileged, as the reference's harness is, so it is a measurement and not an option of the robot).
 
-``--robot-opt KEY=VALUE`` adds a GAP option to both runs (``curator=label``: the data set's labels as the curator,
+``--probes`` runs the measured chain's last diagnostic step past ``preset=harness`` (``experiments/chain.py``'s
+``PROBES``, with its options) in place of GAP itself. ``--robot-opt KEY=VALUE`` adds a GAP option to both runs (``curator=label``: the data set's labels as the curator,
 also privileged). It prints the mean ± sd over seeds of the across-household mean of net saved, perturbed and F1 (the report's
 form), each household's mean over seeds with its training-day moves and closed-loop curation (goals and segments,
 against gpt-4o's), the person's counts against the reference's on A, and how the robot's own fate of each of its
@@ -29,12 +30,14 @@ moves (``observations.placements``) lines up with the person's skips. The channe
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import statistics as st
 import sys
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
+from typing import get_type_hints
 
 import yaml
 
@@ -42,7 +45,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from initiative import api
 from initiative.data.paths import load_households, parse_households, resolve_data_root
-from initiative.experiments import runner
+from initiative.experiments import chain, runner
 from initiative.experiments.harness_days import fate_agreement, rebuilt_day, skipped_moves
 from initiative.experiments.paper import REFERENCE_COUNTS, REFERENCE_TABLE2
 from initiative.experiments.reference_curation import reference_curation
@@ -55,8 +58,9 @@ COUNTS = ("skipped", "skipped_repeated", "corrected", "corrected_repeated", "don
 _CURRENT: list = []  # the robot this process runs now (one at a time)
 
 
-class TaggedGap(gap_robot.GapRobot):
-    """GAP that is handed the loop's fates of its moves; trains on ``helpful`` days, or on AB0 days (``ab0``)."""
+class Tagged:
+    """Mixed into a GAP class: handed the loop's fates of its moves, it trains on ``helpful`` days, or on AB0 days
+    (``ab0``)."""
 
     ab0 = False
 
@@ -73,8 +77,18 @@ class TaggedGap(gap_robot.GapRobot):
         self.train_moves += len(self.days[log.day])
 
 
-class AB0Gap(TaggedGap):
-    ab0 = True
+def robot_class(base: type, ab0: bool) -> type:
+    return type(f"Tagged{base.__name__}", (Tagged, base), {"ab0": ab0})
+
+
+def base_robot(probes: bool) -> tuple[type, dict]:
+    """GAP itself, or (``--probes``) the chain's last diagnostic step past preset=harness: its class and options."""
+    if not probes:
+        return gap_robot.GapRobot, {}
+    step = chain.probe_steps("gap")[-1]
+    module, _, name = step.robot.partition(":")
+    factory = getattr(importlib.import_module(module), name)
+    return get_type_hints(factory)["return"], {k: v for k, v in step.options.items() if k != "preset"}
 
 
 def _train_day(day, fates, habits):
@@ -87,7 +101,7 @@ def _train_day(day, fates, habits):
 
 
 def _finish(self, retrain_due, _orig=DaySim.finish):
-    if isinstance(self.robot, TaggedGap):
+    if isinstance(self.robot, Tagged):
         self.robot.harness_fates = {(r.t, r.obj, r.dst): r.fate for r in self.ledger.robot_moves}
     return _orig(self, retrain_due)
 
@@ -98,14 +112,15 @@ def _privileged_days(name, options, days, _orig=runner.privileged_days):
     return _orig("gap" if str(name).startswith("initiative.api:") else name, options, days)
 
 
-def run_one(job: tuple[str, str, int, str, dict]) -> dict:
-    kind, hh, seed, data, opts = job
+def run_one(job: tuple[str, str, int, str, dict, bool]) -> dict:
+    kind, hh, seed, data, opts, probes = job
     runner.privileged_days = _privileged_days
     DaySim.finish = _finish
     gap_robot.helpful_only = _train_day
     t0 = time.time()
-    res = api.run(AB0Gap if kind == "ab0" else TaggedGap, households=hh, data=data, seed=seed,
-                  robot_opts={"preset": "harness", **opts}, loop={"protocol": "paper"})
+    base, base_opts = base_robot(probes)
+    res = api.run(robot_class(base, kind == "ab0"), households=hh, data=data, seed=seed,
+                  robot_opts={"preset": "harness", **base_opts, **opts}, loop={"protocol": "paper"})
     r = _CURRENT[0]
     cur = r.curator.curation
     return {"kind": kind, "household": hh, "seed": seed, "net_saved_pct": res.metric("net_saved_pct", hh),
@@ -125,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--households", default="A,B,C")
     ap.add_argument("--seeds", default="0", help="comma-separated robot seeds (default 0)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--probes", action="store_true",
+                    help="run the measured chain's last diagnostic step past preset=harness instead of GAP itself")
     ap.add_argument("--robot-opt", action="append", default=[], metavar="KEY=VALUE",
                     help="a GAP option on top of preset=harness, for both runs (e.g. curator=label)")
     a = ap.parse_args(argv)
@@ -135,12 +152,13 @@ def main(argv: list[str] | None = None) -> int:
     root = resolve_data_root(a.data)
     keys = [h.key for h in load_households(parse_households(a.households, root), root)]
     seeds = [int(s) for s in a.seeds.split(",")]
-    jobs = [(kind, k, s, str(root), opts) for s in seeds for k in keys for kind in RUNS]
+    jobs = [(kind, k, s, str(root), opts, a.probes) for s in seeds for k in keys for kind in RUNS]
     with ProcessPoolExecutor(a.jobs) as pool:
         rows = list(pool.map(run_one, jobs))
     ref, band = reference_curation()["activities"], REFERENCE_TABLE2["gap"]["scripted"]
     extra = "".join(f" {k}={v}" for k, v in opts.items())
-    print(f"GAP preset=harness{extra}, paper protocol, scripted user, households {','.join(keys)}, seeds {a.seeds}")
+    what = f"the chain's last probe ({base_robot(True)[0].__name__})" if a.probes else "GAP"
+    print(f"{what} preset=harness{extra}, paper protocol, scripted user, households {','.join(keys)}, seeds {a.seeds}")
     print(f"{'run':<19}{'net saved':>16}{'perturbed':>16}{'F1':>16}")
     for kind, name in RUNS.items():
         cols = []
