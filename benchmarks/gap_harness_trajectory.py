@@ -11,7 +11,7 @@ in the rebuilt trajectory. Its curator (gpt-4o) and everything fitted from the c
 The skip is the simulated person's decision, which no robot observes (a skipped line leaves no event), so
 ``preset=harness`` approximates it with ``train_on=helpful`` (robots/gap/observations.py: ``helpful``).
 
-This script runs, side by side on each household (paper protocol, scripted user, one seed):
+This script runs, side by side on each household and seed (paper protocol, scripted user):
 
 - ``harness``: ``preset=harness`` as shipped;
 - ``harness, AB0 days``: the same, but each day's training day is rebuilt from the loop's own skip tags, as the
@@ -19,8 +19,10 @@ This script runs, side by side on each household (paper protocol, scripted user,
   of each day: privileged, as the reference's harness is, so it is a measurement and not an option of the robot).
 
 ``--probes`` runs the measured chain's last diagnostic step past ``preset=harness`` (``experiments/chain.py``'s
-``PROBES``, with its options) in place of GAP itself. ``--robot-opt KEY=VALUE`` adds a GAP option to both runs (``curator=label``: the data set's labels as the curator,
-also privileged). It prints the mean ± sd over seeds of the across-household mean of net saved, perturbed and F1 (the report's
+``PROBES``, with its options) in place of GAP itself. ``--robot-opt KEY=VALUE`` adds a GAP option to both runs
+(``curator=label``: the data set's labels as the curator, also privileged).
+
+It prints the mean ± sd over seeds of the across-household mean of net saved, perturbed and F1 (the report's
 form), each household's mean over seeds with its training-day moves and closed-loop curation (goals and segments,
 against gpt-4o's), the person's counts against the reference's on A, and how the robot's own fate of each of its
 moves (``observations.placements``) lines up with the person's skips. The channel is a patch of
