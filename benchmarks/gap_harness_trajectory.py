@@ -46,6 +46,7 @@ import yaml
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from initiative import api
+from initiative.errors import InitiativeError
 from initiative.data.paths import load_households, parse_households, resolve_data_root
 from initiative.experiments import chain, runner
 from initiative.experiments.harness_days import fate_agreement, rebuilt_day, skipped_moves
@@ -208,4 +209,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except InitiativeError as e:  # bad households, data root or option: one line, not a traceback
+        sys.exit(f"gap_harness_trajectory.py: {e}")
