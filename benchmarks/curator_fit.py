@@ -1,6 +1,6 @@
 """The offline curator's thresholds that cut recorded days as the reference's gpt-4o curator cut its days.
 
-Usage: PYTHONPATH=src python benchmarks/curator_fit.py [--data DIR] [--days 65] [--top 10]
+Usage: PYTHONPATH=src python benchmarks/curator_fit.py [--data DIR] [--days 65] [--top 10] [--presets-only]
 
 The reference harness's GAP cell curates with gpt-4o, which no run here can call. Its curation is public
 (``experiments/data/reference_curation.json``): 15 / 19 / 15 goals and 804 / 738 / 888 segments on households
@@ -44,6 +44,8 @@ def main(argv=None) -> int:
     ap.add_argument("--data", default=os.environ.get("INITIATIVE_DATA"))
     ap.add_argument("--days", type=int, default=65, help="the reference curated 65 days per household")
     ap.add_argument("--top", type=int, default=10)
+    ap.add_argument("--presets-only", action="store_true",
+                    help="skip the grid: only the defaults' and preset=harness's counts (seconds, not minutes)")
     a = ap.parse_args(argv)
     root = resolve_data_root(a.data)
     ref = {k: (v["goals"], v["segments"]) for k, v in reference_curation()["activities"].items()}
@@ -54,7 +56,8 @@ def main(argv=None) -> int:
         days[h.key] = (h.info, [ObservedDay.from_plan(d) for d in h.days])
     t0 = time.perf_counter()
     rows = []
-    for values in tqdm(list(itertools.product(*(GRID[k] for k in KNOBS))), desc="settings", unit="setting"):
+    grid = [] if a.presets_only else list(itertools.product(*(GRID[k] for k in KNOBS)))
+    for values in tqdm(grid, desc="settings", unit="setting"):
         settings = dict(zip(KNOBS, values))
         counts = offline_curation_counts(days, settings)
         rows.append((fit_objective(counts), settings, counts))

@@ -53,7 +53,7 @@ from initiative.experiments.harness_days import fate_agreement, rebuilt_day, ski
 from initiative.experiments.paper import REFERENCE_COUNTS, REFERENCE_TABLE2
 from initiative.experiments.reference_curation import reference_curation
 from initiative.robots.gap import robot as gap_robot
-from initiative.robots.gap.observations import helpful
+from initiative.robots.gap.observations import helpful, helpful_only
 from initiative.sim.loop import DaySim
 
 RUNS = {"shipped": "harness", "ab0": "harness, AB0 days"}
@@ -70,14 +70,17 @@ class Tagged:
     def __init__(self, ctx):
         super().__init__(ctx)
         self.harness_fates: dict[tuple[int, int, int], str] = {}
-        self.by_fate: Counter = Counter()
-        self.train_moves = 0
+        self.by_fate: Counter = Counter()  # (fate, habit, skipped) -> robot moves
+        self.kept: Counter = Counter()  # (fate, habit) -> robot moves train_on=helpful keeps
+        self.agreement: Counter = Counter()  # kept by helpful, of them skipped
+        self.by_tag: Counter = Counter()  # (the robot's branch, the loop's fate) -> robot moves
+        self.train_days: dict[int, int] = {}  # day -> moves in its training day
         _CURRENT[:] = [self]
 
     def end_of_day(self, log):
         _CURRENT[:] = [self]
         super().end_of_day(log)
-        self.train_moves += len(self.days[log.day])
+        self.train_days[log.day] = len(self.days[log.day])
 
 
 def robot_class(base: type, ab0: bool) -> type:
@@ -99,13 +102,17 @@ def _train_day(day, fates, habits):
     r = _CURRENT[0]
     skipped = skipped_moves(day, r.harness_fates)
     r.by_fate.update(fate_agreement(fates, skipped, habits.has))
-    keep = skipped if r.ab0 else {p.index for p in fates if p.index is not None and helpful(p, habits)}
-    return rebuilt_day(day, keep)
+    proxy = {p.index for p in fates if p.index is not None and helpful(p, habits)}
+    r.kept.update((p.fate, "habit" if habits.has(p.obj, p.src, p.dst) else "no habit") for p in fates
+                  if p.index in proxy)
+    r.agreement.update(kept=len(proxy), kept_skipped=len(proxy & skipped))
+    return rebuilt_day(day, skipped) if r.ab0 else helpful_only(day, fates, habits)  # shipped: the robot's own
 
 
 def _finish(self, retrain_due, _orig=DaySim.finish):
     if isinstance(self.robot, Tagged):
         self.robot.harness_fates = {(r.t, r.obj, r.dst): r.fate for r in self.ledger.robot_moves}
+        self.robot.by_tag.update((r.tag, r.fate) for r in self.ledger.robot_moves)
     return _orig(self, retrain_due)
 
 
@@ -129,12 +136,66 @@ def run_one(job: tuple[str, str, int, str, dict, bool]) -> dict:
     return {"kind": kind, "household": hh, "seed": seed, "net_saved_pct": res.metric("net_saved_pct", hh),
             "perturbed_pct": res.metric("perturbed_pct", hh), "f1": res.metric("f1", hh),
             "counts": dict(res["households"][hh].get("counts", {})), "goals": len(cur.goals),
-            "segments": sum(len(cur.segments(d)) for d in r.days), "train_moves": r.train_moves,
-            "by_fate": dict(r.by_fate), "seconds": time.time() - t0}
+            "segments": sum(len(cur.segments(d)) for d in r.days), "train_moves": sum(r.train_days.values()),
+            "train_days": dict(r.train_days), "by_fate": dict(r.by_fate), "kept": dict(r.kept), "agreement": dict(r.agreement),
+            "by_tag": dict(r.by_tag), "seconds": time.time() - t0}
 
 
 def _mean(rows: list[dict], key: str) -> float:
     return st.fmean(r[key] for r in rows)
+
+
+def _print_days(rows: list[dict], keys: list[str]) -> None:
+    """Training-day moves against the reference's tagged days, where the reference's are stored (A)."""
+    tagged = reference_curation().get("tagged_days", {})
+    for k in keys:
+        if k not in tagged:
+            continue
+        ref = [tagged[k][d]["n_events"] for d in sorted(tagged[k])]
+        print(f"\ntraining-day moves of {k} against the reference's tagged days ({len(ref)} days), mean over seeds:")
+        print(f"  reference: warm-up days 0-4 {ref[:5]}, days 5-{len(ref) - 1} {sum(ref[5:])}")
+        for kind, name in RUNS.items():
+            sel = [r["train_days"] for r in rows if r["kind"] == kind and r["household"] == k]
+            warm = [st.fmean(td[d] for td in sel) for d in range(5)]
+            rest = st.fmean(sum(td[d] for d in range(5, len(ref))) for td in sel)
+            print(f"  {name}: warm-up days 0-4 {[round(w) for w in warm]}, days 5-{len(ref) - 1} {rest:.0f}")
+
+
+def _print_tags(rows: list[dict]) -> None:
+    """The robot's moves by the branch that proposed them (its tag), with the loop's fate, all households."""
+    print("\nrobot moves by the branch that made them (current goals, upcoming goals), households and seeds pooled:")
+    for kind, name in RUNS.items():
+        tab: Counter = Counter()
+        for r in rows:
+            if r["kind"] == kind:
+                tab.update(r["by_tag"])
+        total = sum(tab.values())
+        for tag in sorted({t for t, _ in tab}, key=str):
+            n = sum(v for (t, _), v in tab.items() if t == tag)
+            print(f"  {name:<19}{str(tag):<9}{n:>7} ({n / max(total, 1):4.0%}); helpful "
+                  f"{tab[(tag, 'helpful')] / n:.0%}, corrected {tab[(tag, 'corrected')] / n:.0%}, superseded "
+                  f"{tab[(tag, 'superseded')] / n:.0%}")
+
+
+def _print_fates(rows: list[dict]) -> None:
+    """How the robot's own fate of each of its moves lines up with the person's skips (the harness runs)."""
+    fate: Counter = Counter()
+    kept: Counter = Counter()
+    agree: Counter = Counter()
+    for r in rows:
+        if r["kind"] == "shipped":
+            fate.update(r["by_fate"])
+            kept.update(r["kept"])
+            agree.update(r["agreement"])
+    print("\nthe robot's fate of each of its moves (observations.placements) against the person's skips "
+          "(harness runs, all households and seeds):")
+    print(f"  {'fate':<12}{'':<10}{'moves':>7}{'skipped':>9}   kept by train_on=helpful")
+    for f, h in sorted({(f, h) for f, h, _ in fate}):
+        n, s = fate[(f, h, True)] + fate[(f, h, False)], fate[(f, h, True)]
+        print(f"  {f:<12}{h:<10}{n:>7}{s:>9} ({s / n:4.0%})   {kept[(f, h)]}")
+    skipped = sum(n for (_, _, s), n in fate.items() if s)
+    print(f"  helpful keeps {agree['kept']} moves, {agree['kept_skipped'] / max(agree['kept'], 1):.0%} of them "
+          f"skipped; it keeps {agree['kept_skipped'] / max(skipped, 1):.0%} of the {skipped} skipped")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -187,23 +248,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {RUNS[r['kind']]:<19}{r['household']:<7}" + " ".join(f"{r['counts'].get(c, 0):>6}" for c in COUNTS))
     for k, c in REFERENCE_COUNTS["gap"].items():
         print(f"  {'reference':<19}{k:<7}" + " ".join(f"{c.get(x, 0):>6}" for x in COUNTS))
-    fate: Counter = Counter()
-    for r in rows:
-        if r["kind"] == "shipped":
-            fate.update(r["by_fate"])
-    print("\nthe robot's fate of each of its moves (observations.placements) against the person's skips "
-          "(harness runs, all households and seeds):")
-    print(f"  {'fate':<12}{'':<10}{'moves':>7}{'skipped':>9}   train_on=helpful keeps it")
-    for f, h in sorted({(f, h) for f, h, _ in fate}):
-        n, s = fate[(f, h, True)] + fate[(f, h, False)], fate[(f, h, True)]
-        keeps = f == "built_upon" or (f in ("left", "continued") and h == "habit")
-        print(f"  {f:<12}{h:<10}{n:>7}{s:>9} ({s / n:4.0%})   {'yes' if keeps else 'no'}")
-    kept = sum(n for (f, h, _), n in fate.items() if f == "built_upon" or (f in ("left", "continued") and h == "habit"))
-    kept_s = sum(n for (f, h, s), n in fate.items() if s and (f == "built_upon" or (f in ("left", "continued")
-                                                                                    and h == "habit")))
-    skipped = sum(n for (_, _, s), n in fate.items() if s)
-    print(f"  helpful keeps {kept} moves, {kept_s / max(kept, 1):.0%} of them skipped; it keeps "
-          f"{kept_s / max(skipped, 1):.0%} of the {skipped} skipped")
+    _print_days(rows, keys)
+    _print_tags(rows)
+    _print_fates(rows)
     print(f"({sum(r['seconds'] for r in rows):.0f} worker s)")
     return 0
 
