@@ -92,10 +92,11 @@ def test_probe_steps_follow_the_harness_step_cumulatively_and_run_their_own_robo
     from initiative.experiments.reproduce import Plan, ReproduceOptions
 
     probes = chain.probe_steps("gap")
-    assert [p.slug for p in probes] == ["history", "transformer", "done"] and all(p.robot for p in probes)
+    assert [p.slug for p in probes] == ["history", "transformer"] and all(p.robot for p in probes)
     assert probes[0].options == {"preset": "harness"} and probes[1].options["preset"] == "harness"
     assert probes[1].options["max_epochs"] == 400 and chain.probe_steps("nopa") == []
-    assert probes[2].options == probes[1].options and probes[2].robot.endswith("probe_done:reference_done")
+    knobs = [st.slug for st in chain.chain_steps("gap")]
+    assert knobs.index("done_from") == knobs.index("filter_rules") + 1  # it reads the sets filter_rules keeps
     assert chain.harness_sweep("gap") == "paper_chain_gap_harness"  # the knob chain's end is unchanged
     plan = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
     for p in probes:
@@ -114,11 +115,11 @@ def _rows(values):
 
 def test_cause_and_shipped_lines_with_probe_steps():
     knobs = len(chain.chain_steps("gap"))
-    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (31.0, 11.5), (32.0, 11.0), (33.0, 10.6)]
+    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (32.0, 11.0), (33.0, 10.6)]
     measured = chain.measured_chain("gap", _rows(vals))
-    assert [c["probe"] for c in measured[-4:]] == [False, True, True, True]
+    assert [c["probe"] for c in measured[-3:]] == [False, True, True]
     cause = chain.cause_line("gap", measured)
-    assert "to preset=harness and 3 diagnostic steps past it" in cause
+    assert "to preset=harness and 2 diagnostic steps past it" in cause
     assert "net saved -0.6" in cause  # the last probe (33.0) against the reference's 33.6
     assert "+11.0 net saved" in chain.shipped_line("gap", measured)  # shipped against preset=harness, not a probe
     md, _ = chain.chain_section(_rows(vals), ["gap"])
@@ -136,7 +137,7 @@ def test_the_curator_bound_runs_gap_itself_beside_the_chain_and_its_line_comes_f
     cfg = plan.sweeps[chain.bound_sweep("gap", bound)]
     assert cfg.robots == ["gap"] and cfg.robot_options == dict(bound.options) and cfg.users == ["scripted"]
     knobs = len(chain.chain_steps("gap"))
-    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (31.0, 11.5), (32.0, 11.0), (33.0, 10.6)]
+    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (32.0, 11.0), (33.0, 10.6)]
     rows = _rows(vals)
     md, _ = chain.chain_section(rows, ["gap"])
     assert not any(line.startswith("Bound (gap") for line in md)  # no cells, no line
@@ -179,7 +180,7 @@ def test_the_curation_line_comes_from_the_cells_robot_reports():
 
 
 def test_the_reference_done_share_is_the_weight_of_the_particles_with_the_step_in_the_open_goals_done_set():
-    from initiative.robots.gap.probe_done import filter_done_share
+    from initiative.robots.gap.particle_filter import ParticleFilter
 
     # 2 slots x 3 particles, 4 nodes; goal 1 open in particles 0 (slot 0) and 2 (slot 1), goal 5 = empty
     goal = np.array([[1, 5, 0], [5, 5, 1]])
@@ -189,25 +190,28 @@ def test_the_reference_done_share_is_the_weight_of_the_particles_with_the_step_i
     done[0, 2, 2] = True  # node 2 done in particle 2's goal 0: not goal 1's
     w = np.array([0.5, 0.2, 0.3])
     pf = SimpleNamespace(goal=goal, done=done, S=4, weights=lambda: w)
-    share = filter_done_share(pf, 1)
+    share = ParticleFilter.done_share(pf, 1)
     assert np.allclose(share, [0.0, 0.0, 0.5 / 0.8, 0.3 / 0.8])
-    assert np.allclose(filter_done_share(pf, 0), [0.0, 0.0, 1.0, 0.0])
-    assert np.allclose(filter_done_share(pf, 7), 0.0)  # not open anywhere
+    assert np.allclose(ParticleFilter.done_share(pf, 0), [0.0, 0.0, 1.0, 0.0])
+    assert np.allclose(ParticleFilter.done_share(pf, 7), 0.0)  # not open anywhere
 
 
-def test_the_reference_done_probe_runs_in_the_closed_loop_and_restores_the_planner():
-    from initiative.robots.gap.planner import Planner
-    from initiative.robots.gap.probe_done import ReferenceDonePlanner
+def test_done_from_filter_reads_the_filters_done_sets_in_the_closed_loop(monkeypatch):
+    """preset=harness sets done_from=filter (the reference's actuation_view); the log's share stays the default."""
+    from initiative.robots.gap.config import PRESETS, GapConfig
+    from initiative.robots.gap.particle_filter import ParticleFilter
 
+    assert PRESETS["harness"]["done_from"] == "filter" and GapConfig().done_from == "log"
+    calls = []
+    real = ParticleFilter.done_share
+    monkeypatch.setattr(ParticleFilter, "done_share", lambda self, goal: calls.append(goal) or real(self, goal))
     h = routine_household(9)
-    make = robot_factory("initiative.robots.gap.probe_done:reference_done")
-    ctx = RobotContext(h.info, options={"preset": "harness", "max_epochs": 40, "patience": 10}, seed=0,
-                       loop=LoopConfig(protocol="net"), embedder=FakeEmbedder())
-    robot = make(ctx)
-    ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net"))
-    assert sum(len(led.robot_moves) for led in ledgers) > 0
-    assert isinstance(robot.planner, ReferenceDonePlanner) and robot.planner.robot is robot
-    assert gap_robot.Planner is Planner and gap_robot.AnticipationModel is AnticipationModel
-    with pytest.raises(UsageError, match="preset=harness"):
-        make(RobotContext(h.info, options={"preset": "harness", "filter_rules": "ours"}, seed=0,
-                          loop=LoopConfig(protocol="net"), embedder=FakeEmbedder()))
+    for opts, read in (({"preset": "harness"}, True), ({"preset": "harness", "done_from": "log"}, False)):
+        calls.clear()
+        ctx = RobotContext(h.info, options={**opts, "max_epochs": 40, "patience": 10}, seed=0,
+                           loop=LoopConfig(protocol="net"), embedder=FakeEmbedder())
+        ledgers = run_stream(h, robot_factory("gap")(ctx), ScriptedUser(), LoopConfig(protocol="net"))
+        assert sum(len(led.robot_moves) for led in ledgers) > 0
+        assert bool(calls) is read, opts
+    with pytest.raises(UsageError, match="done_from=filter"):
+        GapConfig.from_options({"preset": "harness", "filter_rules": "ours"})

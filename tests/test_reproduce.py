@@ -92,3 +92,31 @@ def test_reproduce_killed_at_random_points_then_resumed(quick_report, data_root,
     assert json.loads((out / "results.json").read_text())["table2"] == \
         json.loads((quick_report / "results.json").read_text())["table2"]
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+
+
+@pytest.mark.slow
+def test_reproduce_from_a_cell_store_recomputes_only_a_changed_cell(quick_report, data_root, tmp_path):
+    """Issue 36: `--reuse STORE` (the published cells, docs/results/cells) on a fresh clone recomputes only the
+    cells whose imported files changed: here none but one whose stored fingerprint names a file that differs."""
+    from initiative.experiments.reproduce.store import pack
+
+    store = tmp_path / "store"
+    res = pack(quick_report, store)
+    n_cells = len(list((quick_report / "cells").glob("*.json")))
+    assert res.written == n_cells + len(list((quick_report / "offline").glob("*.json"))) and not res.skipped
+    # one stored cell as if a file it imported had changed since it was computed
+    import gzip
+
+    victim = sorted(store.glob("*.json.gz"))[0]
+    rec = json.loads(gzip.decompress(victim.read_bytes()))
+    first = sorted(rec["fingerprint"])[0]
+    rec["fingerprint"][first] = "0" * 64
+    victim.write_bytes(gzip.compress(json.dumps(rec).encode()))
+
+    out = tmp_path / "fresh"
+    assert main([*QUICK, "--data", str(data_root), "--out", str(out), "--reuse", str(store)]) == 0
+    report = json.loads((out / "results.json").read_text())
+    assert report["cells_computed_now"] == 1
+    assert (out / "results.csv").read_text() == (quick_report / "results.csv").read_text()
+    recomputed = json.loads((out / "cells" / victim.name.removesuffix(".gz")).read_text())
+    assert recomputed["fingerprint"][first] != "0" * 64

@@ -53,6 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "comma-separated, or `ci` (the CI subset); default every seed-0 cell of results.csv")
     p.add_argument("--against", metavar="CSV", default="docs/results/results.csv",
                    help="with --verify: the published results.csv (default docs/results/results.csv)")
+    p.add_argument("--reuse", metavar="STORE", help="first fill OUT with the cells stored in STORE (the published "
+                   "report's: docs/results/cells in a source checkout); only cells whose imported package files "
+                   "changed are then recomputed (docs/howto/reproduce-a-figure.md)")
     p.add_argument("--paper-full", action="store_true", help=argparse.SUPPRESS)  # the default since 0.2
     add_data_option(p)
     add_llm_options(p)
@@ -68,6 +71,11 @@ def main(args: argparse.Namespace) -> int:
         from ..errors import UsageError
 
         raise UsageError(f"--generated must be >= 0, got {args.generated}")
+    if args.reuse and args.verify:
+        from ..errors import UsageError
+
+        raise UsageError("--reuse: not with --verify (verify reruns the published cells; --out DIR reuses a folder "
+                         "of your own)")
     if args.cells and not args.verify:
         from ..errors import UsageError
 
@@ -86,7 +94,7 @@ def main(args: argparse.Namespace) -> int:
                             days=args.days, timeline_day=args.timeline_day, progress=not args.quiet,
                             llm=llm_settings(args), generated=args.generated, protocol=args.protocol,
                             paper_core=args.paper_core, seeds=args.seeds, command=command,
-                            chain_full=args.chain_full)
+                            chain_full=args.chain_full, reuse=args.reuse)
     rep = reproduce(opts)
     print(f"report: {Path(args.out) / 'report.md'} ({rep['wall_seconds']:.0f} s)")
     validity = rep.get("validity") or {}

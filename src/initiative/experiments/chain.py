@@ -79,6 +79,9 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("filter_rules", "the filter's bookkeeping as the reference's (a done set with the re-observation credit, "
          "timescales from the curation, time charged at each person's move, no opening when full, a stochastic "
          "close at the end)", ("filter_rules",), False),
+        ("done_from", "the precedence factor's P(step done) from the filter's own done sets (the reference's "
+         "actuation_view: a person's move counts in the goal its particle gave it to, an undone placement is "
+         "re-armed)", ("done_from",), False),
         ("curator_fit", "the offline curator's thresholds fitted to cut recorded days as the reference's gpt-4o curator "
          "did (its goals and segments per household, A's within-segment gaps; benchmarks/curator_fit.py, no closed "
          "loop)", ("excursion_gap", "link_gap", "goal_match", "link_affinity", "link_same_room"), False),
@@ -95,9 +98,6 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
          "day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
          "initiative.robots.gap.probes:reference_transformer",
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
-        ("done", "the precedence factor's P(step done) from the filter's own done sets (the reference's "
-         "actuation_view: a person's move counts in the goal its particle gave it to, an undone placement is "
-         "re-armed; a diagnostic variant, not a knob)", "initiative.robots.gap.probe_done:reference_done", {}),
     ],
 }
 # Bounds beside a chain, not steps of it: ``preset=harness`` with one component handed privileged information no

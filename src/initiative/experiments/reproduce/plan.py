@@ -71,6 +71,7 @@ class ReproduceOptions:
     seeds: int | None = None  # seeds of the learned robots in the headline tables (default 3; --quick/--paper-core 1)
     command: str | None = None  # the command line, for the report's header
     chain_full: bool = False  # the measured chain's expensive steps too (experiments/chain.py EXPENSIVE: hours each)
+    reuse: str | None = None  # a cell store (docs/results/cells) to fill OUT from before running (store.py)
 
 
 

@@ -74,6 +74,8 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         f"{jobs} worker(s); results in {out}")
     if seed_sweeps:
         _log_seed_cost(out, by_exp, seed_sweeps, versions, code, n_seeds, jobs, log)
+    if opts.reuse:
+        _fill_from_store(Path(opts.reuse), out, log)
     from ..closure import set_aside_stale
     from ..sweep import finished_cells
 
@@ -122,6 +124,17 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
         _add_generated(report, plan, opts, out, jobs, log)
     _write_report(report, out)
     return report
+
+
+def _fill_from_store(store: Path, out: Path, log) -> None:
+    """``--reuse STORE``: the stored cells OUT lacks, before the usual checks decide which of them are current."""
+    from .store import unpack
+
+    res = unpack(store, out)
+    for line in res.bad:
+        log(f"reproduce: {line}")
+    log(f"reproduce: --reuse {store}: {res.copied} stored file(s) copied into {out} ({res.present} already there); "
+        "each is reused only if every package file it imported is unchanged")
 
 
 def _add_generated(report: dict, plan: "Plan", opts: ReproduceOptions, out: Path, jobs: int, log) -> None:

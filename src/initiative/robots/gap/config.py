@@ -34,6 +34,7 @@ RANKS = ("utility", "confidence")
 UPCOMINGS = ("chain", "reference")
 ROBOT_FILTERS = ("ours", "reference")
 FILTER_RULES = ("ours", "reference")
+DONE_FROM = ("log", "filter")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
@@ -90,6 +91,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         # MAX_OPEN are open, a stochastic close at the graph's end (`_maybe_close`), robot advances refreshing
         # `last_t` against stale closing, the undo penalty per robot-done activity (`observe_reaction`)
         "filter_rules": "reference",
+        # the precedence factor's P(step done) from those done sets (GraphParticleFilter.actuation_view, read by
+        # _gate_precedence): a person's move counts in the goal its particle gave it to, an undone placement re-arms
+        "done_from": "filter",
         # its curator is gpt-4o, which cuts a day into fewer, tighter segments than our offline curator's defaults;
         # these thresholds make the offline curator cut recorded days as its curation did (goals and segments per
         # household, A's 20-minute within-segment gaps: experiments/data/reference_curation.json), fitted on the
@@ -147,6 +151,10 @@ class GapConfig:
     # idle tau derived from the curation at each retraining instead of stale_minutes / idle_tau, time charged at
     # each person's move, no opening in a full particle, a stochastic close at the end, robot advances refresh
     # the stale clock, the undo penalty per robot-done goal; docs/gap-harness.md)
+    done_from: str = "log"  # precedence=graph, score=decayed_sum: where P(B done) in the precedence factor comes
+    # from: log (the robot's log: B was made by anyone since the hypothesis opened, whichever goal the filter gave
+    # it to) | filter (the reference's actuation_view: the weight of the particles with the goal open and B in that
+    # slot's own done set, over P(open); needs filter_rules=reference, which keeps those sets)
     time_prior_std_floor: float = 20.0  # minutes, floor of the opening time prior's std
     idle_tau: float = 240.0  # minutes, idle hazard exp(-dt |open| / tau)  # not given in the paper
     stale_minutes: float = 60.0  # minutes, stale closing 1 - exp(-dt / stale)  # not given in the paper
@@ -274,6 +282,10 @@ class GapConfig:
         _choice("upcoming", self.upcoming, UPCOMINGS)
         _choice("robot_filter", self.robot_filter, ROBOT_FILTERS)
         _choice("filter_rules", self.filter_rules, FILTER_RULES)
+        _choice("done_from", self.done_from, DONE_FROM)
+        if self.done_from == "filter" and self.filter_rules != "reference":
+            raise UsageError("GAP option done_from=filter reads the filter's done sets, which only "
+                             "filter_rules=reference keeps: set both (preset=harness does)")
         if any(not (m > 0 and math.isfinite(m)) for m in self.backoff_minutes):
             raise UsageError(f"GAP option backoff_minutes must be minutes, each > 0, got {self.backoff_minutes!r}")
         _choice("preset", self.preset, tuple(PRESETS))
@@ -421,10 +433,10 @@ PROVENANCE: dict[str, str] = {
     **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
        for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence", "score", "score_decay",
                  "future_depth", "one_per_object", "skip_done", "rank_by", "smoothing", "upcoming", "upcoming_open",
-                 "history_prepared", "robot_filter", "filter_rules")},
+                 "history_prepared", "robot_filter", "filter_rules", "done_from")},
 }
 
 
 __all__ = ["GapConfig", "CURATORS", "EMBEDDERS", "TRAIN_ON", "ACCEPT_RULES", "ACCEPT_CREDITS", "PRECEDENCES", "SCORES",
-           "SMOOTHINGS", "RANKS", "UPCOMINGS", "ROBOT_FILTERS", "FILTER_RULES", "PRESETS",
+           "SMOOTHINGS", "RANKS", "UPCOMINGS", "ROBOT_FILTERS", "FILTER_RULES", "DONE_FROM", "PRESETS",
            "DEFAULT_PRESET", "PROVENANCE"]

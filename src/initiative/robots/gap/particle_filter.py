@@ -406,6 +406,16 @@ class ParticleFilter:
         w = np.exp(self.logw - self.logw.max())
         return w / w.sum()
 
+    def done_share(self, goal: int) -> np.ndarray:
+        """P(node done | ``goal`` open) for every node (``filter_rules="reference"``): the weight of the particles in
+        which ``goal`` is open with the node in that slot's done set, over the weight of those in which it is open
+        (the reference's ``actuation_view`` done mass); zeros where it is open nowhere."""
+        slot_w = np.where(self.goal == goal, self.weights()[None, :], 0.0)  # [K, N]
+        p_open = float(slot_w.sum())
+        if p_open <= 0.0:
+            return np.zeros(self.S)
+        return np.einsum("kn,kns->s", slot_w, self.done) / p_open
+
     def ess(self) -> float:
         w = self.weights()
         return float(1.0 / np.sum(w * w))

@@ -62,7 +62,7 @@ from ...data.model import HOME_ID, HouseholdInfo, is_ancestor
 from .anticipation import FutureGoal
 from .config import GapConfig
 from .observations import BUILT_UPON, REJECTIONS, SUCCESSES, SUPERSEDED, Placement
-from .particle_filter import OpenGoal
+from .particle_filter import OpenGoal, ParticleFilter
 from .taskgraph import TaskGraphs
 
 CURRENT = "current"
@@ -312,9 +312,10 @@ class Planner:
 
     # -- P2: candidates --------------------------------------------------------------------
     def current_candidates(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
-                           min_weight: float = 0.005) -> list[Candidate]:
+                           min_weight: float = 0.005, filt: ParticleFilter | None = None) -> list[Candidate]:
+        """``filt``: the particle filter, whose done sets ``done_from="filter"`` reads."""
         if self.cfg.score == "decayed_sum":
-            return self._current_decayed(hypotheses, done)
+            return self._current_decayed(hypotheses, done, filt)
         g = self.g
         agg: dict[Pair, Candidate] = {}
         for og in hypotheses:
@@ -350,7 +351,8 @@ class Planner:
                     cur.conf = tot
         return self._above_threshold(agg)
 
-    def _current_decayed(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int]) -> list[Candidate]:
+    def _current_decayed(self, hypotheses: Sequence[OpenGoal], done: Mapping[Pair, int],
+                         filt: ParticleFilter | None = None) -> list[Candidate]:
         """``score=decayed_sum``: the reference's scores of the open goals' next steps (module docstring)."""
         g = self.g
         by_goal: dict[int, list[OpenGoal]] = defaultdict(list)
@@ -368,11 +370,18 @@ class Planner:
                        for h in hs) / p_open
             open_t = sum(h.weight * h.open_t for h in hs) / p_open
 
-            def done_share(pair: Pair, hs=hs, p_open=p_open) -> float:
-                t = done.get(pair)
+            def logged_done(b: int, hs=hs, p_open=p_open) -> float:
+                t = done.get(g.index.nodes[b])
                 if t is None:
                     return 0.0
                 return sum(h.weight for h in hs if t >= h.open_t) / p_open
+
+            done_share = logged_done
+            if graph_prec and self.cfg.done_from == "filter":
+                if filt is None:
+                    raise ValueError("done_from=filter: current_candidates needs the particle filter (filt)")
+                share = filt.done_share(goal)  # the reference's done mass (done_from)
+                done_share = lambda b, share=share: float(share[b])  # noqa: E731
 
             pre = self._prereq_dsts(goal)
             for node, sc in self._decayed_scores(goal, start, self.cfg.beam_depth).items():
@@ -382,7 +391,7 @@ class Planner:
                 f = 1.0
                 if graph_prec:
                     for b, p_path in self.graph_prereqs(goal, node):
-                        f *= 1.0 - p_path * (1.0 - done_share(g.index.nodes[b]))
+                        f *= 1.0 - p_path * (1.0 - done_share(b))
                 c = min(1.0, sc * f * p_open)
                 if c <= 0.0:
                     continue

@@ -159,7 +159,7 @@ class GapRobot(BaseRobot):
         self.planner.trace = self._trace
         self.planner.c_thresh = self.c_thresh
         hyps = self.pf.open_goals()
-        cands = self.planner.current_candidates(hyps, self._done)
+        cands = self.planner.current_candidates(hyps, self._done, filt=self.pf)
         if self.model is not None:
             open_now = (set() if self.cfg.upcoming_open
                         else set(np.flatnonzero(self.pf.goal_marginals() >= 0.5).tolist()))  # not "upcoming"

@@ -1,0 +1,171 @@
+#!/usr/bin/env python3
+"""Publish a finished reproduce: its report into docs/results, its cells into docs/results/cells, and the README's
+headline tables and version line recomputed from the new results.csv.
+
+    initiative reproduce --jobs 2 --out report [--reuse docs/results/cells]
+    python scripts/publish.py report          # then review `git diff` and commit
+
+Everything the README's "Headline results" section quotes comes from that one reproduce: each table cell is the
+mean over seeds of the across-household mean, ± the sample sd over seeds (one run: no ±), as
+tests/test_readme.py recomputes it; the reference column is experiments/paper.py's REFERENCE_TABLE2. The
+generated-households part (docs/results/generated) is copied only when the reproduce ran ``--generated N``.
+Runnable by hand from the repository root; not part of CI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import re
+import shutil
+import statistics
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from initiative.experiments.reproduce.store import pack  # noqa: E402
+
+DEST = ROOT / "docs" / "results"
+README = ROOT / "README.md"
+FILES = ("report.md", "results.csv", "fingerprints.json")
+METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
+SEED_SUFFIX = "__seeds"
+# README row -> (experiment, robot) for the scripted and the adaptive column, per headline table (paper first)
+PAPER_ROWS = {
+    "Oracle": (("paper_table2", "oracle"),) * 2,
+    "GAP (shipped)": (("paper_table2", "gap"),) * 2,
+    "GAP (`preset=harness`)": (("paper_table2_gap_harness", "gap"),) * 2,
+    "SLaTe-PRO": (("paper_table2", "slatepro"),) * 2,
+    "SLaTe-PRO (harness¹, privileged)": (("paper_table2_slatepro_harness", "slatepro"),) * 2,
+    "STREAK": (("paper_table2_streak", "streak"), ("paper_table2_streak_guarded", "streak")),
+    "STREAK (harness¹)": (("paper_table2_streak_harness", "streak"), ("paper_table2_streak_harness_guarded", "streak")),
+    "NOPA": (("paper_table2", "nopa"),) * 2,
+    "NOPA (harness, privileged)": (("paper_table2_nopa_harness", "nopa"),) * 2,
+    "time-of-day Markov": (("paper_table2", "markov"),) * 2,
+}
+NET_ROWS = {
+    "SLaTe-PRO": (("table2", "slatepro"),) * 2,
+    "STREAK": (("table2_streak", "streak"), ("table2_streak_guarded", "streak")),
+    "NOPA": (("table2", "nopa"),) * 2,
+    "GAP (shipped)": (("table2", "gap"),) * 2,
+    "GAP (paper configuration)": (("table2_gap_paper", "gap"),) * 2,
+    "time-of-day Markov": (("table2", "markov"),) * 2,
+    "FreMEn": (("table2", "fremen"),) * 2,
+    "Oracle": (("table2", "oracle"),) * 2,
+}
+
+
+class PublishError(Exception):
+    pass
+
+
+def figures(rows: list[dict], exp: str, robot: str, user: str) -> list[str]:
+    sel = [r for r in rows if r["experiment"] in (exp, exp + SEED_SUFFIX) and r["robot"] == robot
+           and r["user"] == user and r["household"] != "mean"]
+    if not sel:
+        raise PublishError(f"results.csv has no {exp} / {robot} / {user} rows for the README")
+    seeds = sorted({r["seed"] for r in sel})
+    cells = []
+    for metric, digits in METRICS:
+        means = [statistics.fmean(float(r[metric]) for r in sel if r["seed"] == s) for s in seeds]
+        m = f"{statistics.fmean(means):.{digits}f}"
+        cells.append(f"{m} ± {statistics.stdev(means):.{digits}f}" if len(means) > 1 else m)
+    return cells
+
+
+def reference_cell(robot: str) -> str:
+    from initiative.experiments.paper import REFERENCE_TABLE2
+
+    ref = REFERENCE_TABLE2.get(robot, {}).get("scripted")
+    return " / ".join(f"{ref[k][0]:.{d}f}" for k, d in METRICS) if ref else "–"
+
+
+def rewrite_table(lines: list[str], start: int, spec: dict, rows: list[dict], with_reference: bool) -> None:
+    """Rewrite the figure cells of the table whose header is ``lines[start]``, keeping its rows' order and names."""
+    i = start + 2
+    while i < len(lines) and lines[i].startswith("| "):
+        name = lines[i].strip().strip("|").split("|")[0].strip()
+        key = name.replace("*", "")
+        if key not in spec:
+            raise PublishError(f"README row {name!r} has no results.csv mapping in scripts/publish.py")
+        (exp_s, robot), (exp_a, _) = spec[key]
+        cells = figures(rows, exp_s, robot, "scripted") + figures(rows, exp_a, robot, "adaptive")
+        if with_reference:
+            cells.append(reference_cell(robot))
+        lines[i] = "| " + " | ".join([name, *cells]) + " |"
+        i += 1
+
+
+def update_readme(text: str, rows: list[dict], report: str) -> str:
+    lines = text.splitlines()
+    head = next((i for i, x in enumerate(lines) if x == "## Headline results"), None)
+    if head is None:
+        raise PublishError("README.md has no '## Headline results' section")
+    tables = [i for i, x in enumerate(lines) if i > head and x.startswith("| Method")]
+    end = next((i for i, x in enumerate(lines) if i > head and x.startswith("## ")), len(lines))
+    tables = [i for i in tables if i < end]
+    if len(tables) < 2:
+        raise PublishError("README.md's Headline results section needs its two tables (paper, net)")
+    rewrite_table(lines, tables[0], PAPER_ROWS, rows, with_reference=True)
+    rewrite_table(lines, tables[1], NET_ROWS, rows, with_reference=False)
+    m = re.search(r"^- code version: (\S+); data version: (\S+)$", report, re.M)
+    if not m:
+        raise PublishError("report.md has no '- code version: ...; data version: ...' line")
+    code, data = m.groups()
+    out = "\n".join(lines) + "\n"
+    out, n = re.subn(r"Data `[^`]+`, code `[^`]+`", f"Data `{data}`, code `{code}`", out, count=1)
+    if not n:
+        raise PublishError("README.md's Headline results has no 'Data `...`, code `...`' line to update")
+    return out
+
+
+def publish(src: Path, dry_run: bool = False) -> list[str]:
+    """Copy ``src``'s report into docs/results and rewrite the README from it; ``dry_run``: only recompute."""
+    if not (src / "report.md").is_file() or not (dry_run or (src / "cells").is_dir()):
+        raise PublishError(f"{src}: not a finished reproduce folder (needs report.md, results.csv and cells/)")
+    rows = list(csv.DictReader((src / "results.csv").open(encoding="utf-8")))
+    for r in rows:
+        r["seed"] = int(r.get("seed") or 0)
+    report = (src / "report.md").read_text(encoding="utf-8")
+    readme = update_readme(README.read_text(encoding="utf-8"), rows, report)
+    done = []
+    if dry_run:
+        return ["dry run: README tables recomputed, nothing written"]
+    for name in FILES:
+        shutil.copy2(src / name, DEST / name)
+        done.append(f"{DEST / name}")
+    for png in sorted((src / "figures").glob("*.png")):
+        shutil.copy2(png, DEST / "figures" / png.name)
+    done.append(f"{DEST / 'figures'}: {len(list((src / 'figures').glob('*.png')))} figure(s)")
+    if (src / "generated" / "report.md").is_file():
+        (DEST / "generated" / "figures").mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src / "generated" / "report.md", DEST / "generated" / "report.md")
+        for png in sorted((src / "generated" / "figures").glob("*.png")):
+            shutil.copy2(png, DEST / "generated" / "figures" / png.name)
+        done.append(f"{DEST / 'generated'}: the generated households' part")
+    res = pack(src, DEST / "cells")
+    done.append(f"{DEST / 'cells'}: {res.written} written, {res.unchanged} unchanged, {res.removed} removed")
+    done.extend(res.skipped)
+    README.write_text(readme, encoding="utf-8")
+    done.append(f"{README}: headline tables and versions")
+    return done
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", type=Path, help="the reproduce's output folder (its --out)")
+    ap.add_argument("--dry-run", action="store_true", help="check that every README row can be recomputed")
+    args = ap.parse_args(argv)
+    try:
+        for line in publish(args.out, args.dry_run):
+            print(line)
+    except (PublishError, OSError) as exc:
+        print(f"publish: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

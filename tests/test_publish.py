@@ -1,0 +1,65 @@
+"""scripts/publish.py: the README's headline tables are recomputed from one reproduce's results.csv; published
+as they stand, the committed results give back the committed README byte for byte."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("publish", ROOT / "scripts" / "publish.py")
+publish = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(publish)
+
+
+def _rows(path: Path) -> list[dict]:
+    rows = list(csv.DictReader(path.open(encoding="utf-8")))
+    for r in rows:
+        r["seed"] = int(r.get("seed") or 0)
+    return rows
+
+
+def test_the_committed_report_gives_back_the_committed_readme():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    report = (ROOT / "docs" / "results" / "report.md").read_text(encoding="utf-8")
+    assert publish.update_readme(readme, _rows(ROOT / "docs" / "results" / "results.csv"), report) == readme
+
+
+def test_a_changed_figure_and_version_reach_the_readme():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    rows = _rows(ROOT / "docs" / "results" / "results.csv")
+    for r in rows:
+        if r["experiment"] == "paper_table2" and r["robot"] == "oracle" and r["user"] == "scripted":
+            r["net_saved_pct"] = "60"
+    report = "- code version: 9.9.9+gabc; data version: d-v9\n"
+    new = publish.update_readme(readme, rows, report)
+    assert "| Oracle | 60.0 | 8.8 |" in new and "Data `d-v9`, code `9.9.9+gabc`" in new
+
+
+def test_a_readme_row_without_a_mapping_is_an_error():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8").replace("| FreMEn |", "| FreMEn 2 |", 1)
+    with pytest.raises(publish.PublishError, match="FreMEn 2"):
+        publish.update_readme(readme, _rows(ROOT / "docs" / "results" / "results.csv"),
+                              (ROOT / "docs" / "results" / "report.md").read_text(encoding="utf-8"))
+
+
+def test_publish_writes_report_cells_and_readme(tmp_path, monkeypatch):
+    src = tmp_path / "report"
+    shutil.copytree(ROOT / "docs" / "results", src, ignore=shutil.ignore_patterns("cells", "beyond", "generated"))
+    (src / "cells").mkdir()
+    (src / "cells" / "abc.json").write_text('{"cell": 1}')
+    dest, readme = tmp_path / "docs_results", tmp_path / "README.md"
+    (dest / "figures").mkdir(parents=True)
+    readme.write_text((ROOT / "README.md").read_text(encoding="utf-8"), encoding="utf-8")
+    monkeypatch.setattr(publish, "DEST", dest)
+    monkeypatch.setattr(publish, "README", readme)
+    lines = publish.publish(src)
+    assert (dest / "cells" / "abc.json.gz").is_file()
+    assert (dest / "report.md").read_text() == (src / "report.md").read_text()
+    assert readme.read_text() == (ROOT / "README.md").read_text(encoding="utf-8")
+    assert any("1 written" in x for x in lines)
+    assert publish.main([str(tmp_path / "nowhere")]) == 2
