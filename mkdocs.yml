@@ -2,6 +2,9 @@ site_name: initiative
 site_description: Build and evaluate proactive household robots in a closed loop with a simulated person.
 docs_dir: docs
 strict: true
+# the published report's cell store (initiative reproduce --reuse), not pages
+exclude_docs: |
+  results/cells/
 
 theme:
   name: material

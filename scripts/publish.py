@@ -147,6 +147,14 @@ def publish(src: Path, dry_run: bool = False) -> list[str]:
         done.append(f"{DEST / 'generated'}: the generated households' part")
     res = pack(src, DEST / "cells")
     done.append(f"{DEST / 'cells'}: {res.written} written, {res.unchanged} unchanged, {res.removed} removed")
+    code = re.search(r"^- code version: (\S+);", report, re.M)
+    n = len(list((DEST / "cells").glob("*.json.gz")))
+    (DEST / "cells" / "README.md").write_text(
+        f"# The cells of docs/results/report.md\n\n{n} closed-loop cells of the reproduce at code "
+        f"`{code.group(1) if code else '?'}` (and Table I's offline results under offline/), each cell file "
+        "gzip-compressed byte for byte. `initiative reproduce --reuse docs/results/cells` starts from them and "
+        "recomputes only the cells whose imported package files changed (docs/howto/reproduce-a-figure.md).\n",
+        encoding="utf-8")
     done.extend(res.skipped)
     README.write_text(readme, encoding="utf-8")
     done.append(f"{README}: headline tables and versions")

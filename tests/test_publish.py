@@ -58,7 +58,7 @@ def test_publish_writes_report_cells_and_readme(tmp_path, monkeypatch):
     monkeypatch.setattr(publish, "DEST", dest)
     monkeypatch.setattr(publish, "README", readme)
     lines = publish.publish(src)
-    assert (dest / "cells" / "abc.json.gz").is_file()
+    assert (dest / "cells" / "abc.json.gz").is_file() and "1 closed-loop cells" in (dest / "cells" / "README.md").read_text()
     assert (dest / "report.md").read_text() == (src / "report.md").read_text()
     assert readme.read_text() == (ROOT / "README.md").read_text(encoding="utf-8")
     assert any("1 written" in x for x in lines)

@@ -101,8 +101,8 @@ PAPER_CAUSES = {
            "build-upon, AB0 training, a gpt-4o curator); the row below is our GAP with the reference's knobs",
     "gap-harness": "the reference's knobs on our GAP: what remains is our offline curator (the reference's is "
                    "gpt-4o), the days it learns from (the reference's harness keeps only the robot moves the "
-                   "person skipped; ours judges its moves from what followed them) and where its precedence factor "
-                   "reads whether a step is done (docs/gap-harness.md)",
+                   "person skipped; ours judges its moves from what followed them), its transformer's history and "
+                   "training (docs/gap-harness.md)",
     "slatepro": "a re-implementation trained on the loop's own observations (a first fit, then 5 warm-started "
                 "epochs per round), acting 6 ticks ahead at confidence > 0.5 with no activity input; the reference "
                 "reads only the architecture from its checkpoint (no weights) and trains a fresh model each round "
