@@ -50,7 +50,8 @@ from initiative.errors import InitiativeError
 from initiative.data.paths import load_households, parse_households, resolve_data_root
 from initiative.experiments import chain, runner
 from initiative.experiments.harness_days import fate_agreement, rebuilt_day, skipped_moves
-from initiative.experiments.paper import REFERENCE_COUNTS, REFERENCE_TABLE2
+from initiative.experiments.paper import REFERENCE_TABLE2
+from initiative.experiments.reproduce.paper_sections import reference_counts
 from initiative.experiments.reference_curation import reference_curation
 from initiative.robots.gap import robot as gap_robot
 from initiative.robots.gap.observations import helpful, helpful_only
@@ -246,7 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         if r["seed"] == seeds[0]:
             print(f"  {RUNS[r['kind']]:<19}{r['household']:<7}" + " ".join(f"{r['counts'].get(c, 0):>6}" for c in COUNTS))
-    for k, c in REFERENCE_COUNTS["gap"].items():
+    for k in keys:  # the reference's cell on the same households (experiments/data/reference_windows.json)
+        c = reference_counts("gap", k) or {}
         print(f"  {'reference':<19}{k:<7}" + " ".join(f"{c.get(x, 0):>6}" for x in COUNTS))
     _print_days(rows, keys)
     _print_tags(rows)

@@ -189,7 +189,7 @@ def test_stored_reference_windows_have_provenance_and_sum_to_the_cells_totals():
     ref = windows.reference_windows()
     assert ref["source"]["repo"] == "Maithili/GAP" and len(ref["source"]["commit"]) == 40
     assert ref["source"]["path"].startswith("results_final/")
-    for m in ("streak", "slatepro", "nopa"):
+    for m in ("streak", "slatepro", "nopa", "gap"):
         assert set(ref["methods"][m]) == {"A", "B", "C"}
         for h, e in ref["methods"][m].items():
             assert sorted(map(int, e["windows"])) == list(range(5, 75, 5))  # 14 windows of 5 scored days
@@ -203,6 +203,16 @@ def test_stored_reference_windows_have_provenance_and_sum_to_the_cells_totals():
                                                  "undo": 0, "redirected": 0}
     fig = paper_figures(c)
     assert round(fig["net_saved_pct"], 1) == 27.4 and round(fig["perturbed_pct"], 1) == 28.8
+    # the reference's GAP cell (hybrid_scripted): its totals give the Table II row the reference reports
+    from initiative.experiments.paper import REFERENCE_TABLE2
+
+    figs = [paper_figures(dict(zip(ref["fields"], ref["methods"]["gap"][h]["totals"]))
+                          | {"accepted": 0, "done_early": 0, "corrected_despite_correct": 0, "undo": 0,
+                             "redirected": 0}) for h in "ABC"]
+    for k in ("net_saved_pct", "perturbed_pct"):
+        mean = sum(f[k] for f in figs) / 3
+        assert round(mean, 1) == REFERENCE_TABLE2["gap"]["scripted"][k][0], k
+    assert round(figs[0]["net_saved_pct"], 1) == 37.1 and round(figs[0]["perturbed_pct"], 1) == 9.6
 
 
 def test_window_figure_pools_a_runs_days_into_the_references_windows(tmp_path):
@@ -360,3 +370,20 @@ def test_flood_rule_names_the_references_streak_floods_and_a_hand_made_one():
     line = windows.flood_line("streak", [(0, "A", calm), (1, "A", wild)])
     assert "ours A, seed 1 from day 35" in line and "the reference B from day 25; C from day 25" in line
     assert "ours none on seed 0, largest window 50 moves" in windows.flood_line("streak", [(0, "A", calm)])
+
+
+def test_the_counts_table_is_printed_for_every_household_the_reference_has_counts_for():
+    """GAP's reference counts on B and C come from its stored windows (hybrid_scripted), as A's do."""
+    from initiative.experiments.reproduce.paper_sections import _counts_section, reference_counts
+
+    assert reference_counts("gap", "A")["corrected_repeated"] == 185
+    assert reference_counts("gap", "B") == {"skipped": 1484, "skipped_repeated": 190, "corrected": 459,
+                                            "corrected_repeated": 65, "done_as_is": 2832, "no_need_to_move": 935,
+                                            "robot_moves": 3537, "unseen": 1182}
+    counts = {k: 1 for k in ("skipped", "skipped_repeated", "corrected", "corrected_repeated", "done_as_is",
+                             "robot_moves", "unseen")}
+    rows = {"paper_table2_gap_harness": [{"robot": "gap", "user": "scripted", "robot_options": {"preset": "harness"},
+                                          "households": {"B": {"counts": counts}}}]}
+    md = "\n".join(_counts_section(rows, household="B"))
+    assert "Household B's counts" in md and "1 / 1,484" in md and "1 / 65" in md
+    assert _counts_section(rows, household="A") == []  # no cell of ours on A: nothing to set beside it

@@ -61,10 +61,7 @@ REFERENCE_TABLE2 = {  # current results_final/ (DESIGN 13 A); user -> metric -> 
     "oracle": {"llm": {"net_saved_pct": (44.4, 1.6), "perturbed_pct": (8.2, 1.1), "f1": (0.617, 0.015)},
                "scripted": {"net_saved_pct": (51.3, 0.0), "perturbed_pct": (8.8, 1.9), "f1": (0.651, 0.006)}},
 }
-# household A's counts of the reference's scripted-user GAP cell (results_final/, read 2026-12-23:
-# shared/notes/reference-harness.md §12); the baselines' come with their windows (data/reference_windows.json)
-REFERENCE_COUNTS = {"gap": {"A": {"skipped": 2051, "skipped_repeated": 196, "corrected": 394,
-                                  "corrected_repeated": 185, "done_as_is": 3236, "robot_moves": 3826, "unseen": 943}}}
+# the reference cells' counts per household come with their windows (data/reference_windows.json)
 # the paper's own (older) GAP row where it differs from the reference's current one
 REFERENCE_OLDER = {"gap": {"scripted": {"net_saved_pct": (30.8, 1.8), "perturbed_pct": (10.1, 0.8), "f1": (0.452, 0.024)},
                            "llm": {"net_saved_pct": (17.7, 1.1), "perturbed_pct": (11.7, 1.9), "f1": (0.388, 0.007)}}}

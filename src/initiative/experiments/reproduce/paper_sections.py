@@ -127,20 +127,17 @@ COUNT_KEYS = ("skipped", "skipped_repeated", "corrected", "corrected_repeated", 
 
 
 def reference_counts(method: str, household: str) -> dict[str, int] | None:
-    """The reference cell's counts on one household: GAP's from experiments/paper.py, the baselines' from the
-    stored per-window file's totals (experiments/windows.py)."""
+    """The reference cell's counts on one household: the stored per-window file's totals (experiments/windows.py)."""
     from ..windows import reference_windows
 
-    if method in paper.REFERENCE_COUNTS:
-        return paper.REFERENCE_COUNTS[method].get(household)
     ref = reference_windows()
     entry = ref["methods"].get(method, {}).get(household)
     return dict(zip(ref["fields"], entry["totals"])) if entry else None
 
 
 def _counts_section(rows: dict, include_expensive: bool = False, household: str = "A") -> list[str]:
-    """Household A's ledger counts: each harness row (scripted user, seed 0) beside the reference's cell, so a
-    reader sees which outcome carries a difference (issue 32: GAP's corrected_repeated against its 185)."""
+    """One household's ledger counts: each harness row (scripted user, seed 0) beside the reference's cell, so a
+    reader sees which outcome carries a difference (issue 32: GAP's corrected_repeated on A against its 185)."""
     body = []
     for _key, (robot, name, rr) in _harness_rows(rows, include_expensive).items():
         r = _row(rr, robot, "scripted")
@@ -274,7 +271,8 @@ def _assemble_paper(plan: Plan, rows: dict, out: Path | None = None) -> tuple[li
           "their own moves and each object's net change per tick (`--observe ticks`, the default).", ""]
     rep: dict[str, Any] = {}
     md += _paper_table2_section(rows, rep, plan.opts.chain_full)
-    md += _counts_section(rows, plan.opts.chain_full, plan.households[0] if plan.households else "A")
+    for h in plan.households:  # every household the reference's cells have counts for (its windows' totals)
+        md += _counts_section(rows, plan.opts.chain_full, h)
     md += _chain_section(rows, rep["table2"], out, rep, plan.opts.chain_full)
     md += _act_reset_section(plan, rows, rep)
     main = _row(rows.get("paper_table2", []), "gap", "scripted")
