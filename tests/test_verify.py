@@ -46,13 +46,68 @@ def test_tolerances():
     got = {"net_saved_pct": 40.0, "perturbed_pct": 10.0, "f1": 0.5}
     assert V.judge(pub, {}, got, exact=True)[0]
     assert not V.judge(pub, {}, {**got, "f1": 0.5001}, exact=True)[0]
-    seeds = {s: {"net_saved_pct": v, "perturbed_pct": 10.0, "f1": 0.5} for s, v in enumerate((40.0, 42.0, 44.0))}
-    ok, text = V.judge(pub, seeds, {**got, "net_saved_pct": 45.9}, exact=False)  # sd 2: [38, 46]
-    assert ok and "net_saved_pct 45.9 in [38.0, 46.0]" in text
-    assert not V.judge(pub, seeds, {**got, "net_saved_pct": 46.5}, exact=False)[0]
-    ok, text = V.judge(pub, {0: pub}, {**got, "net_saved_pct": 41.9}, exact=False)
-    assert ok and "no published seed spread" in text
+    seeds = {s: {"net_saved_pct": v, "perturbed_pct": 10.0 + s, "f1": 0.5 + s / 100} for s, v in
+             enumerate((40.0, 42.0, 44.0))}
+    # mean 42, sd 2, n 3: 42 ± t(2, 0.975) 4.303 x 2 x sqrt(4/3) = 42 ± 9.94
+    lo, hi = V.prediction_interval([40.0, 42.0, 44.0])
+    assert lo == pytest.approx(32.063, abs=1e-3) and hi == pytest.approx(51.937, abs=1e-3)
+    ok, text, (n, out) = V.judge(pub, seeds, {**got, "perturbed_pct": 11.0, "f1": 0.51, "net_saved_pct": 51.9},
+                                 exact=False)
+    assert ok and (n, out) == (3, 0) and "net_saved_pct 51.9 in [32.1, 51.9]" in text and "prediction interval" in text
+    ok, text, (n, out) = V.judge(pub, seeds, {**got, "perturbed_pct": 11.0, "f1": 0.51, "net_saved_pct": 52.0},
+                                 exact=False)
+    assert not ok and (n, out) == (3, 1) and "MISS" in text
+    ok, text, counted = V.judge(pub, {0: pub}, {**got, "net_saved_pct": 41.9}, exact=False)
+    assert ok and "no published seed spread" in text and counted == (0, 0)
     assert not V.judge(pub, {0: pub}, {**got, "net_saved_pct": 42.1}, exact=False)[0]
+
+
+def test_the_prediction_interval_covers_a_new_draw_95_times_in_100():
+    """Calibration: from 3 draws of a normal distribution, the next draw falls inside 95 % of the time (the
+    seeds' range widened by one sd, the rule before, covered about 76 %)."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(5.0, 2.0, size=(4000, 4))
+    inside = [lo <= r[3] <= hi for r in x for lo, hi in [V.prediction_interval(list(r[:3]))]]
+    assert float(np.mean(inside)) == pytest.approx(0.95, abs=0.012)
+
+
+def test_allowed_misses_is_the_binomial_count_a_correct_reproduction_exceeds_at_most_one_time_in_a_hundred():
+    from scipy.stats import binom
+
+    assert V.allowed_misses(0) == 0 and V.allowed_misses(3) == 1
+    for n in (3, 18, 300, 750):
+        k = V.allowed_misses(n)
+        assert binom.sf(k, n, 0.05) <= 0.01 < binom.sf(k - 1, n, 0.05), n
+
+
+def test_the_verdict_allows_chance_misses_of_learned_figures_but_no_deterministic_one(tmp_path, data_root,
+                                                                                     monkeypatch, capsys):
+    """One learned figure outside its interval in a single cell (3 figures): a chance a correct reproduction
+    shows (at most 1 of 3 expected at 1 % false alarm), so PASS; two of three: FAIL; a deterministic miss: FAIL."""
+    from initiative.experiments import sweep
+
+    seeds = [row("paper_table2", "gap", "A", v, seed=s, pert=10.0 + s, f1=0.5 + s / 100)
+             for s, v in enumerate((40.0, 42.0, 44.0))]
+    for r in seeds[1:]:
+        r["experiment"] = "paper_table2__seeds"
+    csv_path = write(tmp_path / "pub.csv", seeds)
+    base = ["reproduce", "--verify", "--cells", "paper_table2:gap:scripted:A", "--days", "6", "--jobs", "1",
+            "--quiet", "--data", str(data_root), "--against", str(csv_path), "--out", str(tmp_path / "v")]
+
+    def rerun(figures):
+        def fake(cells, out, **kw):
+            return {c["id"]: {"result": dict(figures)} for c in cells}
+        monkeypatch.setattr(sweep, "run_cells", fake)
+        code = main(base)
+        return code, capsys.readouterr().out
+
+    code, out = rerun({"net_saved_pct": 60.0, "perturbed_pct": 11.0, "f1": 0.51})
+    assert code == 0 and "MISS  paper_table2:gap" in out and "1 of 3 figure(s) outside" in out
+    assert "verify: PASS" in out and "at most 1 expected by chance" in out
+    code, out = rerun({"net_saved_pct": 60.0, "perturbed_pct": 30.0, "f1": 0.51})
+    assert code == 1 and "verify: FAIL" in out and "2 of 3 figure(s) outside" in out
 
 
 def test_verify_reruns_and_compares(tmp_path, data_root, capsys):

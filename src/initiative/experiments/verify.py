@@ -2,12 +2,15 @@
 
 A deterministic robot (with a user that draws nothing) must give the published figures exactly (to the six
 significant digits results.csv keeps). A learned robot's figures move between machines (floating point differs
-between CPUs and libraries, and the closed loop amplifies it; issue 36), so a rerun is accepted when each figure
-lies inside the published seed spread of that household, widened by one sd over seeds on each side:
-``[min - sd, max + sd]`` of the published seeds (``EXPERIMENT`` and ``EXPERIMENT__seeds`` rows). Where
-results.csv has no other seed for a cell, the output says so and the fallback tolerance ``FALLBACK`` applies
-around the published figure: rounded up from the largest cross-machine differences issue 36 lists for one
-household at one seed (1.0 point of net saved, 2.4 of perturbed).
+between CPUs and libraries, and the closed loop amplifies it; issue 36): a rerun elsewhere is another draw from
+the distribution that the published seeds sample. So each of its figures is judged against the 95 % *prediction
+interval* of one new draw from the published seeds of that household (``EXPERIMENT`` and ``EXPERIMENT__seeds``
+rows): ``mean ± t(n−1, 0.975) · sd · sqrt(1 + 1/n)``. At that level one figure in twenty of a correct
+reproduction falls outside by chance, so the verdict allows the misses a binomial count of such chances
+explains (:func:`allowed_misses`: exceeded with probability at most 1 %); every deterministic miss fails it.
+Where results.csv has no other seed for a cell, the output says so and the fallback tolerance ``FALLBACK``
+applies around the published figure: rounded up from the largest cross-machine differences issue 36 lists for
+one household at one seed (1.0 point of net saved, 2.4 of perturbed).
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from .seeds import SEED_SUFFIX, is_learned, user_is_stochastic
 
 METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
 FALLBACK = {"net_saved_pct": 2.0, "perturbed_pct": 3.0, "f1": 0.03}
+LEVEL = 0.95  # the prediction interval of one learned figure
+FALSE_ALARM = 0.01  # the chance that a correct reproduction's learned misses exceed allowed_misses
 # the CI subset: the Oracle under both protocols, Markov and one GAP cell (net protocol: figures that the
 # paper protocol's observation changes leave as they are), household A; about 2-3 min on 2 cores
 CI_CELLS = ("paper_table2:oracle:scripted:A", "paper_table2:oracle:adaptive:A", "table2:oracle:scripted:A",
@@ -78,30 +83,52 @@ def published_seeds(rows: list[dict], r: dict) -> dict[int, dict]:
     return {x["seed"]: x for x in rows if same(x)}
 
 
-def judge(row: dict, seeds: dict[int, dict], got: dict, exact: bool) -> tuple[bool, str]:
-    """(passed, the figures and the tolerance applied) for one rerun cell."""
+def prediction_interval(values: list[float], level: float = LEVEL) -> tuple[float, float]:
+    """Where one more draw from the distribution that ``values`` sample falls with probability ``level``
+    (normal model, unknown variance: Student's t with n − 1 degrees of freedom)."""
+    from scipy.stats import t
+
+    v = np.asarray(values, dtype=float)
+    n = len(v)
+    half = float(t.ppf(0.5 + level / 2, n - 1)) * float(v.std(ddof=1)) * float(np.sqrt(1 + 1 / n))
+    return float(v.mean()) - half, float(v.mean()) + half
+
+
+def allowed_misses(tests: int, level: float = LEVEL, false_alarm: float = FALSE_ALARM) -> int:
+    """The most learned figures outside their prediction intervals that a correct reproduction of ``tests``
+    figures shows by chance: the smallest k with P(Binomial(tests, 1 − level) > k) <= ``false_alarm``."""
+    from scipy.stats import binom
+
+    if tests <= 0:
+        return 0
+    return int(binom.ppf(1 - false_alarm, tests, 1 - level))
+
+
+def judge(row: dict, seeds: dict[int, dict], got: dict, exact: bool) -> tuple[bool, str, tuple[int, int]]:
+    """(passed, the figures and the tolerance applied, (figures judged by a prediction interval, how many of them
+    fell outside)) for one rerun cell."""
     parts, ok = [], True
     if exact:
         for m, d in METRICS:
             same = f"{float(got[m]):.6g}" == row[m]
             ok &= same
             parts.append(f"{m} {float(got[m]):.6g} {'==' if same else '!='} {row[m]}")
-        return ok, "exact (deterministic): " + ", ".join(parts)
+        return ok, "exact (deterministic): " + ", ".join(parts), (0, 0)
     if len(seeds) >= 2:
+        outside = 0
         for m, d in METRICS:
-            v = np.array([float(x[m]) for x in seeds.values()])
-            sd = float(v.std(ddof=1))
-            lo, hi = float(v.min()) - sd, float(v.max()) + sd
+            lo, hi = prediction_interval([float(x[m]) for x in seeds.values()])
             inside = lo - 1e-9 <= float(got[m]) <= hi + 1e-9
-            ok &= inside
+            outside += not inside
             parts.append(f"{m} {float(got[m]):.{d}f} in [{lo:.{d}f}, {hi:.{d}f}]" + ("" if inside else " MISS"))
-        return ok, f"seed spread of {len(seeds)} published seeds ± 1 sd: " + ", ".join(parts)
+        return (not outside, f"{LEVEL:.0%} prediction interval from {len(seeds)} published seeds: " + ", ".join(parts),
+                (len(METRICS), outside))
     for m, d in METRICS:
         pub, tol = float(row[m]), FALLBACK[m]
         inside = abs(float(got[m]) - pub) <= tol + 1e-9
         ok &= inside
         parts.append(f"{m} {float(got[m]):.{d}f} vs {pub:.{d}f} ± {tol:g}" + ("" if inside else " MISS"))
-    return ok, "no published seed spread for this cell: fallback tolerance " + ", ".join(parts)
+    return ok, "no published seed spread for this cell: fallback tolerance " + ", ".join(parts), (0, 0)
 
 
 def verify(args: Any, log=print) -> int:
@@ -136,7 +163,8 @@ def verify(args: Any, log=print) -> int:
     records = run_cells([c for _, c in cells], out, jobs=args.jobs_resolved, progress=not args.quiet,
                         data_versions={h.key: h.data_version for h in households}, code=code_version(),
                         log=lambda line: log(f"verify: {line}"))
-    misses = 0
+    misses = 0  # cells that fail the verdict whatever the count (deterministic, fallback, missing)
+    judged, outside, soft = 0, 0, 0  # learned figures judged by a prediction interval, outside it, their cells
     for r, c in cells:
         name = f"{r['experiment']}:{r['robot']}:{r['user']}:{r['household']}" + (
             f" {json.dumps(r['robot_options'], sort_keys=True)}" if r["robot_options"] else "")
@@ -146,18 +174,27 @@ def verify(args: Any, log=print) -> int:
             log(f"MISS  {name}: {_why_missing(out, c['id'])}")
             continue
         exact = not is_learned(r["robot"]) and not user_is_stochastic(r["user"], c["user_options"])
-        ok, text = judge(r, published_seeds(rows, r), rec["result"], exact)
-        misses += not ok
+        ok, text, (n_judged, n_out) = judge(r, published_seeds(rows, r), rec["result"], exact)
+        judged, outside = judged + n_judged, outside + n_out
+        if n_judged:
+            soft += not ok
+        else:
+            misses += not ok
         log(f"{'ok   ' if ok else 'MISS '} {name}: {text}")
     for r in missing:
         misses += 1
         log(f"MISS  {r['experiment']}:{r['robot']}:{r['user']}:{r['household']}: this installation's reproduce "
             "has no such cell (robot or experiment missing)")
-    verdict = "PASS" if not misses else "FAIL"
-    log(f"verify: {verdict}: {len(cells) + len(missing) - misses} of {len(cells) + len(missing)} cell(s) reproduce "
-        f"the published figures (deterministic: exactly; learned: within the published seed spread ± 1 sd, or "
-        f"the fallback {', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no spread is published)")
-    return 0 if not misses else 1
+    allowed = allowed_misses(judged)
+    passed = not misses and outside <= allowed
+    total = len(cells) + len(missing)
+    learned = (f"; learned: {outside} of {judged} figure(s) outside their {LEVEL:.0%} prediction intervals, "
+               f"at most {allowed} expected by chance (binomial, {FALSE_ALARM:.0%} false alarm)") if judged else ""
+    log(f"verify: {'PASS' if passed else 'FAIL'}: {total - misses - soft} of {total} cell(s) inside every "
+        f"tolerance (deterministic: exactly; learned: the {LEVEL:.0%} prediction interval of a new seed from the "
+        f"published seeds, or the fallback {', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no "
+        f"spread is published){learned}")
+    return 0 if passed else 1
 
 
 def _why_missing(out: Path, cid: str) -> str:
