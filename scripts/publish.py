@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Publish a finished reproduce: its report into docs/results, its cells into docs/results/cells, and the README's
-headline tables and version line recomputed from the new results.csv.
+headline tables and version line, and docs/protocols.md's paper-protocol table and cause lines, recomputed from it.
 
     initiative reproduce --jobs 2 --out report [--reuse docs/results/cells]
     python scripts/publish.py report          # then review `git diff` and commit
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import re
 import shutil
 import statistics
@@ -55,6 +56,24 @@ NET_ROWS = {
     "FreMEn": (("table2", "fremen"),) * 2,
     "Oracle": (("table2", "oracle"),) * 2,
 }
+
+
+# docs/protocols.md's "Every method under the paper protocol" table: row -> (experiment, robot), scripted user
+PROTOCOL_ROWS = {
+    "Oracle": ("paper_table2", "oracle"),
+    "GAP (shipped)": ("paper_table2", "gap"),
+    "GAP (`preset=harness`)": ("paper_table2_gap_harness", "gap"),
+    "SLaTe-PRO": ("paper_table2", "slatepro"),
+    "SLaTe-PRO (reference knobs except a fresh model per round; privileged)": ("paper_table2_slatepro_harness",
+                                                                               "slatepro"),
+    "STREAK": ("paper_table2_streak", "streak"),
+    "STREAK (reference knobs except any-node destinations and what follows)": ("paper_table2_streak_harness",
+                                                                               "streak"),
+    "NOPA": ("paper_table2", "nopa"),
+    "NOPA (`preset=harness`; privileged)": ("paper_table2_nopa_harness", "nopa"),
+    "time-of-day Markov": ("paper_table2", "markov"),
+}
+PROTOCOLS = ROOT / "docs" / "protocols.md"
 
 
 class PublishError(Exception):
@@ -121,6 +140,53 @@ def update_readme(text: str, rows: list[dict], report: str) -> str:
     return out
 
 
+def _reference_pm(robot: str) -> str:
+    from initiative.experiments.paper import REFERENCE_TABLE2
+
+    ref = REFERENCE_TABLE2.get(robot, {}).get("scripted")
+    return " / ".join(f"{ref[k][0]:.{d}f} ± {ref[k][1]:.{d}f}" for k, d in METRICS) if ref else "–"
+
+
+def _robot_moves(sweeps: dict | None, exp: str, robot: str) -> str | None:
+    """``A / B / C`` robot moves of the cell's seed-0 scripted run in results.json's sweeps, or None."""
+    for r in (sweeps or {}).get(exp, []):
+        if r.get("robot") == robot and r.get("user") == "scripted" and int(r.get("seed") or 0) == 0:
+            hh = r.get("households", {})
+            return " / ".join(f"{int(hh[k]['counts']['robot_moves']):,}" for k in sorted(hh))
+    return None
+
+
+def update_protocols(text: str, rows: list[dict], report: str, sweeps: dict | None = None) -> str:
+    """docs/protocols.md's paper-protocol table (figures from results.csv, the reference's from REFERENCE_TABLE2,
+    robot moves from results.json's sweeps where given, else kept) and its cause bullets (the report's
+    ``Cause (METHOD): ...`` lines), with the code version the report records."""
+    lines = text.splitlines()
+    head = next((i for i, x in enumerate(lines) if x.startswith("| method | ours: net saved %")), None)
+    if head is None:
+        raise PublishError("docs/protocols.md has no '| method | ours: net saved % ...' table")
+    i = head + 2
+    while i < len(lines) and lines[i].startswith("| "):
+        cells = [c.strip() for c in lines[i].strip().strip("|").split("|")]
+        if cells[0] not in PROTOCOL_ROWS:
+            raise PublishError(f"docs/protocols.md row {cells[0]!r} has no results.csv mapping in scripts/publish.py")
+        exp, robot = PROTOCOL_ROWS[cells[0]]
+        moves = _robot_moves(sweeps, exp, robot) or cells[3]
+        lines[i] = "| " + " | ".join([cells[0], " / ".join(figures(rows, exp, robot, "scripted")),
+                                      _reference_pm(robot), moves]) + " |"
+        i += 1
+    causes = dict(re.findall(r"^Cause \((\w[\w-]*)\): (.+)$", report, re.M))
+    for j, x in enumerate(lines):
+        m = re.match(r"^- \*\*([\w-]+)\*\*: ", x)
+        if m and m.group(1) in causes:
+            lines[j] = f"- **{m.group(1)}**: {causes[m.group(1)]}"
+    out = "\n".join(lines) + "\n"
+    code = re.search(r"^- code version: \S+\+g(\w{7})", report, re.M)
+    if code:
+        out = re.sub(r"In\nthe published reproduce \(code `\w+`\)", f"In\nthe published reproduce (code `{code.group(1)}`)",
+                     out, count=1)
+    return out
+
+
 def publish(src: Path, dry_run: bool = False) -> list[str]:
     """Copy ``src``'s report into docs/results and rewrite the README from it; ``dry_run``: only recompute."""
     if not (src / "report.md").is_file() or not (dry_run or (src / "cells").is_dir()):
@@ -130,6 +196,10 @@ def publish(src: Path, dry_run: bool = False) -> list[str]:
         r["seed"] = int(r.get("seed") or 0)
     report = (src / "report.md").read_text(encoding="utf-8")
     readme = update_readme(README.read_text(encoding="utf-8"), rows, report)
+    sweeps = None
+    if (src / "results.json").is_file():
+        sweeps = json.loads((src / "results.json").read_text(encoding="utf-8")).get("sweeps")
+    protocols = update_protocols(PROTOCOLS.read_text(encoding="utf-8"), rows, report, sweeps)
     done = []
     if dry_run:
         return ["dry run: README tables recomputed, nothing written"]
@@ -158,6 +228,9 @@ def publish(src: Path, dry_run: bool = False) -> list[str]:
     done.extend(res.skipped)
     README.write_text(readme, encoding="utf-8")
     done.append(f"{README}: headline tables and versions")
+    PROTOCOLS.write_text(protocols, encoding="utf-8")
+    done.append(f"{PROTOCOLS}: the paper-protocol table" + ("" if sweeps else " (robot moves kept: no results.json)")
+                + " and the cause lines")
     return done
 
 

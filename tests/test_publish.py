@@ -57,9 +57,27 @@ def test_publish_writes_report_cells_and_readme(tmp_path, monkeypatch):
     readme.write_text((ROOT / "README.md").read_text(encoding="utf-8"), encoding="utf-8")
     monkeypatch.setattr(publish, "DEST", dest)
     monkeypatch.setattr(publish, "README", readme)
+    protocols = tmp_path / "protocols.md"
+    protocols.write_text((ROOT / "docs" / "protocols.md").read_text(encoding="utf-8"), encoding="utf-8")
+    monkeypatch.setattr(publish, "PROTOCOLS", protocols)
     lines = publish.publish(src)
     assert (dest / "cells" / "abc.json.gz").is_file() and "1 closed-loop cells" in (dest / "cells" / "README.md").read_text()
     assert (dest / "report.md").read_text() == (src / "report.md").read_text()
     assert readme.read_text() == (ROOT / "README.md").read_text(encoding="utf-8")
-    assert any("1 written" in x for x in lines)
+    assert any("1 written" in x for x in lines) and any("robot moves kept" in x for x in lines)
+    assert protocols.read_text() == (ROOT / "docs" / "protocols.md").read_text(encoding="utf-8")
     assert publish.main([str(tmp_path / "nowhere")]) == 2
+
+
+def test_the_committed_report_gives_back_the_protocols_page_and_a_new_one_reaches_it():
+    text = (ROOT / "docs" / "protocols.md").read_text(encoding="utf-8")
+    report = (ROOT / "docs" / "results" / "report.md").read_text(encoding="utf-8")
+    rows = _rows(ROOT / "docs" / "results" / "results.csv")
+    assert publish.update_protocols(text, rows, report) == text
+    sweeps = {"paper_table2": [{"robot": "oracle", "user": "scripted", "seed": 0,
+                                "households": {h: {"counts": {"robot_moves": n}} for h, n in
+                                               (("A", 1234), ("B", 5), ("C", 60000))}}]}
+    report2 = report.replace("Cause (nopa): ", "Cause (nopa): NEW ").replace("+g687d17013044", "+gabcdef012345")
+    new = publish.update_protocols(text, rows, report2, sweeps)
+    assert "| Oracle | 51.3 / 8.8 / 0.651 | 51.3 ± 0.0 / 8.8 ± 1.9 / 0.651 ± 0.006 | 1,234 / 5 / 60,000 |" in new
+    assert "- **nopa**: NEW measured chain" in new and "(code `abcdef0`)" in new
