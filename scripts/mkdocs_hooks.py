@@ -509,7 +509,12 @@ def on_config(config):
             if path not in listed and (docs / path).exists() and section in sections:
                 sections[section].append({title: path})
                 listed.add(path)
-    rest = sorted(str(p.relative_to(docs)) for p in docs.rglob("*.md") if str(p.relative_to(docs)) not in listed)
+    spec = config.get("exclude_docs")  # mkdocs hands a pathspec object, the test the yaml's string
+    raw = spec if isinstance(spec, str) else "\n".join(str(getattr(q, "pattern", "") or "")
+                                                       for q in getattr(spec, "patterns", []) or [])
+    excluded = [x.strip() for x in raw.splitlines() if x.strip() and not x.strip().startswith("#")]
+    rest = sorted(str(p.relative_to(docs)) for p in docs.rglob("*.md") if str(p.relative_to(docs)) not in listed
+                  and not any(p.relative_to(docs).as_posix().startswith(x) for x in excluded))  # not pages
     if rest:
         nav.append({"More": [{page_title(docs / r): r} for r in rest]})
     return config
