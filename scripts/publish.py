@@ -84,7 +84,7 @@ def figures(rows: list[dict], exp: str, robot: str, user: str) -> list[str]:
     sel = [r for r in rows if r["experiment"] in (exp, exp + SEED_SUFFIX) and r["robot"] == robot
            and r["user"] == user and r["household"] != "mean"]
     if not sel:
-        raise PublishError(f"results.csv has no {exp} / {robot} / {user} rows for the README")
+        raise PublishError(f"results.csv has no {exp} / {robot} / {user} rows to publish")
     seeds = sorted({r["seed"] for r in sel})
     cells = []
     for metric, digits in METRICS:
@@ -94,11 +94,14 @@ def figures(rows: list[dict], exp: str, robot: str, user: str) -> list[str]:
     return cells
 
 
-def reference_cell(robot: str) -> str:
+def reference_cell(robot: str, with_sd: bool = False) -> str:
+    """The reference's scripted-user Table II figures of ``robot`` (``with_sd``: each ± its household sd)."""
     from initiative.experiments.paper import REFERENCE_TABLE2
 
     ref = REFERENCE_TABLE2.get(robot, {}).get("scripted")
-    return " / ".join(f"{ref[k][0]:.{d}f}" for k, d in METRICS) if ref else "–"
+    if not ref:
+        return "–"
+    return " / ".join(f"{ref[k][0]:.{d}f}" + (f" ± {ref[k][1]:.{d}f}" if with_sd else "") for k, d in METRICS)
 
 
 def rewrite_table(lines: list[str], start: int, spec: dict, rows: list[dict], with_reference: bool) -> None:
@@ -140,13 +143,6 @@ def update_readme(text: str, rows: list[dict], report: str) -> str:
     return out
 
 
-def _reference_pm(robot: str) -> str:
-    from initiative.experiments.paper import REFERENCE_TABLE2
-
-    ref = REFERENCE_TABLE2.get(robot, {}).get("scripted")
-    return " / ".join(f"{ref[k][0]:.{d}f} ± {ref[k][1]:.{d}f}" for k, d in METRICS) if ref else "–"
-
-
 def _robot_moves(sweeps: dict | None, exp: str, robot: str) -> str | None:
     """``A / B / C`` robot moves of the cell's seed-0 scripted run in results.json's sweeps, or None."""
     for r in (sweeps or {}).get(exp, []):
@@ -172,7 +168,7 @@ def update_protocols(text: str, rows: list[dict], report: str, sweeps: dict | No
         exp, robot = PROTOCOL_ROWS[cells[0]]
         moves = _robot_moves(sweeps, exp, robot) or cells[3]
         lines[i] = "| " + " | ".join([cells[0], " / ".join(figures(rows, exp, robot, "scripted")),
-                                      _reference_pm(robot), moves]) + " |"
+                                      reference_cell(robot, with_sd=True), moves]) + " |"
         i += 1
     causes = dict(re.findall(r"^Cause \((\w[\w-]*)\): (.+)$", report, re.M))
     for j, x in enumerate(lines):
@@ -188,7 +184,8 @@ def update_protocols(text: str, rows: list[dict], report: str, sweeps: dict | No
 
 
 def publish(src: Path, dry_run: bool = False) -> list[str]:
-    """Copy ``src``'s report into docs/results and rewrite the README from it; ``dry_run``: only recompute."""
+    """Copy ``src``'s report into docs/results and rewrite the README and docs/protocols.md from it; ``dry_run``:
+    only recompute them."""
     if not (src / "report.md").is_file() or not (dry_run or (src / "cells").is_dir()):
         raise PublishError(f"{src}: not a finished reproduce folder (needs report.md, results.csv and cells/)")
     rows = list(csv.DictReader((src / "results.csv").open(encoding="utf-8")))
