@@ -135,3 +135,35 @@ def test_verify_reruns_and_compares(tmp_path, data_root, capsys):
 def test_cells_without_verify_is_a_usage_error(capsys):
     assert main(["reproduce", "--cells", "ci"]) == 2
     assert "--cells: only with --verify" in capsys.readouterr().err
+
+
+def test_a_sweep_point_that_is_table_twos_cell_is_verified_as_that_cell(tmp_path, data_root, monkeypatch, capsys):
+    """The c_thresh sweep's default threshold has no cell of its own (the report copies Table II's GAP row into
+    it): verify reruns Table II's cell once and says the sweep row is that cell, instead of naming it missing."""
+    import json
+
+    from initiative.experiments import sweep
+    from initiative.robots.gap.config import GapConfig
+
+    default = {**row("cthresh", "gap", "A", 40.0), "robot_options": json.dumps({"c_thresh": GapConfig().c_thresh})}
+    other = {**row("cthresh", "gap", "A", 30.0), "robot_options": json.dumps({"c_thresh": 0.5})}
+    csv_path = write(tmp_path / "pub.csv", [row("table2", "gap", "A", 40.0), default, other])
+    ran: list[dict] = []
+
+    def fake(cells, out, **kw):
+        ran.extend(cells)
+        net = lambda c: 30.0 if c["robot_options"].get("c_thresh") == 0.5 else 40.0  # noqa: E731
+        return {c["id"]: {"result": {"net_saved_pct": net(c), "perturbed_pct": 10.0, "f1": 0.5}} for c in cells}
+
+    monkeypatch.setattr(sweep, "run_cells", fake)
+    base = ["reproduce", "--verify", "--days", "6", "--jobs", "1", "--quiet", "--data", str(data_root),
+            "--against", str(csv_path)]
+    assert main([*base, "--cells", "cthresh:gap:scripted:A", "--out", str(tmp_path / "v1")]) == 0
+    out = capsys.readouterr().out
+    assert "no such cell" not in out and "same  cthresh:gap:scripted:A" in out and "of table2:gap:scripted:A" in out
+    # Table II's cell (for the default's row) and the 0.5 point; nothing named missing
+    assert sorted(c["robot_options"].get("c_thresh", -1) for c in ran) == [-1, 0.5]
+    ran.clear()
+    main([*base, "--cells", "table2:gap:scripted:A,cthresh:gap:scripted:A", "--out", str(tmp_path / "v2")])
+    out = capsys.readouterr().out
+    assert len(ran) == 2 and "verify: PASS: 2 of 2" in out  # Table II's cell once, not twice

@@ -150,14 +150,22 @@ def verify(args: Any, log=print) -> int:
     opts = ReproduceOptions(data=args.data, days=args.days, households=",".join(keys), llm={})
     plan = Plan(opts, keys, n_days, have_llm=make_llm_client({}) is not None)
     by_exp = plan.cells(str(root))
-    cells, missing = [], []
+    cells, missing, shared = [], [], []
     for r in chosen:
+        src = _source_row(plan, rows, r)
+        if src is not None:  # a sweep point that is another experiment's cell: verify that cell, once
+            shared.append((r, src))
+            if src in chosen or any(s is src for s, _ in cells):
+                continue
+            r = src
         match = [c for c in by_exp.get(r["experiment"], []) if c["robot"] == r["robot"] and c["user"] == r["user"]
                  and c["household"] == r["household"] and c["seed"] == 0 and c["robot_options"] == r["robot_options"]]
         if match:
             cells.append((r, match[0]))
         else:
             missing.append(r)
+    for r, src in shared:
+        log(f"same  {_name(r)}: the published row of {_name(src)} (the same cell), judged on that line")
     out = Path(args.out) if args.out != "report" else Path(tempfile.mkdtemp(prefix="initiative-verify-"))
     log(f"verify: {len(cells)} cell(s) against {args.against}; rerun cells in {out}")
     records = run_cells([c for _, c in cells], out, jobs=args.jobs_resolved, progress=not args.quiet,
@@ -166,8 +174,7 @@ def verify(args: Any, log=print) -> int:
     misses = 0  # cells that fail the verdict whatever the count (deterministic, fallback, missing)
     judged, outside, soft = 0, 0, 0  # learned figures judged by a prediction interval, outside it, their cells
     for r, c in cells:
-        name = f"{r['experiment']}:{r['robot']}:{r['user']}:{r['household']}" + (
-            f" {json.dumps(r['robot_options'], sort_keys=True)}" if r["robot_options"] else "")
+        name = _name(r)
         rec = records.get(c["id"])
         if rec is None:
             misses += 1
@@ -195,6 +202,22 @@ def verify(args: Any, log=print) -> int:
         f"published seeds, or the fallback {', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no "
         f"spread is published){learned}")
     return 0 if passed else 1
+
+
+def _name(r: dict) -> str:
+    return f"{r['experiment']}:{r['robot']}:{r['user']}:{r['household']}" + (
+        f" {json.dumps(r['robot_options'], sort_keys=True)}" if r["robot_options"] else "")
+
+
+def _source_row(plan: Any, rows: list[dict], r: dict) -> dict | None:
+    """The published row of the cell that ``r`` was copied from in the report (``Plan.shared_source``), or None."""
+    src = plan.shared_source(r["experiment"], r["robot_options"])
+    if src is None:
+        return None
+    exp, options = src
+    hit = [x for x in rows if x["experiment"] == exp and x["robot"] == r["robot"] and x["user"] == r["user"]
+           and x["household"] == r["household"] and x["seed"] == 0 and x["robot_options"] == options]
+    return hit[0] if hit else None
 
 
 def _why_missing(out: Path, cid: str) -> str:

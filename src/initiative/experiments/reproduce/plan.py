@@ -92,6 +92,9 @@ class Plan:
             self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
         self.sweeps: dict[str, SweepConfig] = {}
         self.cthresh_default: float | None = None
+        # a sweep's point that is another experiment's cell (no cell of its own): experiment -> (the cell's
+        # experiment, the grid option it adds to that cell's robot options, its value); see shared_source
+        self.shared_points: dict[str, tuple[str, str, float]] = {}
         # the report has one part per protocol it runs (PROTOCOLS' keys name them); "both": every part
         self.protocols = {"both": (NET, PAPER)}.get(opts.protocol, (opts.protocol,))
         if any(p not in (NET, PAPER) for p in self.protocols):
@@ -127,6 +130,8 @@ class Plan:
 
             self.cthresh_default = GapConfig().c_thresh if "scripted" in self.users else None
             grid = [c for c in grid if c != self.cthresh_default]
+            if self.cthresh_default is not None:
+                self.shared_points["cthresh"] = ("table2", "c_thresh", self.cthresh_default)
             self.sweeps["cthresh"] = SweepConfig(name="cthresh", robots=["gap"], users=["scripted"],
                                                  grid={"c_thresh": list(grid)}, **base)
             self.sweeps["accepted_only"] = SweepConfig(name="accepted_only", robots=["gap"], users=["scripted"],
@@ -198,6 +203,7 @@ class Plan:
             from ...robots.gap.config import GapConfig
 
             default = GapConfig().c_thresh
+            self.shared_points["paper_cthresh"] = ("paper_table2", "c_thresh", default)
             self.sweeps["paper_cthresh"] = SweepConfig(
                 name="paper_cthresh", robots=["gap"], users=["scripted"], loop=paper_loop,
                 grid={"c_thresh": [c for c in PAPER_C_THRESH_GRID if c != default]}, **base)
@@ -205,6 +211,17 @@ class Plan:
                 self.sweeps[f"paper_ablation_{slug}"] = SweepConfig(
                     name=f"paper_ablation_{slug}", robots=["gap"], users=["scripted"], loop=paper_loop,
                     robot_options=dict(options), **base)
+
+    def shared_source(self, experiment: str, robot_options: dict) -> tuple[str, dict] | None:
+        """(experiment, robot options) of the cell a published row of ``experiment`` was copied from, for a sweep
+        point that has no cell of its own (the c_thresh sweeps' default threshold is Table II's GAP row); None
+        for a row with a cell of its own."""
+        if experiment not in self.shared_points:
+            return None
+        source, key, value = self.shared_points[experiment]
+        if key not in robot_options or robot_options[key] != value:
+            return None
+        return source, {k: v for k, v in robot_options.items() if k != key}
 
     def row_label(self, row: dict) -> str:
         """A row's method as the report's tables name it (the headline tables over seeds)."""
