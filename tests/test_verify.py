@@ -167,3 +167,36 @@ def test_a_sweep_point_that_is_table_twos_cell_is_verified_as_that_cell(tmp_path
     main([*base, "--cells", "table2:gap:scripted:A,cthresh:gap:scripted:A", "--out", str(tmp_path / "v2")])
     out = capsys.readouterr().out
     assert len(ran) == 2 and "verify: PASS: 2 of 2" in out  # Table II's cell once, not twice
+
+
+def test_a_single_seed_learned_cell_is_judged_by_its_robots_pooled_seed_spread(tmp_path):
+    """A chain step or Table III cell has one published seed: the within-cell seed sd of the same robot's
+    multi-seed cells (same protocol and user), pooled, gives the interval of a new draw around it."""
+    import math
+
+    from scipy.stats import t
+
+    rows = V.read_published(write(tmp_path / "p.csv", [
+        row("paper_table2", "streak", "A", 20.0, pert=10.0), row("paper_table2__seeds", "streak", "A", 22.0, seed=1,
+                                                                 pert=12.0),
+        row("paper_table2", "streak", "B", 30.0, pert=10.0), row("paper_table2__seeds", "streak", "B", 34.0, seed=1,
+                                                                 pert=10.0),
+        row("table2", "streak", "A", 0.0), row("table2__seeds", "streak", "A", 50.0, seed=1),  # other protocol
+        row("paper_chain_streak_act", "streak", "A", 25.0, pert=11.0)]))
+    pools = V.pooled_spreads(rows)
+    # deviations from the cell means: (±1, ±2) for net saved: sum of squares 2 + 8 over df 2
+    sd, df = pools[("streak", "scripted", True)]["net_saved_pct"]
+    assert df == 2 and sd == pytest.approx(math.sqrt(5))
+    assert pools[("streak", "scripted", False)]["net_saved_pct"][0] == pytest.approx(math.sqrt(1250))
+    half = t.ppf(0.975, 2) * math.sqrt(5) * math.sqrt(2)  # 13.6
+    (chain,) = V.select(rows, "paper_chain_streak_act")
+    got = {"net_saved_pct": 25.0 + half - 0.01, "perturbed_pct": 11.0, "f1": 0.5}
+    ok, text, counted = V.judge(chain, V.published_seeds(rows, chain), got, False, pools[V._pool_key(chain)])
+    assert ok and counted == (3, 0) and "pooled seed sd" in text
+    ok, text, counted = V.judge(chain, V.published_seeds(rows, chain), {**got, "net_saved_pct": 25.0 + half + 0.01},
+                                False, pools[V._pool_key(chain)])
+    assert not ok and counted == (3, 1) and "MISS" in text
+    # a GAP probe (module:factory) pools with GAP
+    probe = {**chain, "robot": "initiative.robots.gap.probes:heaviest_particle"}
+    assert V._pool_key(probe) == ("gap", "scripted", True)
+

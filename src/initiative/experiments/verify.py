@@ -8,9 +8,13 @@ interval* of one new draw from the published seeds of that household (``EXPERIME
 rows): ``mean ± t(n−1, 0.975) · sd · sqrt(1 + 1/n)``. At that level one figure in twenty of a correct
 reproduction falls outside by chance, so the verdict allows the misses a binomial count of such chances
 explains (:func:`allowed_misses`: exceeded with probability at most 1 %); every deterministic miss fails it.
-Where results.csv has no other seed for a cell, the output says so and the fallback tolerance ``FALLBACK``
-applies around the published figure: rounded up from the largest cross-machine differences issue 36 lists for
-one household at one seed (1.0 point of net saved, 2.4 of perturbed).
+Where results.csv has no other seed for a cell (a chain step, Table III), its figure is judged by the same
+rule with the seed spread of its robot's published multi-seed cells under the same protocol and user: the pooled
+within-cell sd ``s`` over ``df`` degrees of freedom (:func:`pooled_spreads`), and the interval of the difference
+of two single draws, ``published ± t(df, 0.975) · s · sqrt(2)``; those figures count with the others in the
+binomial allowance. Only where no such pool exists (a robot published at one seed only) does the fixed
+tolerance ``FALLBACK`` apply, rounded up from the largest cross-machine differences issue 36 lists for one
+household at one seed (1.0 point of net saved, 2.4 of perturbed).
 """
 
 from __future__ import annotations
@@ -104,9 +108,42 @@ def allowed_misses(tests: int, level: float = LEVEL, false_alarm: float = FALSE_
     return int(binom.ppf(1 - false_alarm, tests, 1 - level))
 
 
-def judge(row: dict, seeds: dict[int, dict], got: dict, exact: bool) -> tuple[bool, str, tuple[int, int]]:
+def _pool_key(r: dict) -> tuple[str, str, bool]:
+    """Which cells share a seed spread: the robot (a ``module:factory`` probe of a robot's package counts as that
+    robot), the user and the protocol (every paper-protocol experiment's name starts with ``paper_``)."""
+    robot = r["robot"]
+    if ":" in robot and ".robots." in robot:
+        robot = robot.split(".robots.", 1)[1].split(".", 1)[0].split(":", 1)[0]
+    return robot, r["user"], r["experiment"].startswith("paper_")
+
+
+def pooled_spreads(rows: list[dict]) -> dict[tuple[str, str, bool], dict[str, tuple[float, int]]]:
+    """Per robot, user and protocol: each metric's pooled within-cell sd over the published cells that have
+    two or more seeds, with its degrees of freedom (the sum of n − 1): ``key -> {metric: (sd, df)}``."""
+    cells: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r["household"] == "mean":
+            continue
+        exp = r["experiment"].removesuffix(SEED_SUFFIX)
+        key = (exp, r["robot"], r["user"], json.dumps(r["robot_options"], sort_keys=True), r["household"])
+        cells.setdefault(key, []).append({**r, "experiment": exp})
+    sums: dict[tuple, dict[str, list[float]]] = {}
+    for group in cells.values():
+        if len(group) < 2:
+            continue
+        acc = sums.setdefault(_pool_key(group[0]), {m: [0.0, 0] for m, _ in METRICS})
+        for m, _ in METRICS:
+            v = np.asarray([float(x[m]) for x in group])
+            acc[m][0] += float(((v - v.mean()) ** 2).sum())
+            acc[m][1] += len(v) - 1
+    return {k: {m: (float(np.sqrt(ss / df)), int(df)) for m, (ss, df) in acc.items()} for k, acc in sums.items()}
+
+
+def judge(row: dict, seeds: dict[int, dict], got: dict, exact: bool,
+          pooled: dict[str, tuple[float, int]] | None = None) -> tuple[bool, str, tuple[int, int]]:
     """(passed, the figures and the tolerance applied, (figures judged by a prediction interval, how many of them
-    fell outside)) for one rerun cell."""
+    fell outside)) for one rerun cell; ``pooled`` is its robot's pooled seed spread (:func:`pooled_spreads`),
+    used where the cell itself has one published seed."""
     parts, ok = [], True
     if exact:
         for m, d in METRICS:
@@ -123,6 +160,19 @@ def judge(row: dict, seeds: dict[int, dict], got: dict, exact: bool) -> tuple[bo
             parts.append(f"{m} {float(got[m]):.{d}f} in [{lo:.{d}f}, {hi:.{d}f}]" + ("" if inside else " MISS"))
         return (not outside, f"{LEVEL:.0%} prediction interval from {len(seeds)} published seeds: " + ", ".join(parts),
                 (len(METRICS), outside))
+    if pooled:
+        from scipy.stats import t
+
+        outside = 0
+        for m, d in METRICS:
+            sd, df = pooled[m]
+            half = float(t.ppf(0.5 + LEVEL / 2, df)) * sd * float(np.sqrt(2))
+            pub = float(row[m])
+            inside = abs(float(got[m]) - pub) <= half + 1e-9
+            outside += not inside
+            parts.append(f"{m} {float(got[m]):.{d}f} vs {pub:.{d}f} ± {half:.{d}f}" + ("" if inside else " MISS"))
+        return (not outside, f"one published seed: {LEVEL:.0%} interval of a new seed from its robot's pooled seed "
+                f"sd (df {pooled['net_saved_pct'][1]}): " + ", ".join(parts), (len(METRICS), outside))
     for m, d in METRICS:
         pub, tol = float(row[m]), FALLBACK[m]
         inside = abs(float(got[m]) - pub) <= tol + 1e-9
@@ -171,6 +221,7 @@ def verify(args: Any, log=print) -> int:
     records = run_cells([c for _, c in cells], out, jobs=args.jobs_resolved, progress=not args.quiet,
                         data_versions={h.key: h.data_version for h in households}, code=code_version(),
                         log=lambda line: log(f"verify: {line}"))
+    pools = pooled_spreads(rows)
     misses = 0  # cells that fail the verdict whatever the count (deterministic, fallback, missing)
     judged, outside, soft = 0, 0, 0  # learned figures judged by a prediction interval, outside it, their cells
     for r, c in cells:
@@ -181,7 +232,8 @@ def verify(args: Any, log=print) -> int:
             log(f"MISS  {name}: {_why_missing(out, c['id'])}")
             continue
         exact = not is_learned(r["robot"]) and not user_is_stochastic(r["user"], c["user_options"])
-        ok, text, (n_judged, n_out) = judge(r, published_seeds(rows, r), rec["result"], exact)
+        ok, text, (n_judged, n_out) = judge(r, published_seeds(rows, r), rec["result"], exact,
+                                            pools.get(_pool_key(r)))
         judged, outside = judged + n_judged, outside + n_out
         if n_judged:
             soft += not ok
@@ -199,8 +251,8 @@ def verify(args: Any, log=print) -> int:
                f"at most {allowed} expected by chance (binomial, {FALSE_ALARM:.0%} false alarm)") if judged else ""
     log(f"verify: {'PASS' if passed else 'FAIL'}: {total - misses - soft} of {total} cell(s) inside every "
         f"tolerance (deterministic: exactly; learned: the {LEVEL:.0%} prediction interval of a new seed from the "
-        f"published seeds, or the fallback {', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no "
-        f"spread is published){learned}")
+        f"published seeds or their robot's pooled seed sd, or the fallback "
+        f"{', '.join(f'{k} ± {v:g}' for k, v in FALLBACK.items())} where no spread is published){learned}")
     return 0 if passed else 1
 
 
