@@ -32,7 +32,7 @@ def test_the_harness_curator_cuts_recorded_days_about_as_finely_as_gpt4o_did(hou
 
 def test_the_curator_fit_is_the_gap_chains_last_knob_step_and_in_the_preset():
     steps = chain.chain_steps("gap")
-    assert [s.slug for s in steps[-4:]] == ["filter_rules", "done_from", "curator_fit", "harness"]
+    assert [s.slug for s in steps[-4:]] == ["done_from", "undo_from", "curator_fit", "harness"]
     fit = steps[-2]
     assert set(fit.knobs) <= set(KNOBS) and fit.knobs and not fit.privileged
     for k, v in fit.knobs.items():

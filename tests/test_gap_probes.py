@@ -215,3 +215,68 @@ def test_done_from_filter_reads_the_filters_done_sets_in_the_closed_loop(monkeyp
         assert bool(calls) is read, opts
     with pytest.raises(UsageError, match="done_from=filter"):
         GapConfig.from_options({"preset": "harness", "filter_rules": "ours"})
+
+
+def test_undo_from_acceptance_hands_the_filter_every_revert_the_gate_sees_and_nothing_else(monkeypatch):
+    """preset=harness (undo_from=acceptance): a person's move straight back from a placement that survived its
+    first tick is an undo for the filter, however late (the reference's `_find_revert_placement`); undo_from=window
+    (every other preset) takes the tracker's returns within reject_window minutes instead."""
+    from initiative.robots.gap.config import PRESETS, GapConfig
+    from initiative.robots.gap.observations import PlacementTracker
+    from initiative.robots.gap.particle_filter import ParticleFilter
+    from initiative.robots.gap.planner import NextTickAcceptance
+
+    assert PRESETS["harness"]["undo_from"] == "acceptance" and GapConfig().undo_from == "window"
+    undos, reverts, quick = [], [], []
+    real_undo, real_user, real_track = ParticleFilter.observe_undo, NextTickAcceptance.user_move, \
+        PlacementTracker.user_move
+    monkeypatch.setattr(ParticleFilter, "observe_undo",
+                        lambda self, t, obj, dst: undos.append((t, obj, dst)) or real_undo(self, t, obj, dst))
+
+    def user_move(self, obj, src, dst):
+        p = real_user(self, obj, src, dst)
+        if p is not None:
+            reverts.append(p["dst"])
+        return p
+
+    def track(self, e, index=None):  # the robot's online tracker (observe), not its day-end recount
+        import sys
+
+        p = real_track(self, e, index)
+        if p is not None and p.fate == "undone" and sys._getframe(1).f_code.co_name == "observe":
+            quick.append(p.dst)
+        return p
+
+    monkeypatch.setattr(NextTickAcceptance, "user_move", user_move)
+    monkeypatch.setattr(PlacementTracker, "user_move", track)
+    h = routine_household(9)
+    seen = {}
+    for undo_from in ("acceptance", "window"):
+        undos.clear(), reverts.clear(), quick.clear()
+        opts = {"preset": "harness", "undo_from": undo_from, "max_epochs": 40, "patience": 10}
+        ctx = RobotContext(h.info, options=opts, seed=0, loop=LoopConfig(protocol="net"), embedder=FakeEmbedder())
+        run_stream(h, robot_factory("gap")(ctx), ScriptedUser(), LoopConfig(protocol="net"))
+        assert [d for _t, _o, d in undos] == (reverts if undo_from == "acceptance" else quick)
+        seen[undo_from] = (len(reverts), len(quick))
+    assert seen["acceptance"][0] > 0 or seen["window"][1] > 0, seen  # the toy household makes some undo at all
+    with pytest.raises(UsageError, match="undo_from=acceptance"):
+        GapConfig.from_options({"undo_from": "acceptance"})
+
+
+def test_the_next_tick_gate_reverts_a_placement_that_survived_its_tick_however_late():
+    """What undo_from=acceptance hands the filter: a move straight back after the placement's first tick (even
+    hours later) is a revert; a move back within its own tick leaves it for resolve, which rejects it."""
+    from initiative.robots.gap.planner import NextTickAcceptance
+
+    acc = NextTickAcceptance(0.9, 2.0, 0.0, 0.0, backoff_minutes=(20, 40, 60), credit="build_upon")
+    acc.robot_move(600, obj=1, src=10, dst=20)
+    acc.resolve(610, {1: 20})  # still there at the next tick: survived
+    p = acc.user_move(1, 20, 10)  # 4 hours later, straight back
+    assert p is not None and p["status"] == "reverted" and p["dst"] == 20
+    acc.robot_move(900, obj=2, src=10, dst=30)
+    assert acc.user_move(2, 30, 10) is None  # the same tick: not settled yet
+    acc.resolve(910, {2: 10})
+    assert acc.placed[2][0]["status"] == "rejected"
+    acc.robot_move(1000, obj=3, src=10, dst=30)
+    acc.resolve(1010, {3: 30})
+    assert acc.user_move(3, 30, 40) is None and acc.placed[3][0]["status"] == "continued"  # moved on: no revert

@@ -82,6 +82,9 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
         ("done_from", "the precedence factor's P(step done) from the filter's own done sets (the reference's "
          "actuation_view: a person's move counts in the goal its particle gave it to, an undone placement is "
          "re-armed)", ("done_from",), False),
+        ("undo_from", "the filter's undo as the reference's (a person's move straight back from a placement that "
+         "survived its first tick, at any time later, instead of within reject_window minutes)", ("undo_from",),
+         False),
         ("curator_fit", "the offline curator's thresholds fitted to cut recorded days as the reference's gpt-4o curator "
          "did (its goals and segments per household, A's within-segment gaps; benchmarks/curator_fit.py, no closed "
          "loop)", ("excursion_gap", "link_gap", "goal_match", "link_affinity", "link_same_room"), False),

@@ -35,6 +35,7 @@ UPCOMINGS = ("chain", "reference")
 ROBOT_FILTERS = ("ours", "reference")
 FILTER_RULES = ("ours", "reference")
 DONE_FROM = ("log", "filter")
+UNDO_FROM = ("window", "acceptance")
 
 # ``--robot-opt preset=NAME``: the values a preset changes from the paper's (the dataclass defaults).
 # "shipped" is what `--robot gap` runs without options; docs/gap.md says where each value was chosen.
@@ -94,6 +95,11 @@ PRESETS: dict[str, dict[str, Any]] = {
         # the precedence factor's P(step done) from those done sets (GraphParticleFilter.actuation_view, read by
         # _gate_precedence): a person's move counts in the goal its particle gave it to, an undone placement re-arms
         "done_from": "filter",
+        # which person's move the filter takes as an undo of a robot placement (observe_reaction, not a goal step):
+        # get_actions' `_find_revert_placement`, over the placements the acceptance gate still holds active, so a
+        # placement that survived its first tick and is later moved straight back, at any time; a move back
+        # within the placement's own tick is a goal step there (`_resolve_placements` has rejected it first)
+        "undo_from": "acceptance",
         # its curator is gpt-4o, which cuts a day into fewer, tighter segments than our offline curator's defaults;
         # these thresholds make the offline curator cut recorded days as its curation did (goals and segments per
         # household, A's 20-minute within-segment gaps: experiments/data/reference_curation.json), fitted on the
@@ -155,6 +161,11 @@ class GapConfig:
     # from: log (the robot's log: B was made by anyone since the hypothesis opened, whichever goal the filter gave
     # it to) | filter (the reference's actuation_view: the weight of the particles with the goal open and B in that
     # slot's own done set, over P(open); needs filter_rules=reference, which keeps those sets)
+    undo_from: str = "window"  # which person's move the filter takes as an undo of a robot placement (the
+    # undo penalty, and no goal step): window (the object returned where the robot took it from within
+    # reject_window minutes) | acceptance (the reference's: returned straight back while the next-tick acceptance
+    # gate still holds the placement active, i.e. after it survived its first tick, at any time later; needs
+    # accept_rule=next_tick)
     time_prior_std_floor: float = 20.0  # minutes, floor of the opening time prior's std
     idle_tau: float = 240.0  # minutes, idle hazard exp(-dt |open| / tau)  # not given in the paper
     stale_minutes: float = 60.0  # minutes, stale closing 1 - exp(-dt / stale)  # not given in the paper
@@ -286,6 +297,10 @@ class GapConfig:
         if self.done_from == "filter" and self.filter_rules != "reference":
             raise UsageError("GAP option done_from=filter reads the filter's done sets, which only "
                              "filter_rules=reference keeps: set both (preset=harness does)")
+        _choice("undo_from", self.undo_from, UNDO_FROM)
+        if self.undo_from == "acceptance" and self.accept_rule != "next_tick":
+            raise UsageError("GAP option undo_from=acceptance reads the next-tick acceptance gate's placements: "
+                             "set accept_rule=next_tick too (preset=harness does)")
         if any(not (m > 0 and math.isfinite(m)) for m in self.backoff_minutes):
             raise UsageError(f"GAP option backoff_minutes must be minutes, each > 0, got {self.backoff_minutes!r}")
         _choice("preset", self.preset, tuple(PRESETS))
@@ -433,7 +448,7 @@ PROVENANCE: dict[str, str] = {
     **{k: "the reference harness (Maithili/GAP; docs/gap-harness.md)"
        for k in ("lead_gate", "accept_rule", "accept_credit", "backoff_minutes", "precedence", "score", "score_decay",
                  "future_depth", "one_per_object", "skip_done", "rank_by", "smoothing", "upcoming", "upcoming_open",
-                 "history_prepared", "robot_filter", "filter_rules", "done_from")},
+                 "history_prepared", "robot_filter", "filter_rules", "done_from", "undo_from")},
 }
 
 

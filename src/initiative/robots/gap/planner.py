@@ -255,18 +255,20 @@ class NextTickAcceptance(Acceptance):
                     p["status"] = "rejected"
                     self.rejected_now((obj, p["dst"]), t)
 
-    def user_move(self, obj: int, src: int, dst: int) -> None:
+    def user_move(self, obj: int, src: int, dst: int) -> dict | None:
         """A person's move of ``obj`` from ``src``; a placement made this very tick is left for ``resolve``
-        (the object is gone from its destination: it will be found rejected)."""
+        (the object is gone from its destination: it will be found rejected). Returns the placement it
+        reverted, if it did (``undo_from=acceptance`` hands it to the filter as an undo)."""
         settled = [p for p in self._active(obj) if p["resolved"]]
         for p in reversed(settled):
             if p["dst"] == src and p["src"] == dst:
                 p["status"] = "reverted"
-                return
+                return p
         for p in reversed(settled):
             if p["dst"] == src:
                 p["status"] = "continued"
-                return
+                return None
+        return None
 
     def end_day(self, placements: Iterable[Placement] = ()) -> None:
         self._decay()

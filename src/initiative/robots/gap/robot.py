@@ -257,13 +257,18 @@ class GapRobot(BaseRobot):
             else:
                 self._placed.pop(e.obj, None)
                 settled = self._tracker.user_move(e)
+                reverted = None
                 if self._next_tick:
-                    self.accept.user_move(e.obj, e.src, e.dst)
+                    reverted = self.accept.user_move(e.obj, e.src, e.dst)
                 elif settled is not None and settled.fate in REJECTIONS:
                     self.accept.rejected_now((settled.obj, settled.dst), e.t)
-                if settled is not None and settled.fate == UNDONE:
+                if self.cfg.undo_from == "acceptance":  # the reference's revert: the gate's, at any time
+                    undone = reverted["dst"] if reverted is not None else None
+                else:
+                    undone = settled.dst if settled is not None and settled.fate == UNDONE else None
+                if undone is not None:
                     if self.pf is not None:
-                        self.pf.observe_undo(t, e.obj, settled.dst)
+                        self.pf.observe_undo(t, e.obj, undone)
                     continue  # an undo answers the robot; it is not a step of a goal
                 user_acted = True
                 self._user_today.append((e.t, e.obj, e.dst))
