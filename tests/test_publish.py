@@ -77,7 +77,10 @@ def test_the_committed_report_gives_back_the_protocols_page_and_a_new_one_reache
     sweeps = {"paper_table2": [{"robot": "oracle", "user": "scripted", "seed": 0,
                                 "households": {h: {"counts": {"robot_moves": n}} for h, n in
                                                (("A", 1234), ("B", 5), ("C", 60000))}}]}
-    report2 = report.replace("Cause (nopa): ", "Cause (nopa): NEW ").replace("+g687d17013044", "+gabcdef012345")
+    import re
+
+    version = re.search(r"\+g[0-9a-f]{12}", report).group(0)  # the committed report's code version
+    report2 = report.replace("Cause (nopa): ", "Cause (nopa): NEW ").replace(version, "+gabcdef012345")
     new = publish.update_protocols(text, rows, report2, sweeps)
     assert "| Oracle | 51.3 / 8.8 / 0.651 | 51.3 ± 0.0 / 8.8 ± 1.9 / 0.651 ± 0.006 | 1,234 / 5 / 60,000 |" in new
     assert "- **nopa**: NEW measured chain" in new and "(code `abcdef0`)" in new
