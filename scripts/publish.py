@@ -212,8 +212,11 @@ def publish(src: Path, dry_run: bool = False) -> list[str]:
         for png in sorted((src / "generated" / "figures").glob("*.png")):
             shutil.copy2(png, DEST / "generated" / "figures" / png.name)
         done.append(f"{DEST / 'generated'}: the generated households' part")
-    res = pack(src, DEST / "cells")
-    done.append(f"{DEST / 'cells'}: {res.written} written, {res.unchanged} unchanged, {res.removed} removed")
+    ids = json.loads((src / "results.json").read_text(encoding="utf-8")).get("cell_ids") \
+        if (src / "results.json").is_file() else None  # a report written before it recorded them: every cell
+    res = pack(src, DEST / "cells", cell_ids=ids)
+    done.append(f"{DEST / 'cells'}: {res.written} written, {res.unchanged} unchanged, {res.removed} removed"
+                + (f", {res.unplanned} of OUT's cells not the report's (left out)" if res.unplanned else ""))
     code = re.search(r"^- code version: (\S+);", report, re.M)
     n = len(list((DEST / "cells").glob("*.json.gz")))
     (DEST / "cells" / "README.md").write_text(

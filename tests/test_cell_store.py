@@ -80,3 +80,16 @@ def test_reuse_is_refused_with_verify(capsys):
 
     assert main(["reproduce", "--verify", "--reuse", "docs/results/cells"]) == 2
     assert "--reuse: not with --verify" in capsys.readouterr().err
+
+
+def test_pack_leaves_out_an_output_folders_cells_that_are_not_the_reports(tmp_path):
+    """An output folder keeps the cells of earlier plans (a chain step whose options changed); given the report's
+    cell ids (results.json's ``cell_ids``), pack stores only those and prunes an old one from the store."""
+    out = _out(tmp_path, {"aa": {"x": 1}, "bb": {"y": 2}, "old": {"z": 3}}, {"gap-A": {"f1": 0.5}})
+    store = tmp_path / "store"
+    pack(out, store)  # an older publish that stored everything
+    assert (store / "old.json.gz").is_file()
+    res = pack(out, store, cell_ids=["aa", "bb"])
+    assert res.unplanned == 1 and res.removed == 1 and not (store / "old.json.gz").exists()
+    assert sorted(p.name for p in store.glob("*.json.gz")) == ["aa.json.gz", "bb.json.gz"]
+    assert (store / "offline" / "gap-A.json.gz").is_file()  # offline results are not cells: kept

@@ -117,6 +117,8 @@ def test_reproduce_from_a_cell_store_recomputes_only_a_changed_cell(quick_report
     assert main([*QUICK, "--data", str(data_root), "--out", str(out), "--reuse", str(store)]) == 0
     report = json.loads((out / "results.json").read_text())
     assert report["cells_computed_now"] == 1
+    # the report names its own cells (what publish packs): every stored cell, since the plan is the same
+    assert report["cell_ids"] == sorted(p.name.removesuffix(".json.gz") for p in store.glob("*.json.gz"))
     assert (out / "results.csv").read_text() == (quick_report / "results.csv").read_text()
     recomputed = json.loads((out / "cells" / victim.name.removesuffix(".gz")).read_text())
     assert recomputed["fingerprint"][first] != "0" * 64

@@ -115,6 +115,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     report["compute_seconds"] = sum(float(r.get("wall_seconds") or 0.0) for r in records.values())
     report["cells_computed_now"] = len(set(records) - set(reused))
     report["cells_total"] = len(records)
+    report["cell_ids"] = sorted(records)  # the report's own cells: what scripts/publish.py packs into the store
     write_fingerprints(out, by_exp, records, offline_fingerprints(out, keys) if plan.net else None)
     from ...llm.validity import invalid_cells
 

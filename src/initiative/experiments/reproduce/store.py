@@ -15,6 +15,7 @@ from __future__ import annotations
 import gzip
 import json
 import zlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +32,7 @@ class Packed:
     written: int = 0
     unchanged: int = 0
     removed: int = 0
+    unplanned: int = 0  # OUT cells that are not the report's (another plan's leftovers): left out of the store
     skipped: list[str] = field(default_factory=list)  # OUT files that are not JSON: left out, named
 
 
@@ -45,9 +47,14 @@ def _compress(raw: bytes) -> bytes:
     return gzip.compress(raw, compresslevel=9, mtime=0)
 
 
-def pack(out: str | Path, store: str | Path, prune: bool = True) -> Packed:
+def pack(out: str | Path, store: str | Path, prune: bool = True, cell_ids: Iterable[str] | None = None) -> Packed:
     """Copy ``OUT/cells/*.json`` and ``OUT/offline/*.json`` into ``store``; with ``prune``, drop stored files that
-    ``OUT`` no longer has, so that the store is exactly the cells of the report written from ``OUT``."""
+    ``OUT`` no longer has, so that the store is exactly the cells of the report written from ``OUT``.
+
+    ``cell_ids``: the report's own cells (its results.json's ``cell_ids``). An output folder also keeps cells of
+    earlier plans (a chain step whose options changed leaves its old cell behind); given the ids, those are left
+    out (and pruned from the store)."""
+    wanted = None if cell_ids is None else set(cell_ids)
     out, store = Path(out), Path(store)
     if not (out / "cells").is_dir():
         raise UsageError(f"{out}: not a reproduce output folder (no cells/ in it)")
@@ -56,6 +63,9 @@ def pack(out: str | Path, store: str | Path, prune: bool = True) -> Packed:
         src, dst = out / src_name, store / dst_name
         keep: set[str] = set()
         for p in sorted(src.glob("*.json")) if src.is_dir() else []:
+            if wanted is not None and src_name == "cells" and p.stem not in wanted:
+                res.unplanned += 1
+                continue
             raw = p.read_bytes()
             try:
                 json.loads(raw)
