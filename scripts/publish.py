@@ -183,6 +183,21 @@ def update_protocols(text: str, rows: list[dict], report: str, sweeps: dict | No
     return out
 
 
+def report_cell_ids(src: Path) -> list[str] | None:
+    """The report's own cells (results.json's ``cell_ids``); None for a report written before it recorded them
+    (then every cell in ``src`` is packed)."""
+    path = src / "results.json"
+    if not path.is_file():
+        return None
+    try:
+        ids = json.loads(path.read_text(encoding="utf-8")).get("cell_ids")
+    except (OSError, ValueError, AttributeError) as exc:
+        raise PublishError(f"{path}: not a readable reproduce results.json ({exc})") from None
+    if ids is not None and not (isinstance(ids, list) and all(isinstance(i, str) for i in ids)):
+        raise PublishError(f"{path}: cell_ids must be a list of cell ids")
+    return ids
+
+
 def publish(src: Path, dry_run: bool = False) -> list[str]:
     """Copy ``src``'s report into docs/results and rewrite the README and docs/protocols.md from it; ``dry_run``:
     only recompute them."""
@@ -212,9 +227,7 @@ def publish(src: Path, dry_run: bool = False) -> list[str]:
         for png in sorted((src / "generated" / "figures").glob("*.png")):
             shutil.copy2(png, DEST / "generated" / "figures" / png.name)
         done.append(f"{DEST / 'generated'}: the generated households' part")
-    ids = json.loads((src / "results.json").read_text(encoding="utf-8")).get("cell_ids") \
-        if (src / "results.json").is_file() else None  # a report written before it recorded them: every cell
-    res = pack(src, DEST / "cells", cell_ids=ids)
+    res = pack(src, DEST / "cells", cell_ids=report_cell_ids(src))
     done.append(f"{DEST / 'cells'}: {res.written} written, {res.unchanged} unchanged, {res.removed} removed"
                 + (f", {res.unplanned} of OUT's cells not the report's (left out)" if res.unplanned else ""))
     code = re.search(r"^- code version: (\S+);", report, re.M)

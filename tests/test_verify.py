@@ -183,20 +183,32 @@ def test_a_single_seed_learned_cell_is_judged_by_its_robots_pooled_seed_spread(t
                                                                  pert=10.0),
         row("table2", "streak", "A", 0.0), row("table2__seeds", "streak", "A", 50.0, seed=1),  # other protocol
         row("paper_chain_streak_act", "streak", "A", 25.0, pert=11.0)]))
-    pools = V.pooled_spreads(rows)
+    # the protocol each experiment ran under (verify asks the plan: Plan.protocol_of)
+    proto = {"paper_table2": "paper", "paper_chain_streak_act": "paper", "table2": "net"}.get
+    pools = V.pooled_spreads(rows, proto)
     # deviations from the cell means: (±1, ±2) for net saved: sum of squares 2 + 8 over df 2
-    sd, df = pools[("streak", "scripted", True)]["net_saved_pct"]
+    sd, df = pools[("streak", "scripted", "paper")]["net_saved_pct"]
     assert df == 2 and sd == pytest.approx(math.sqrt(5))
-    assert pools[("streak", "scripted", False)]["net_saved_pct"][0] == pytest.approx(math.sqrt(1250))
+    assert pools[("streak", "scripted", "net")]["net_saved_pct"][0] == pytest.approx(math.sqrt(1250))
     half = t.ppf(0.975, 2) * math.sqrt(5) * math.sqrt(2)  # 13.6
     (chain,) = V.select(rows, "paper_chain_streak_act")
     got = {"net_saved_pct": 25.0 + half - 0.01, "perturbed_pct": 11.0, "f1": 0.5}
-    ok, text, counted = V.judge(chain, V.published_seeds(rows, chain), got, False, pools[V._pool_key(chain)])
+    ok, text, counted = V.judge(chain, V.published_seeds(rows, chain), got, False, pools[V._pool_key(chain, proto)])
     assert ok and counted == (3, 0) and "pooled seed sd" in text
     ok, text, counted = V.judge(chain, V.published_seeds(rows, chain), {**got, "net_saved_pct": 25.0 + half + 0.01},
-                                False, pools[V._pool_key(chain)])
+                                False, pools[V._pool_key(chain, proto)])
     assert not ok and counted == (3, 1) and "MISS" in text
     # a GAP probe (module:factory) pools with GAP
     probe = {**chain, "robot": "initiative.robots.gap.probes:heaviest_particle"}
-    assert V._pool_key(probe) == ("gap", "scripted", True)
+    assert V._pool_key(probe, proto) == ("gap", "scripted", "paper")
 
+
+
+def test_the_plan_says_which_protocol_each_published_experiment_ran_under():
+    """What verify pools seed spreads by: the sweep's own loop, not its name."""
+    from initiative.experiments.reproduce import Plan, ReproduceOptions
+
+    plan = Plan(ReproduceOptions(households="A"), ["A"], 75, have_llm=False)
+    assert plan.protocol_of("paper_chain_streak_act") == "paper" and plan.protocol_of("paper_act_reset") == "paper"
+    assert plan.protocol_of("table2") == "net" and plan.protocol_of("table2__seeds") == "net"
+    assert plan.protocol_of("table3") == "net" and plan.protocol_of("no_such_experiment") is None

@@ -24,7 +24,7 @@ import json
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -108,16 +108,17 @@ def allowed_misses(tests: int, level: float = LEVEL, false_alarm: float = FALSE_
     return int(binom.ppf(1 - false_alarm, tests, 1 - level))
 
 
-def _pool_key(r: dict) -> tuple[str, str, bool]:
-    """Which cells share a seed spread: the robot (a ``module:factory`` probe of a robot's package counts as that
-    robot), the user and the protocol (every paper-protocol experiment's name starts with ``paper_``)."""
-    robot = r["robot"]
-    if ":" in robot and ".robots." in robot:
-        robot = robot.split(".robots.", 1)[1].split(".", 1)[0].split(":", 1)[0]
-    return robot, r["user"], r["experiment"].startswith("paper_")
+def _pool_key(r: dict, protocol_of: Callable[[str], str | None]) -> tuple[str, str, str | None]:
+    """Which cells share a seed spread: the robot (a diagnostic variant of a robot, the measured chain's probe
+    steps, counts as that robot), the user and the protocol the experiment ran under (``Plan.protocol_of``)."""
+    from .chain import PROBES
+
+    probes = {robot: method for method, steps in PROBES.items() for _slug, _label, robot, _opts in steps}
+    return probes.get(r["robot"], r["robot"]), r["user"], protocol_of(r["experiment"])
 
 
-def pooled_spreads(rows: list[dict]) -> dict[tuple[str, str, bool], dict[str, tuple[float, int]]]:
+def pooled_spreads(rows: list[dict], protocol_of: Callable[[str], str | None]
+                   ) -> dict[tuple[str, str, str | None], dict[str, tuple[float, int]]]:
     """Per robot, user and protocol: each metric's pooled within-cell sd over the published cells that have
     two or more seeds, with its degrees of freedom (the sum of n − 1): ``key -> {metric: (sd, df)}``."""
     cells: dict[tuple, list[dict]] = {}
@@ -131,7 +132,7 @@ def pooled_spreads(rows: list[dict]) -> dict[tuple[str, str, bool], dict[str, tu
     for group in cells.values():
         if len(group) < 2:
             continue
-        acc = sums.setdefault(_pool_key(group[0]), {m: [0.0, 0] for m, _ in METRICS})
+        acc = sums.setdefault(_pool_key(group[0], protocol_of), {m: [0.0, 0] for m, _ in METRICS})
         for m, _ in METRICS:
             v = np.asarray([float(x[m]) for x in group])
             acc[m][0] += float(((v - v.mean()) ** 2).sum())
@@ -221,7 +222,7 @@ def verify(args: Any, log=print) -> int:
     records = run_cells([c for _, c in cells], out, jobs=args.jobs_resolved, progress=not args.quiet,
                         data_versions={h.key: h.data_version for h in households}, code=code_version(),
                         log=lambda line: log(f"verify: {line}"))
-    pools = pooled_spreads(rows)
+    pools = pooled_spreads(rows, plan.protocol_of)
     misses = 0  # cells that fail the verdict whatever the count (deterministic, fallback, missing)
     judged, outside, soft = 0, 0, 0  # learned figures judged by a prediction interval, outside it, their cells
     for r, c in cells:
@@ -233,7 +234,7 @@ def verify(args: Any, log=print) -> int:
             continue
         exact = not is_learned(r["robot"]) and not user_is_stochastic(r["user"], c["user_options"])
         ok, text, (n_judged, n_out) = judge(r, published_seeds(rows, r), rec["result"], exact,
-                                            pools.get(_pool_key(r)))
+                                            pools.get(_pool_key(r, plan.protocol_of)))
         judged, outside = judged + n_judged, outside + n_out
         if n_judged:
             soft += not ok

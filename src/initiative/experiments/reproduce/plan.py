@@ -21,6 +21,18 @@ from ..sweep import SweepConfig
 
 NET, PAPER = _NET.name, _PAPER.name  # the report's two parts: our loop's tables, the authors' harness's
 
+
+@dataclass(frozen=True)
+class SharedPoint:
+    """A sweep point that is another experiment's cell: ``source``'s ``robot`` / ``user`` row, whose robot
+    options plus ``key`` = ``value`` make the point (the c_thresh sweep's default threshold is Table II's GAP)."""
+    source: str
+    robot: str
+    user: str
+    key: str
+    value: Any
+
+
 # what describes a robot is its spec (robots/spec.py): Table II's rows and order, the LLM it needs, its title
 TABLE2_METHODS = paper_table2()
 # the paper protocol's rows (docs/protocols.md); GAP with the reference's knobs is the `gap` preset `harness`
@@ -91,10 +103,9 @@ class Plan:
         else:
             self.timeline_day = opts.timeline_day if opts.timeline_day is not None else min(65, n_days - 1)
         self.sweeps: dict[str, SweepConfig] = {}
-        self.cthresh_default: float | None = None
-        # a sweep's point that is another experiment's cell (no cell of its own): experiment -> (the cell's
-        # experiment, the grid option it adds to that cell's robot options, its value); see shared_source
-        self.shared_points: dict[str, tuple[str, str, float]] = {}
+        # a sweep's point that is another experiment's cell (no cell of its own; run.py copies that cell's row
+        # into the sweep, verify reruns the cell): experiment -> SharedPoint; see shared_source
+        self.shared_points: dict[str, SharedPoint] = {}
         # the report has one part per protocol it runs (PROTOCOLS' keys name them); "both": every part
         self.protocols = {"both": (NET, PAPER)}.get(opts.protocol, (opts.protocol,))
         if any(p not in (NET, PAPER) for p in self.protocols):
@@ -128,10 +139,10 @@ class Plan:
             # would cost three GAP runs and, being the same cell, give the same figures.
             from ...robots.gap.config import GapConfig
 
-            self.cthresh_default = GapConfig().c_thresh if "scripted" in self.users else None
-            grid = [c for c in grid if c != self.cthresh_default]
-            if self.cthresh_default is not None:
-                self.shared_points["cthresh"] = ("table2", "c_thresh", self.cthresh_default)
+            default = GapConfig().c_thresh if "scripted" in self.users else None
+            grid = [c for c in grid if c != default]
+            if default is not None:
+                self.shared_points["cthresh"] = SharedPoint("table2", "gap", "scripted", "c_thresh", default)
             self.sweeps["cthresh"] = SweepConfig(name="cthresh", robots=["gap"], users=["scripted"],
                                                  grid={"c_thresh": list(grid)}, **base)
             self.sweeps["accepted_only"] = SweepConfig(name="accepted_only", robots=["gap"], users=["scripted"],
@@ -203,7 +214,6 @@ class Plan:
             from ...robots.gap.config import GapConfig
 
             default = GapConfig().c_thresh
-            self.shared_points["paper_cthresh"] = ("paper_table2", "c_thresh", default)
             self.sweeps["paper_cthresh"] = SweepConfig(
                 name="paper_cthresh", robots=["gap"], users=["scripted"], loop=paper_loop,
                 grid={"c_thresh": [c for c in PAPER_C_THRESH_GRID if c != default]}, **base)
@@ -216,12 +226,19 @@ class Plan:
         """(experiment, robot options) of the cell a published row of ``experiment`` was copied from, for a sweep
         point that has no cell of its own (the c_thresh sweeps' default threshold is Table II's GAP row); None
         for a row with a cell of its own."""
-        if experiment not in self.shared_points:
+        pt = self.shared_points.get(experiment)
+        if pt is None or pt.key not in robot_options or robot_options[pt.key] != pt.value:
             return None
-        source, key, value = self.shared_points[experiment]
-        if key not in robot_options or robot_options[key] != value:
-            return None
-        return source, {k: v for k, v in robot_options.items() if k != key}
+        return pt.source, {k: v for k, v in robot_options.items() if k != pt.key}
+
+    def protocol_of(self, experiment: str) -> str | None:
+        """The protocol an experiment's cells ran under (its sweep's loop; ``NAME__seeds`` is NAME's), or None for
+        an experiment this plan does not run."""
+        from ...sim.protocols import DEFAULT_PROTOCOL
+        from ..seeds import SEED_SUFFIX
+
+        sweep = self.sweeps.get(experiment.removesuffix(SEED_SUFFIX))
+        return None if sweep is None else (sweep.loop or {}).get("protocol", DEFAULT_PROTOCOL)
 
     def row_label(self, row: dict) -> str:
         """A row's method as the report's tables name it (the headline tables over seeds)."""

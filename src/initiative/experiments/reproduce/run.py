@@ -88,7 +88,7 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     wall_cells = time.perf_counter() - t0
     rows = {name: group_results([records[c["id"]] for c in cells if c["id"] in records])
             for name, cells in by_exp.items()}
-    _share_default_cthresh(plan, rows)
+    _share_points(plan, rows)
 
     if plan.net:
         offline = _offline_table(plan, keys, root, out, jobs, log, versions, code)
@@ -148,13 +148,13 @@ def _add_generated(report: dict, plan: "Plan", opts: ReproduceOptions, out: Path
     report["generated"] = g
 
 
-def _share_default_cthresh(plan: Plan, rows: dict[str, list[dict]]) -> None:
-    """Put Table II's GAP (scripted) row into the c_thresh sweep as the point of the default threshold."""
-    if plan.cthresh_default is None or "cthresh" not in rows:
-        return
-    main = _row(rows.get("table2", []), "gap", "scripted")
-    if main is not None:
-        rows["cthresh"].append({**main, "robot_options": {**main["robot_options"], "c_thresh": plan.cthresh_default}})
+def _share_points(plan: Plan, rows: dict[str, list[dict]]) -> None:
+    """Copy each shared point's source row into its sweep (``Plan.shared_points``: the c_thresh sweep's default
+    threshold is Table II's GAP row)."""
+    for exp, pt in plan.shared_points.items():
+        main = _row(rows.get(pt.source, []), pt.robot, pt.user)
+        if exp in rows and main is not None:
+            rows[exp].append({**main, "robot_options": {**main["robot_options"], pt.key: pt.value}})
 
 
 def _worker_seconds(by_exp: dict[str, list[dict]], records: dict[str, dict]) -> dict[str, float]:
