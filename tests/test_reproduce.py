@@ -122,3 +122,28 @@ def test_reproduce_from_a_cell_store_recomputes_only_a_changed_cell(quick_report
     assert (out / "results.csv").read_text() == (quick_report / "results.csv").read_text()
     recomputed = json.loads((out / "cells" / victim.name.removesuffix(".gz")).read_text())
     assert recomputed["fingerprint"][first] != "0" * 64
+
+
+def test_the_seed_cost_line_counts_the_cells_a_reused_store_leaves_to_compute(data_root, tmp_path, monkeypatch):
+    """`--reuse` fills OUT before the line that says how many seed cells are still to compute (it once said all
+    180 of a fully stored report were)."""
+    import initiative.experiments.reproduce.run as run
+    from initiative.experiments.reproduce.plan import ReproduceOptions
+
+    calls: list[str] = []
+
+    class Stop(Exception):
+        pass
+
+    monkeypatch.setattr(run, "_fill_from_store", lambda *a, **k: calls.append("fill"))
+    monkeypatch.setattr(run, "_log_seed_cost", lambda *a, **k: calls.append("seed cost"))
+
+    def stop(*a, **k):
+        raise Stop
+
+    monkeypatch.setattr(run, "run_cells", stop)
+    opts = ReproduceOptions(out=tmp_path / "report", data=str(data_root), reuse=str(tmp_path / "store"),
+                            households="A", days=8, progress=False)
+    with pytest.raises(Stop):
+        run.reproduce(opts, log=lambda line: None)
+    assert calls == ["fill", "seed cost"]

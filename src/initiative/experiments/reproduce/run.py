@@ -72,10 +72,10 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     jobs = opts.jobs if opts.jobs else (os.cpu_count() or 1)
     log(f"reproduce: {len(pool)} closed-loop cells over households {','.join(keys)} ({n_days} days each), "
         f"{jobs} worker(s); results in {out}")
+    if opts.reuse:  # before the seed-cost line, which counts the cells still to compute
+        _fill_from_store(Path(opts.reuse), out, log)
     if seed_sweeps:
         _log_seed_cost(out, by_exp, seed_sweeps, versions, code, n_seeds, jobs, log)
-    if opts.reuse:
-        _fill_from_store(Path(opts.reuse), out, log)
     from ..closure import set_aside_stale
     from ..sweep import finished_cells
 
