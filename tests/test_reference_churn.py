@@ -1,0 +1,79 @@
+"""benchmarks/gap_reference_churn.py: our ledger and the reference's robot memory counted by one definition, on
+hand-made days whose counts are known."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("gap_reference_churn", ROOT / "benchmarks" / "gap_reference_churn.py")
+churn = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(churn)
+
+
+def _e(seq, t, actor, obj, src, dst, kind=None):
+    return {"seq": seq, "t": t, "actor": actor, "obj": obj, "src": src, "dst": dst,
+            "kind": kind or ("robot" if actor == "robot" else "as_is")}
+
+
+def test_a_ledger_day_is_seen_as_the_reference_robot_sees_it():
+    """Per tick: the robot's moves, then one person's move per object whose place changed over the tick, from its
+    place at the tick's start, unless it ends where the robot put it."""
+    day = [
+        _e(0, 10, "user", 1, 100, 101), _e(1, 10, "user", 1, 101, 102),  # two lines, one move 100 -> 102
+        _e(2, 10, "user", 2, 200, 201), _e(3, 10, "user", 2, 201, 200),  # out and back within the tick: no move
+        _e(4, 20, "robot", 3, 300, 301), _e(5, 20, "user", 3, 301, 300, "corrected"),  # undone in the robot's tick
+        _e(6, 30, "robot", 4, 400, 401), _e(7, 30, "user", 4, 401, 402, "corrected"),  # moved on: from 400
+        _e(8, 40, "user", 5, 500, 500, "skipped"),  # a skip moves nothing
+        _e(9, 40, "robot", 6, 600, 601),  # the robot's own move is not the person's
+    ]
+    got = churn.ledger_moves(day)
+    assert [(m.actor, m.t, m.obj, m.src, m.dst) for m in got] == [
+        ("person", 10, 1, 100, 102), ("robot", 20, 3, 300, 301), ("robot", 30, 4, 400, 401),
+        ("person", 30, 4, 400, 402), ("robot", 40, 6, 600, 601)]
+
+
+def test_counts_of_superseded_straight_back_and_reverted_moves():
+    M = churn.Move
+    day = [
+        M("robot", 10, 1, 100, 101), M("robot", 20, 1, 101, 100),  # superseded, straight back (a ping-pong)
+        M("robot", 30, 1, 100, 102),  # superseded by the robot's move on, not back
+        M("robot", 40, 1, 102, 103, frozenset({"superseded"})),
+        M("robot", 10, 2, 200, 201), M("person", 20, 2, 201, 200),  # reverted by the person
+        M("robot", 10, 3, 300, 301), M("person", 20, 3, 301, 302),  # moved on by the person: neither
+        M("robot", 50, 4, 400, 401, frozenset({"reverted"})),  # the day's last move of the object: neither
+    ]
+    c = churn.count_day(day)
+    assert {k: c[k] for k in churn.COUNTS} == {"robot moves": 7, "superseded": 3, "straight back": 1, "reverted": 1}
+    assert c["flag superseded"] == 1 and c["flag reverted"] == 1
+    assert churn.by_window({5: Counter(a=1), 9: Counter(a=2), 10: Counter(a=4)}) == {5: Counter(a=3), 10: Counter(a=4)}
+
+
+def test_the_reference_files_day_offset_is_found_from_the_persons_ticks(tmp_path):
+    M = churn.Move
+    ours = {d: [M("person", t, 1, 0, 1) for t in range(10 * d, 10 * d + 50, 10)] for d in range(10)}
+    # the reference's files 0..5 are our days 4..9, its person's rows stamped a tick after the move
+    for k in range(6):
+        rows = [{"actor": "human", "t_min": t + 10, "obj_idx": 1, "prev_idx": 0, "dest_idx": 1}
+                for t in range(10 * (k + 4), 10 * (k + 4) + 50, 10)]
+        (tmp_path / f"{k:03d}.json").write_text(json.dumps(rows))
+    ref = churn.read_reference(tmp_path)
+    shift, scores = churn.day_offset(ours, ref)
+    assert shift == 4 and scores[0][0] == pytest.approx(1.0)
+
+
+def test_a_malformed_reference_file_is_named(tmp_path):
+    (tmp_path / "001.json").write_text('[{"actor": "human", "t_min": 10}]')
+    with pytest.raises(ValueError, match=r"001\.json: row 0"):
+        churn.read_reference(tmp_path)
+    (tmp_path / "001.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"001\.json: not a JSON list"):
+        churn.read_reference(tmp_path)
+    (tmp_path / "001.json").unlink()
+    with pytest.raises(ValueError, match="no NNN.json"):
+        churn.read_reference(tmp_path)
