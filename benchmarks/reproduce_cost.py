@@ -15,6 +15,7 @@ A cell's ``wall_seconds`` is wall time: cells that ran beside other work on a sh
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -48,6 +49,8 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=None, help="as given to the reproduce (default 3)")
     ap.add_argument("--households", default=None)
     ap.add_argument("--jobs", type=int, default=2, help="workers to project the wall time for (default 2)")
+    ap.add_argument("--generated", type=int, default=None, metavar="N",
+                    help="also project `reproduce --generated N` from the generated cells OUT holds (OUT/generated)")
     a = ap.parse_args()
     cells_dir = Path(a.out) / "cells"
     if not cells_dir.is_dir():
@@ -95,7 +98,7 @@ def main() -> int:
         unknown += len(g["todo"]) if mean is None else 0
         tot_done += g["seconds"]
         tot_todo += todo or 0.0
-        print(f"{key[0]:<16}{key[1]:<9}{key[2]:<10}{g['planned']:>6}{g['done']:>6}{g['seconds']:>10.0f}"
+        print(f"{key[0].rsplit(':', 1)[-1]:<16}{key[1]:<9}{key[2]:<10}{g['planned']:>6}{g['done']:>6}{g['seconds']:>10.0f}"
               f"{(f'{mean:.0f}' if mean is not None else '?'):>8}{(f'{todo:.0f}' if todo is not None else '?'):>9}")
     total = tot_done + tot_todo
     print("-" * len(head))
@@ -104,7 +107,39 @@ def main() -> int:
     print(f"closed-loop cells in all: about {total:.0f} worker s = {total / 60:.0f} worker min, "
           f"{total / 60 / a.jobs:.0f} min of wall time on {a.jobs} worker(s) (Table I's offline fits and the "
           "figures come on top)")
+    if a.generated is not None:
+        generated_cost(Path(a.out), a.generated, a.jobs)
     return 0
+
+
+def generated_cost(out: Path, n: int, jobs: int) -> None:
+    """``reproduce --generated N`` projected from a smaller one's cells: each experiment's worker seconds per
+    generated household, times the households it would run at N (generalisation: N; the routine-shift and
+    adaptation experiments: min(N, 5))."""
+    from initiative.experiments.generated import SHIFT_HOUSEHOLDS
+
+    root = out / "generated"
+    exps = sorted(p for p in root.glob("*") if (p / "cells").is_dir()) if root.is_dir() else []
+    if not exps:
+        print(f"reproduce_cost: {root} holds no generated cells (run `initiative reproduce --generated 2 --out {out}`)",
+              file=sys.stderr)
+        return
+    print()
+    head = f"{'generated experiment':<22}{'cells':>6}{'homes':>6}{'worker s':>10}{'s/home':>8}{f'homes at {n}':>12}{'projected s':>13}"
+    print(head)
+    print("-" * len(head))
+    total = 0.0
+    for exp in exps:
+        recs = [json.loads(p.read_text()) for p in sorted((exp / "cells").glob("*.json"))]
+        homes = {r["cell"]["household"] for r in recs}
+        secs = sum(_seconds(r) for r in recs)
+        per = secs / max(len(homes), 1)
+        at_n = n if exp.name == "generalisation" else min(n, SHIFT_HOUSEHOLDS)
+        total += per * at_n
+        print(f"{exp.name:<22}{len(recs):>6}{len(homes):>6}{secs:>10.0f}{per:>8.0f}{at_n:>12}{per * at_n:>13.0f}")
+    print("-" * len(head))
+    print(f"reproduce --generated {n}: about {total:.0f} worker s of generated cells = {total / 60 / jobs:.0f} min of "
+          f"wall time on {jobs} worker(s), on top of the default reproduce (generating the households comes on top)")
 
 
 if __name__ == "__main__":
