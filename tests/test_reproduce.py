@@ -147,3 +147,12 @@ def test_the_seed_cost_line_counts_the_cells_a_reused_store_leaves_to_compute(da
     with pytest.raises(Stop):
         run.reproduce(opts, log=lambda line: None)
     assert calls == ["fill", "seed cost"]
+
+
+def test_the_header_wall_time_says_what_the_generated_part_took():
+    from initiative.experiments.reproduce.write import _time_lines
+
+    rep = {"wall_seconds": 4000.0, "jobs": 2, "environment": {"cpus": 2}}
+    assert "generated" not in _time_lines(rep)[0]
+    line = _time_lines({**rep, "wall_seconds_generated": 3600.0})[0]
+    assert line.startswith("- wall time: 4000 s (66.7 min)") and "3600 s (60.0 min) of it for the generated" in line

@@ -122,7 +122,11 @@ def reproduce(opts: ReproduceOptions, log: Callable[[str], None] = print) -> dic
     # cells where an LLM role fell back beyond --llm-max-fallback (cell id -> reasons)
     report["validity"] = {"cells": len(records), "invalid_cells": invalid_cells(records)}
     if opts.generated:
+        t_gen = time.perf_counter()
         _add_generated(report, plan, opts, out, jobs, log)
+        # the header's wall time is the whole invocation's, the generated part included (it once left it out)
+        report["wall_seconds_generated"] = time.perf_counter() - t_gen
+        report["wall_seconds"] = time.perf_counter() - t0
     _write_report(report, out)
     return report
 

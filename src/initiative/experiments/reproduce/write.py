@@ -15,6 +15,9 @@ def _time_lines(rep: dict) -> list[str]:
     wall = rep["wall_seconds"]
     line = (f"- wall time: {wall:.0f} s ({wall / 60:.1f} min) with {rep['jobs']} worker process(es) on "
             f"{rep['environment']['cpus']} CPU(s)")
+    if rep.get("wall_seconds_generated") is not None:
+        g = rep["wall_seconds_generated"]
+        line += f", {g:.0f} s ({g / 60:.1f} min) of it for the generated households (`--generated`)"
     if "compute_seconds" in rep:
         comp = rep["compute_seconds"]
         line += (f"; the closed-loop cells' compute time: {comp:.0f} s of worker time (about "
