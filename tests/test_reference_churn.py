@@ -77,3 +77,21 @@ def test_a_malformed_reference_file_is_named(tmp_path):
     (tmp_path / "001.json").unlink()
     with pytest.raises(ValueError, match="no NNN.json"):
         churn.read_reference(tmp_path)
+
+
+def test_the_upcoming_confidence_diagnostic_reads_the_robot_it_runs(data_root, capsys, monkeypatch):
+    """benchmarks/gap_upcoming_confidence.py patches two GAP methods by name: a rename must fail here, not later."""
+    spec2 = importlib.util.spec_from_file_location("gap_upcoming_confidence",
+                                                   ROOT / "benchmarks" / "gap_upcoming_confidence.py")
+    conf = importlib.util.module_from_spec(spec2)
+    spec2.loader.exec_module(conf)
+    monkeypatch.setattr("sys.argv", ["gap_upcoming_confidence.py", "--household", "A", "--days", "7",
+                                     "--data", str(data_root)])
+    assert conf.main() == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 5-9 |")]
+    assert len(rows) == 1 and int(rows[0].split("|")[2]) == 2 * 108  # two acting days of 108 ticks each
+    top = float(rows[0].split("|")[3])
+    assert 0.0 < top <= 1.0
+    import initiative.robots.gap.anticipation as anticipation
+
+    assert anticipation.AnticipationModel.next_goals.__name__ == "next_goals"  # put back after the run
