@@ -11,18 +11,59 @@ share of ticks where it is at least 0.5, and the share where a goal was prepared
         --robot initiative.robots.gap.probes:reference_transformer \\
         --robot-opt max_epochs=400 --robot-opt batch_days=100000 --robot-opt warm_patience=50
 
-The reference's own per-tick values are in its cell's ``memory_KEY/policy_diag.jsonl`` (``pred_next.p``,
-``prep_fired``), in a clone of ``Maithili/GAP``; docs/gap-harness.md compares a sample of them.
+The reference logs the same quantity per tick in its cell's ``memory_KEY/policy_diag.jsonl`` (``pred_next.p``,
+``prep_fired``; its ``day_in_process`` N is run day N + 4). ``--reference-diag`` prints that file's table instead
+(nothing is run), from a clone of ``Maithili/GAP``:
+
+    python benchmarks/gap_upcoming_confidence.py \
+        --reference-diag GAP/results_final/hybrid_scripted/memory_B/policy_diag.jsonl
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
+
+
+REFERENCE_DAY_SHIFT = 4  # policy_diag's day_in_process N is run day N + 4 (as its attributed_days files)
+
+
+def reference_rows(path: Path) -> dict[int, list[tuple[float, int]]]:
+    """{run day: [(pred_next.p, 1 if its preparation fired else 0), ...]} from a reference policy_diag.jsonl."""
+    days: dict[int, list[tuple[float, int]]] = defaultdict(list)
+    with path.open(encoding="utf-8") as f:
+        for n, line in enumerate(f, 1):
+            if not line.strip():
+                continue
+            try:
+                r = json.loads(line)
+                p = float((r.get("pred_next") or {}).get("p") or 0.0)
+                days[int(r["day_in_process"]) + REFERENCE_DAY_SHIFT].append((p, int(bool(r["prep_fired"]))))
+            except (ValueError, KeyError, TypeError, AttributeError) as exc:
+                raise ValueError(f"{path}: line {n}: expected day_in_process, prep_fired and pred_next.p "
+                                 f"({type(exc).__name__}: {exc})") from exc
+    if not days:
+        raise ValueError(f"{path}: no ticks")
+    return days
+
+
+def table(asked: dict[int, list[tuple[float, int]]]) -> list[str]:
+    by: dict[int, list] = defaultdict(list)
+    for d, v in asked.items():
+        by[d // 5 * 5].extend(v)
+    out = ["| days | ticks | mean largest P(next goal) | share >= 0.5 | share with a goal prepared |",
+           "|---|---|---|---|---|"]
+    for w, v in sorted(by.items()):
+        x = np.array(v, dtype=float)
+        out.append(f"| {w}-{w + 4} | {len(x)} | {x[:, 0].mean():.3f} | {np.mean(x[:, 0] >= 0.5):.2f} | "
+                   f"{np.mean(x[:, 1] > 0):.2f} |")
+    return out
 
 
 def main() -> int:
@@ -33,7 +74,16 @@ def main() -> int:
     ap.add_argument("--robot-opt", action="append", default=[], metavar="KEY=VALUE",
                     help="robot option (repeatable); preset=harness is added unless a preset is given")
     ap.add_argument("--data", default=None)
+    ap.add_argument("--reference-diag", type=Path, default=None, metavar="JSONL",
+                    help="print the reference's table from its policy_diag.jsonl instead of running GAP")
     a = ap.parse_args()
+    if a.reference_diag is not None:
+        try:
+            print("\n".join(table(reference_rows(a.reference_diag))))
+        except (OSError, ValueError) as exc:
+            print(f"gap_upcoming_confidence: {exc}", file=sys.stderr)
+            return 2
+        return 0
     import initiative.robots.gap.anticipation as anticipation
     import initiative.robots.gap.robot as gap_robot
     from initiative.cli import main as cli
@@ -74,15 +124,7 @@ def main() -> int:
         print("gap_upcoming_confidence: the upcoming-goal branch was never asked (not upcoming=reference?)",
               file=sys.stderr)
         return 2
-    by: dict[int, list] = defaultdict(list)
-    for d, v in asked.items():
-        by[d // 5 * 5].extend(v)
-    print("| days | ticks | mean largest P(next goal) | share >= 0.5 | share with a goal prepared |")
-    print("|---|---|---|---|---|")
-    for w, v in sorted(by.items()):
-        x = np.array(v)
-        print(f"| {w}-{w + 4} | {len(x)} | {x[:, 0].mean():.3f} | {np.mean(x[:, 0] >= 0.5):.2f} | "
-              f"{np.mean(x[:, 1] > 0):.2f} |")
+    print("\n".join(table(asked)))
     return 0
 
 

@@ -130,7 +130,16 @@ def generated_cost(out: Path, n: int, jobs: int) -> None:
     print("-" * len(head))
     total = 0.0
     for exp in exps:
-        recs = [json.loads(p.read_text()) for p in sorted((exp / "cells").glob("*.json"))]
+        recs = []
+        for p in sorted((exp / "cells").glob("*.json")):
+            try:
+                rec = json.loads(p.read_text())
+                rec["cell"]["household"]
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                print(f"reproduce_cost: {p}: not a finished cell ({type(exc).__name__}: {exc}); left out",
+                      file=sys.stderr)
+                continue
+            recs.append(rec)
         homes = {r["cell"]["household"] for r in recs}
         secs = sum(_seconds(r) for r in recs)
         per = secs / max(len(homes), 1)

@@ -95,3 +95,20 @@ def test_the_upcoming_confidence_diagnostic_reads_the_robot_it_runs(data_root, c
     import initiative.robots.gap.anticipation as anticipation
 
     assert anticipation.AnticipationModel.next_goals.__name__ == "next_goals"  # put back after the run
+
+
+def test_the_reference_policy_log_is_tabled_by_run_day(tmp_path):
+    spec2 = importlib.util.spec_from_file_location("gap_upcoming_confidence",
+                                                   ROOT / "benchmarks" / "gap_upcoming_confidence.py")
+    conf = importlib.util.module_from_spec(spec2)
+    spec2.loader.exec_module(conf)
+    log = tmp_path / "policy_diag.jsonl"
+    log.write_text("\n".join(json.dumps(r) for r in [
+        {"day_in_process": 1, "t_min": 390, "pred_next": {"name": "a", "p": 0.2}, "prep_fired": False},
+        {"day_in_process": 1, "t_min": 400, "pred_next": {"name": "a", "p": 0.6}, "prep_fired": True},
+        {"day_in_process": 6, "t_min": 400, "pred_next": None, "prep_fired": False}]) + "\n")
+    rows = conf.table(conf.reference_rows(log))
+    assert rows[2:] == ["| 5-9 | 2 | 0.400 | 0.50 | 0.50 |", "| 10-14 | 1 | 0.000 | 0.00 | 0.00 |"]
+    log.write_text('{"day_in_process": 1}\n')
+    with pytest.raises(ValueError, match=r"policy_diag\.jsonl: line 1"):
+        conf.reference_rows(log)

@@ -29,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import UsageError
+from .chain import PROBES
 from .seeds import SEED_SUFFIX, is_learned, user_is_stochastic
 
 METRICS = (("net_saved_pct", 1), ("perturbed_pct", 1), ("f1", 3))
@@ -108,13 +109,14 @@ def allowed_misses(tests: int, level: float = LEVEL, false_alarm: float = FALSE_
     return int(binom.ppf(1 - false_alarm, tests, 1 - level))
 
 
-def _pool_key(r: dict, protocol_of: Callable[[str], str | None]) -> tuple[str, str, str | None]:
-    """Which cells share a seed spread: the robot (a diagnostic variant of a robot, the measured chain's probe
-    steps, counts as that robot), the user and the protocol the experiment ran under (``Plan.protocol_of``)."""
-    from .chain import PROBES
+# a diagnostic variant of a robot (the measured chain's probe steps) -> the robot it varies
+_PROBE_METHOD = {robot: method for method, steps in PROBES.items() for _slug, _label, robot, _opts in steps}
 
-    probes = {robot: method for method, steps in PROBES.items() for _slug, _label, robot, _opts in steps}
-    return probes.get(r["robot"], r["robot"]), r["user"], protocol_of(r["experiment"])
+
+def _pool_key(r: dict, protocol_of: Callable[[str], str | None]) -> tuple[str, str, str | None]:
+    """Which cells share a seed spread: the robot (a probe counts as the robot it varies), the user and the
+    protocol the experiment ran under (``Plan.protocol_of``)."""
+    return _PROBE_METHOD.get(r["robot"], r["robot"]), r["user"], protocol_of(r["experiment"])
 
 
 def pooled_spreads(rows: list[dict], protocol_of: Callable[[str], str | None]
