@@ -8,7 +8,8 @@ headline tables and version line, and docs/protocols.md's paper-protocol table a
 Everything the README's "Headline results" section quotes comes from that one reproduce: each table cell is the
 mean over seeds of the across-household mean, ± the sample sd over seeds (one run: no ±), as
 tests/test_readme.py recomputes it; the reference column is experiments/paper.py's REFERENCE_TABLE2. The
-generated-households part (docs/results/generated) is copied only when the reproduce ran ``--generated N``.
+generated-households part (docs/results/generated/report.md, from OUT/generated.md) is written only when the
+reproduce ran ``--generated N``.
 Runnable by hand from the repository root; not part of CI.
 """
 
@@ -198,6 +199,26 @@ def report_cell_ids(src: Path) -> list[str] | None:
     return ids
 
 
+GENERATED_HEADING = "## Generated households (held-out seeds)"
+
+
+def generated_page(generated: str, report: str) -> str:
+    """docs/results/generated/report.md from a reproduce's OUT/generated.md: titled, dated by the reproduce that
+    made it (its command and code version, from report.md's header), its figure links pointing at the report's
+    figures."""
+    if not generated.startswith(GENERATED_HEADING):
+        raise PublishError(f"generated.md does not start with {GENERATED_HEADING!r}: not a reproduce's generated part")
+    command = re.search(r"^- command: `([^`]+)`", report, re.M)
+    code = re.search(r"^- code version: (\S+);", report, re.M)
+    if not command or not code or "--generated" not in command.group(1):
+        raise PublishError("report.md's header names no `--generated` command and code version: "
+                           "the generated part must come from the same reproduce as the report")
+    body = generated[len(GENERATED_HEADING):].lstrip("\n").replace("](figures/", "](../figures/")
+    return (f"# Generated households (held-out seeds)\n\nFrom `{command.group(1)}` at code version "
+            f"{code.group(1)} (net protocol), the same reproduce as [the report](../report.md), whose last section "
+            f"this is.\n\n{body}")
+
+
 def publish(src: Path, dry_run: bool = False) -> list[str]:
     """Copy ``src``'s report into docs/results and rewrite the README and docs/protocols.md from it; ``dry_run``:
     only recompute them."""
@@ -221,12 +242,13 @@ def publish(src: Path, dry_run: bool = False) -> list[str]:
     for png in sorted((src / "figures").glob("*.png")):
         shutil.copy2(png, DEST / "figures" / png.name)
     done.append(f"{DEST / 'figures'}: {len(list((src / 'figures').glob('*.png')))} figure(s)")
-    if (src / "generated" / "report.md").is_file():
-        (DEST / "generated" / "figures").mkdir(parents=True, exist_ok=True)
-        shutil.copy2(src / "generated" / "report.md", DEST / "generated" / "report.md")
-        for png in sorted((src / "generated" / "figures").glob("*.png")):
-            shutil.copy2(png, DEST / "generated" / "figures" / png.name)
-        done.append(f"{DEST / 'generated'}: the generated households' part")
+    if (src / "generated.md").is_file():
+        (DEST / "generated").mkdir(parents=True, exist_ok=True)
+        (DEST / "generated" / "report.md").write_text(
+            generated_page((src / "generated.md").read_text(encoding="utf-8"), report), encoding="utf-8")
+        # its figures are the report's own (docs/results/figures, copied above): the page links them there
+        shutil.rmtree(DEST / "generated" / "figures", ignore_errors=True)
+        done.append(f"{DEST / 'generated' / 'report.md'}: the generated households' part")
     res = pack(src, DEST / "cells", cell_ids=report_cell_ids(src))
     done.append(f"{DEST / 'cells'}: {res.written} written, {res.unchanged} unchanged, {res.removed} removed"
                 + (f", {res.unplanned} of OUT's cells not the report's (left out)" if res.unplanned else ""))

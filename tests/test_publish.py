@@ -84,3 +84,34 @@ def test_the_committed_report_gives_back_the_protocols_page_and_a_new_one_reache
     new = publish.update_protocols(text, rows, report2, sweeps)
     assert "| Oracle | 51.3 / 8.8 / 0.651 | 51.3 ± 0.0 / 8.8 ± 1.9 / 0.651 ± 0.006 | 1,234 / 5 / 60,000 |" in new
     assert "- **nopa**: NEW measured chain" in new and "(code `abcdef0`)" in new
+
+
+def test_the_generated_part_is_published_from_the_reproduces_generated_md(tmp_path, monkeypatch):
+    src = tmp_path / "report"
+    shutil.copytree(ROOT / "docs" / "results", src, ignore=shutil.ignore_patterns("cells", "beyond", "generated"))
+    (src / "cells").mkdir()
+    (src / "cells" / "abc.json").write_text('{"cell": 1}')
+    report = (src / "report.md").read_text(encoding="utf-8")
+    report = report.replace("--reuse docs/results/cells`", "--reuse docs/results/cells --generated 20`", 1)
+    (src / "report.md").write_text(report, encoding="utf-8")
+    (src / "generated.md").write_text(publish.GENERATED_HEADING + "\n\nHouseholds from seed 9000.\n\n"
+                                      "![shift](figures/routine_shift.png)\n", encoding="utf-8")
+    dest, readme, protocols = tmp_path / "docs_results", tmp_path / "README.md", tmp_path / "protocols.md"
+    (dest / "figures").mkdir(parents=True)
+    (dest / "generated" / "figures").mkdir(parents=True)
+    (dest / "generated" / "figures" / "old.png").write_bytes(b"0.2")  # a stale figure of an older part
+    readme.write_text((ROOT / "README.md").read_text(encoding="utf-8"), encoding="utf-8")
+    protocols.write_text((ROOT / "docs" / "protocols.md").read_text(encoding="utf-8"), encoding="utf-8")
+    for name, value in (("DEST", dest), ("README", readme), ("PROTOCOLS", protocols)):
+        monkeypatch.setattr(publish, name, value)
+    publish.publish(src)
+    page = (dest / "generated" / "report.md").read_text(encoding="utf-8")
+    assert page.startswith("# Generated households (held-out seeds)\n") and "--generated 20" in page
+    assert "Households from seed 9000." in page and "](../figures/routine_shift.png)" in page
+    assert not (dest / "generated" / "figures").exists()
+    # a generated part beside a report whose command ran no --generated is refused, naming why
+    with pytest.raises(publish.PublishError, match="same reproduce"):
+        publish.generated_page(publish.GENERATED_HEADING + "\n", "- command: `initiative reproduce`\n"
+                               "- code version: 1; data version: d\n")
+    with pytest.raises(publish.PublishError, match="does not start"):
+        publish.generated_page("# something else\n", report)
