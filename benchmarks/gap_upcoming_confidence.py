@@ -74,6 +74,7 @@ def main() -> int:
     ap.add_argument("--robot-opt", action="append", default=[], metavar="KEY=VALUE",
                     help="robot option (repeatable); preset=harness is added unless a preset is given")
     ap.add_argument("--data", default=None)
+    ap.add_argument("--seed", type=int, default=0, help="the robot's seed (default 0)")
     ap.add_argument("--reference-diag", type=Path, default=None, metavar="JSONL",
                     help="print the reference's table from its policy_diag.jsonl instead of running GAP")
     a = ap.parse_args()
@@ -111,7 +112,7 @@ def main() -> int:
     try:
         with tempfile.TemporaryDirectory() as out:
             argv = ["run", "--robot", a.robot, "--households", a.household, "--days", str(a.days), "--quiet",
-                    "--out", out, "--overwrite", *[x for o in opts for x in ("--robot-opt", o)]]
+                    "--out", out, "--overwrite", "--seed", str(a.seed), *[x for o in opts for x in ("--robot-opt", o)]]
             if a.data:
                 argv += ["--data", a.data]
             rc = cli(argv)

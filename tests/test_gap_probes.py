@@ -72,6 +72,28 @@ def test_reference_trained_transformer_is_seeded_augments_and_learns_the_order()
     assert all(abs(s - s0) <= 10 for c in copies if len(c) == 3 for (_, s, _), (_, s0, _) in zip(c, days[0]))
 
 
+def test_reference_trained_transformer_is_pre_ln_also_when_warm_started_and_unpickled():
+    import pickle
+
+    emb = FakeEmbedder(8).encode(["a", "b", "c"])
+    days = [[(0, 480, 500), (1, 600, 650), (2, 900, 930)]] * 6
+    ours = AnticipationModel(emb, TICKS, seed=1)
+    ref = ReferenceTrainedAnticipation(emb, TICKS, seed=1)
+    ours.net.eval(), ref.net.eval()
+    assert all(not lyr.norm_first for lyr in ours.net.encoder.layers)
+    assert all(lyr.norm_first for lyr in ref.net.encoder.layers)
+    # the same weights (the same seed) through the other layer order: another prediction
+    assert not np.allclose(ours.predict([(0, 480, 500)])[0], ref.predict([(0, 480, 500)])[0])
+    ref.fit(days, [1.0] * 6)
+    warm = ReferenceTrainedAnticipation(emb, TICKS, seed=1, init_from=ref)
+    assert warm.warm and all(lyr.norm_first for lyr in warm.net.encoder.layers)
+    back = pickle.loads(pickle.dumps(ref))  # the network pickles post-LN (its builder's arguments)
+    assert all(lyr.norm_first for lyr in back.net.encoder.layers)
+    h = [(0, 480, 500)]
+    warm.net.eval()  # a new model is in training mode until its fit (dropout)
+    assert np.allclose(back.predict(h)[0], ref.predict(h)[0]) and np.allclose(warm.predict(h)[0], ref.predict(h)[0])
+
+
 @pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer"])
 def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     h = routine_household(9)

@@ -97,8 +97,8 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
     "gap": [
         ("history", "the heaviest particle's segments as the transformer's history (the reference's map_segments; "
          "a diagnostic variant, not a knob)", "initiative.robots.gap.probes:heaviest_particle", {}),
-        ("transformer", "the transformer trained as the reference's (no end-of-day class, 2 noisy copies of each "
-         "day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
+        ("transformer", "the transformer trained as the reference's (no end-of-day class, pre-LN layers, 2 noisy "
+         "copies of each day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
          "initiative.robots.gap.probes:reference_transformer",
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
     ],

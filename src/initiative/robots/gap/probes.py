@@ -14,7 +14,8 @@ fingerprint every published GAP cell carries, and these variants are diagnostics
   transformer (``model/activity_transformer.py``): no end-of-day class (only positions with a next activity are
   targets), duration scaled by a day (1,440 min, ours 180), two noisy copies of every training day (about 10 %
   of its segments dropped when it has more than two, about 10 % relabelled at random, every segment's times
-  jittered by up to ±10 min), the last ``min(7, max(1, n // 3))`` days for validation, recency weights floored at
+  jittered by up to ±10 min), pre-LN encoder layers (``norm_first=True``, no final norm; ours are post-LN), the
+  last ``min(7, max(1, n // 3))`` days for validation, recency weights floored at
   0.1, the start-time loss an unweighted mean, Adam with cosine annealing over ``max_epochs`` and early stopping
   after ``patience`` epochs without a gain of 1e-5 (warm-started retrainings too). The chain runs it with the
   reference's 400 epochs, full batch and patience 50 (``max_epochs``, ``batch_days``, ``warm_patience``).
@@ -68,6 +69,22 @@ class ReferenceTrainedAnticipation(AnticipationModel):
     DURATION_SCALE = 1440.0
     AUG_COPIES, AUG_DROP, AUG_RELABEL, AUG_JITTER = 2, 0.1, 0.1, 10.0
     WEIGHT_FLOOR = 0.1
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._pre_ln()
+
+    def _pre_ln(self) -> None:
+        # the reference's encoder layers normalise before attention and feed-forward (norm_first=True), with no
+        # final norm; ours after (PyTorch's default). The weights are the same tensors either way, so a warm
+        # start from the previous model and its state dict carry over; only the forward order changes.
+        for layer in self.net.encoder.layers:
+            layer.norm_first = True
+
+    def __setstate__(self, state: dict) -> None:
+        # the network pickles as its builder's arguments and weights (post-LN): unpickled, it is made pre-LN again
+        self.__dict__.update(state)
+        self._pre_ln()
 
     def _tokens(self, seq: Sequence[SegmentToken]) -> tuple[np.ndarray, np.ndarray]:
         goals, feats = super()._tokens(seq)
