@@ -156,3 +156,30 @@ def test_the_header_wall_time_says_what_the_generated_part_took():
     assert "generated" not in _time_lines(rep)[0]
     line = _time_lines({**rep, "wall_seconds_generated": 3600.0})[0]
     assert line.startswith("- wall time: 4000 s (66.7 min)") and "3600 s (60.0 min) of it for the generated" in line
+
+
+def test_the_header_counts_the_generated_cells_compute_time_and_what_this_invocation_computed():
+    from initiative.experiments.reproduce.write import _time_lines
+
+    rep = {"wall_seconds": 40.0, "jobs": 2, "environment": {"cpus": 2}, "wall_seconds_generated": 5.0,
+           "generated_compute_seconds": 14400.0, "generated_cells_total": 430, "generated_cells_computed_now": 0}
+    line = _time_lines(rep)[0]
+    assert "the generated households' cells: 14400 s of worker time (about 120.0 min on 2 worker(s)), 0 of 430" in line
+
+
+def test_collected_cells_gathers_every_run_current_cells_record_nested_blocks_included(monkeypatch, tmp_path):
+    from initiative.experiments import closure, runner, sweep
+
+    monkeypatch.setattr(runner, "code_version", lambda: "v")
+    monkeypatch.setattr(closure, "set_aside_stale", lambda *a, **k: [])
+    monkeypatch.setattr(sweep, "run_cells", lambda cells, out, **k: {c["id"]: {"wall_seconds": 2.0, "extra": 1}
+                                                                      for c in cells} | {"other": {}})
+    assert closure._collected is None
+    with closure.collected_cells() as outer:
+        closure.run_current_cells([{"id": "a"}], tmp_path)
+        with closure.collected_cells() as inner:
+            closure.run_current_cells([{"id": "b"}, {"id": "c"}], tmp_path)
+    assert sorted(inner) == ["b", "c"] and sorted(outer) == ["a", "b", "c"]  # "other" was not asked for
+    assert closure._collected is None
+    closure.run_current_cells([{"id": "d"}], tmp_path)  # outside a block nothing is kept
+    assert sorted(outer) == ["a", "b", "c"]

@@ -22,9 +22,10 @@ import ast
 import hashlib
 import re
 import subprocess
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
-from typing import Collection, Iterable, Mapping
+from typing import Collection, Iterable, Iterator, Mapping
 
 from . import fingerprint as F
 
@@ -227,4 +228,24 @@ def run_current_cells(cells: list[dict], out: str | Path, log=None, **kw) -> dic
 
     code = code_version()
     set_aside_stale(out, code, log, only={c["id"] for c in cells})
-    return run_cells(cells, out, code=code, log=log, **kw)
+    recs = run_cells(cells, out, code=code, log=log, **kw)
+    if _collected is not None:
+        _collected.update({c["id"]: recs[c["id"]] for c in cells if c["id"] in recs})
+    return recs
+
+
+_collected: dict[str, dict] | None = None
+
+
+@contextmanager
+def collected_cells() -> Iterator[dict[str, dict]]:
+    """Every cell record :func:`run_current_cells` returns inside the block, by id: what a part of the reproduce
+    that runs its cells through several experiments (``--generated``) cost, for the report's header."""
+    global _collected
+    outer, _collected = _collected, {}
+    try:
+        yield _collected
+    finally:
+        if outer is not None:
+            outer.update(_collected)
+        _collected = outer

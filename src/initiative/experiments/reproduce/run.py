@@ -143,13 +143,20 @@ def _fill_from_store(store: Path, out: Path, log) -> None:
 
 
 def _add_generated(report: dict, plan: "Plan", opts: ReproduceOptions, out: Path, jobs: int, log) -> None:
+    from ..closure import collected_cells
     from ..generated import reproduce_generated
 
     names = {m: METHOD_NAMES.get(m, m) for m in (*TABLE2_METHODS, "routine-oracle")}
-    g = reproduce_generated([m for m in plan.robots], names, opts.generated, opts.days, out, jobs,
-                            backend=opts.backend, ray_address=opts.ray_address, progress=opts.progress, log=log)
+    started = time.strftime("%Y-%m-%dT%H:%M:%S")  # the cells' own "finished" format: later = computed now
+    with collected_cells() as recs:
+        g = reproduce_generated([m for m in plan.robots], names, opts.generated, opts.days, out, jobs,
+                                backend=opts.backend, ray_address=opts.ray_address, progress=opts.progress, log=log)
     report["markdown"] = list(report["markdown"]) + [""] + g.pop("markdown")
     report["generated"] = g
+    # the generated cells' own compute time: a rerun that reuses them has a wall time of seconds
+    report["generated_compute_seconds"] = sum(float(r.get("wall_seconds") or 0.0) for r in recs.values())
+    report["generated_cells_total"] = len(recs)
+    report["generated_cells_computed_now"] = sum(1 for r in recs.values() if str(r.get("finished", "")) >= started)
 
 
 def _share_points(plan: Plan, rows: dict[str, list[dict]]) -> None:

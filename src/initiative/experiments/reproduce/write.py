@@ -24,6 +24,12 @@ def _time_lines(rep: dict) -> list[str]:
                  f"{comp / max(1, rep['jobs']) / 60:.1f} min on {rep['jobs']} worker(s)), "
                  f"{rep.get('cells_computed_now', 0)} of {rep.get('cells_total', 0)} cells computed by this "
                  "invocation, the rest reused")
+    if "generated_compute_seconds" in rep:
+        comp = rep["generated_compute_seconds"]
+        line += (f"; the generated households' cells: {comp:.0f} s of worker time (about "
+                 f"{comp / max(1, rep['jobs']) / 60:.1f} min on {rep['jobs']} worker(s)), "
+                 f"{rep.get('generated_cells_computed_now', 0)} of {rep.get('generated_cells_total', 0)} computed by "
+                 "this invocation")
     return [line]
 
 
