@@ -17,6 +17,14 @@ Both sides are then counted by one definition, day by day, per 5-day window:
 and, for the reference, its own ``superseded`` / ``reverted`` flags beside the derived counts (the definitions
 agree where the two columns agree).
 
+A second table sets each robot move beside the person's script: the scripted person follows the same lines
+whatever the robot does, so the day's lines (from our ledger) judge the reference's placements too. For a robot
+move of object o to d at tick t, the person's next tick with lines of o (at t or later: the robot acts first in a
+tick) decides: **final destination** (d is where that tick's lines of o end), **intermediate** (d is one of the
+tick's earlier lines of o, and the person moves it on: a skip that the next line turns into a correction),
+**elsewhere**, or none of these because the robot moves o again first or the person has **no more lines** of o that
+day. The reference's node indices are the data set's node order (``--data``, as for ``initiative run``).
+
     initiative run --robot gap --robot-opt preset=harness --households B --out run-B
     PYTHONPATH=src python benchmarks/gap_reference_churn.py run-B --household B \\
         --reference GAP/results_final/hybrid_scripted/memory_B/attributed_days
@@ -107,6 +115,47 @@ def count_day(moves: list[Move]) -> Counter:
     return c
 
 
+PLACEMENTS = ("final destination", "intermediate", "elsewhere", "robot moves it again first", "no more lines")
+
+
+def plan_lines(entries: Iterable[dict]) -> dict[tuple[int, float], list[int]]:
+    """{(object, tick): the destinations of the person's lines of it in that tick, in order} from a ledger day."""
+    out: dict[tuple[int, float], list[int]] = {}
+    for e in sorted(entries, key=lambda e: e["seq"]):
+        if e["actor"] == "user":
+            out.setdefault((e["obj"], e["t"]), []).append(e["dst"])
+    return out
+
+
+def placement_counts(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float], list[int]]) -> Counter:
+    """Each robot move (tick, object, destination), in order, by the person's next lines of the object."""
+    c: Counter = Counter()
+    ticks: dict[int, list[float]] = {}
+    for o, t in lines:
+        ticks.setdefault(o, []).append(t)
+    for i, (t, o, d) in enumerate(robot):
+        c["robot moves"] += 1
+        nxt = min((u for u in ticks.get(o, ()) if u >= t), default=None)
+        again = min((u for u, oo, _ in robot[i + 1:] if oo == o), default=None)
+        if nxt is None:
+            c["no more lines"] += 1
+        elif again is not None and again <= nxt:  # a robot move at the person's tick comes before its lines
+            c["robot moves it again first"] += 1
+        else:
+            dsts = lines[(o, nxt)]
+            c["final destination" if dsts[-1] == d else "intermediate" if d in dsts else "elsewhere"] += 1
+    return c
+
+
+def placement_table(ours: Counter, ref: Counter) -> list[str]:
+    n_o, n_r = max(1, ours["robot moves"]), max(1, ref["robot moves"])
+    lines = ["| the robot's move, by the person's next lines of the object | ours | reference |", "|---|---|---|"]
+    lines += [f"| {k} | {ours[k]} ({100 * ours[k] / n_o:.0f} %) | {ref[k]} ({100 * ref[k] / n_r:.0f} %) |"
+              for k in PLACEMENTS]
+    lines.append(f"| robot moves | {ours['robot moves']} | {ref['robot moves']} |")
+    return lines
+
+
 def by_window(days: dict[int, Counter], width: int = 5) -> dict[int, Counter]:
     out: dict[int, Counter] = {}
     for d, c in days.items():
@@ -182,13 +231,17 @@ def main() -> int:
                     help="the reference's attributed_days folder of the same household")
     ap.add_argument("--offset", type=int, default=None,
                     help="run day of the reference's file 0 (default: found by matching the person's moves)")
+    ap.add_argument("--data", default=None, help="the data set (default: INITIATIVE_DATA, as `initiative run`)")
     args = ap.parse_args()
+    from initiative.data import load_households, resolve_data_root
     from initiative.errors import InitiativeError
     from initiative.report.store import read_ledgers
 
     try:
         found = read_ledgers(args.run, args.household)
         ref_days = read_reference(args.reference)
+        # the reference's node indices are the data set's node order
+        node_ids = list(load_households([args.household], resolve_data_root(args.data))[0].nodes)
     except (InitiativeError, ValueError) as exc:
         print(f"gap_reference_churn: {exc}", file=sys.stderr)
         return 2
@@ -211,6 +264,20 @@ def main() -> int:
     ref = by_window({d: count_day(ref_days[d]) for d in common})
     print(f"household {args.household}, days {common[0]}-{common[-1]} that both sides hold ({len(common)} days)")
     print("\n".join(table(ours, ref)))
+    place_o, place_r = Counter(), Counter()
+    try:
+        for d in common:
+            lines = plan_lines(found[1][d]["ledger"]["entries"])
+            place_o.update(placement_counts([(e["t"], e["obj"], e["dst"]) for e in sorted(
+                found[1][d]["ledger"]["entries"], key=lambda e: e["seq"]) if e["actor"] == "robot"], lines))
+            place_r.update(placement_counts([(m.t, node_ids[m.obj], node_ids[m.dst]) for m in ref_days[d]
+                                             if m.actor == "robot"], lines))
+    except IndexError:
+        print(f"gap_reference_churn: a reference node index is past household {args.household}'s "
+              f"{len(node_ids)} nodes: is --reference that household's folder?", file=sys.stderr)
+        return 2
+    print()
+    print("\n".join(placement_table(place_o, place_r)))
     return 0
 
 

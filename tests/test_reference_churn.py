@@ -112,3 +112,24 @@ def test_the_reference_policy_log_is_tabled_by_run_day(tmp_path):
     log.write_text('{"day_in_process": 1}\n')
     with pytest.raises(ValueError, match=r"policy_diag\.jsonl: line 1"):
         conf.reference_rows(log)
+
+
+def test_each_robot_move_is_judged_by_the_persons_next_lines_of_the_object():
+    day = [
+        _e(0, 10, "robot", 1, 100, 101), _e(1, 10, "user", 1, 100, 101, "skipped"),  # final destination, same tick
+        _e(2, 10, "robot", 2, 200, 201), _e(3, 20, "user", 2, 200, 201, "skipped"),
+        _e(4, 20, "user", 2, 201, 202, "corrected"),  # intermediate: 201, then moved on within the tick
+        _e(5, 10, "robot", 3, 300, 301), _e(6, 30, "user", 3, 301, 302, "corrected"),  # elsewhere
+        _e(7, 10, "robot", 4, 400, 401), _e(8, 20, "robot", 4, 401, 400),  # moved again before the person's
+        _e(9, 40, "user", 4, 400, 402),
+        _e(10, 50, "robot", 5, 500, 501),  # the person never moves object 5 again that day
+    ]
+    lines = churn.plan_lines(day)
+    assert lines[(2, 20)] == [201, 202] and lines[(1, 10)] == [101]
+    robot = [(e["t"], e["obj"], e["dst"]) for e in day if e["actor"] == "robot"]
+    got = churn.placement_counts(robot, lines)
+    assert got == Counter({"robot moves": 6, "final destination": 1, "intermediate": 1, "elsewhere": 2,
+                           "robot moves it again first": 1, "no more lines": 1})
+    # the second move of object 4 (back to 400 at tick 20) is judged by the tick-40 lines: elsewhere (402)
+    table = churn.placement_table(got, Counter({"robot moves": 2, "final destination": 2}))
+    assert "| final destination | 1 (17 %) | 2 (100 %) |" in table and table[-1] == "| robot moves | 6 | 2 |"
