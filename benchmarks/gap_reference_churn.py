@@ -127,23 +127,30 @@ def plan_lines(entries: Iterable[dict]) -> dict[tuple[int, float], list[int]]:
     return out
 
 
-def placement_counts(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float], list[int]]) -> Counter:
-    """Each robot move (tick, object, destination), in order, by the person's next lines of the object."""
-    c: Counter = Counter()
+def placements(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float], list[int]]) -> list[str]:
+    """The category (one of PLACEMENTS) of each robot move (tick, object, destination) of a day, in order, by the
+    person's next lines of the object."""
     ticks: dict[int, list[float]] = {}
     for o, t in lines:
         ticks.setdefault(o, []).append(t)
+    out = []
     for i, (t, o, d) in enumerate(robot):
-        c["robot moves"] += 1
         nxt = min((u for u in ticks.get(o, ()) if u >= t), default=None)
         again = min((u for u, oo, _ in robot[i + 1:] if oo == o), default=None)
         if nxt is None:
-            c["no more lines"] += 1
+            out.append("no more lines")
         elif again is not None and again <= nxt:  # a robot move at the person's tick comes before its lines
-            c["robot moves it again first"] += 1
+            out.append("robot moves it again first")
         else:
             dsts = lines[(o, nxt)]
-            c["final destination" if dsts[-1] == d else "intermediate" if d in dsts else "elsewhere"] += 1
+            out.append("final destination" if dsts[-1] == d else "intermediate" if d in dsts else "elsewhere")
+    return out
+
+
+def placement_counts(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float], list[int]]) -> Counter:
+    """How many of a day's robot moves fall in each category of :func:`placements`, and ``robot moves``."""
+    c = Counter(placements(robot, lines))
+    c["robot moves"] = len(robot)
     return c
 
 

@@ -133,3 +133,35 @@ def test_each_robot_move_is_judged_by_the_persons_next_lines_of_the_object():
     # the second move of object 4 (back to 400 at tick 20) is judged by the tick-40 lines: elsewhere (402)
     table = churn.placement_table(got, Counter({"robot moves": 2, "final destination": 2}))
     assert "| final destination | 1 (17 %) | 2 (100 %) |" in table and table[-1] == "| robot moves | 6 | 2 |"
+
+
+def _load(name):
+    s = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    m = importlib.util.module_from_spec(s)
+    s.loader.exec_module(m)
+    return m
+
+
+def test_placements_are_grouped_by_the_candidate_that_proposed_each_move():
+    by_goal = _load("gap_placement_by_goal")
+    days = {6: [_e(0, 10, "robot", 1, 100, 101), _e(1, 10, "user", 1, 100, 101, "skipped"),
+                _e(2, 10, "robot", 2, 200, 201), _e(3, 20, "user", 2, 200, 201, "skipped"),
+                _e(4, 20, "user", 2, 201, 202, "corrected")],
+            80: [_e(0, 10, "robot", 1, 100, 101)]}  # past day 73: not counted
+    proposed = {(6, 10, 1, 101): ("current", "tea", 30.0, 0.7), (6, 10, 2, 201): ("future", "tea", 30.0, 0.2)}
+    g = by_goal.group_placements(days, proposed)
+    assert g["goal tea"] == Counter({"final destination": 1, "intermediate": 1})
+    assert g["source future"] == Counter({"intermediate": 1}) and g["P(node | goal) 0.1-0.3"]["intermediate"] == 1
+    assert g["goal segments 20-50"] == Counter({"final destination": 1, "intermediate": 1})
+    lines = by_goal.table(g, min_goal_moves=1)
+    assert any(line.startswith("| goal tea | 1 (50 %) | 1 (50 %) |") for line in lines)
+
+
+def test_the_placement_diagnostic_runs_gap_and_puts_the_planner_back(data_root, capsys):
+    by_goal = _load("gap_placement_by_goal")
+    assert by_goal.main(["--household", "A", "--days", "8", "--data", str(data_root), "--min-goal-moves", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "(unmatched)" not in out and "| source current |" in out
+    import initiative.robots.gap.planner as planner_mod
+
+    assert planner_mod.Planner.select.__name__ == "select"
