@@ -83,7 +83,7 @@ nav:
       - Output folders and input checks: outputs.md
   - Results:
       - The paper's tables, reproduced: results/report.md
-      - Generated households, the 0.2 run: results/generated/report.md
+      - Generated households (held-out seeds): results/generated/report.md
       - Adaptation and the person's noise (held-out households): results/beyond/beyond.md
   - Appendix:
       - Where every figure comes from: appendix/figures.md

@@ -29,12 +29,14 @@ def breakdown(days: dict[int, dict]) -> dict[str, Counter]:
         led = rec["ledger"]
         entries, outcomes = led.get("entries", []), led.get("outcomes", [])
         if rec.get("evaluated"):
-            for i, e in enumerate(entries):
-                if e["actor"] != "user" or e["kind"] != "skipped":
+            # the person's lines in script order: a tick's skips are recorded as they are tagged, its executed
+            # lines after every line of the tick is tagged, so the ledger's own order is not the script's
+            lines = sorted((u for u in entries if u["actor"] == "user"), key=lambda u: u["plan_index"])
+            for i, e in enumerate(lines):
+                if e["kind"] != "skipped":
                     continue
                 skips["skipped lines"] += 1
-                later = [u for u in entries[i + 1:] if u["actor"] == "user" and u["obj"] == e["obj"]
-                         and u["t"] == e["t"]]
+                later = [u for u in lines[i + 1:] if u["obj"] == e["obj"] and u["t"] == e["t"]]
                 if not later:
                     continue
                 skips["at an intermediate destination"] += 1

@@ -1,8 +1,9 @@
 """Which of GAP's goals make the moves that land badly: each robot move of a run by the goal that proposed it.
 
-``gap_reference_churn.py`` sorts every robot move by the person's next lines of the object (final destination,
-intermediate, elsewhere, moved again by the robot first, no more lines that day) and finds, against the
-reference's robot, fewer moves at the final destination and more at an intermediate one. This runs GAP (default
+``gap_reference_churn.py`` sorts every robot move by the person's next lines of the object (all of them to the
+robot's destination, some, none, moved again by the robot first, no more lines that day) and finds, against the
+reference's robot, fewer moves the person finds in place and more on objects the person is done with. This runs
+GAP (default
 ``--robot-opt preset=harness``) on one household, records for every move it makes the candidate behind it (its
 source, its goal, the goal's γ-weighted number of segments, the node's share P(node | goal) of those segments),
 and prints the same categories per group over days 5-73:
@@ -35,17 +36,18 @@ def _bin(x: float, bins) -> str:
     return next(label for top, label in bins if x < top)
 
 
-def group_placements(days: dict[int, list[dict]], proposed: dict[tuple, tuple]) -> dict[str, Counter]:
-    """{group: Counter of categories} from the ledger days ({day: entries}) and, per (day, tick, object,
-    destination), the proposing candidate's (source, goal name, segment weight, node share)."""
+def group_placements(days: dict[int, list[dict]], lines: dict[int, dict], proposed: dict[tuple, tuple]
+                     ) -> dict[str, Counter]:
+    """{group: Counter of categories} from the ledger days ({day: entries}), their script lines by tick
+    ({day: gap_reference_churn.plan_lines(...)}) and, per (day, tick, object, destination), the proposing
+    candidate's (source, goal name, segment weight, node share)."""
     groups: dict[str, Counter] = defaultdict(Counter)
     for d, entries in days.items():
         if not FIRST_DAY <= d <= LAST_DAY:
             continue
-        ent = sorted(entries, key=lambda e: e["seq"])
-        robot = [e for e in ent if e["actor"] == "robot"]
-        cats = churn.placements([(e["t"], e["obj"], e["dst"]) for e in robot], churn.plan_lines(ent))
-        for e, cat in zip(robot, cats):
+        robot = [e for e in sorted(entries, key=lambda e: e["seq"]) if e["actor"] == "robot"]
+        cats = churn.placements([(e["t"], e["obj"], e["dst"]) for e in robot], lines[d])
+        for e, (cat, _) in zip(robot, cats):
             src, goal, seg, share = proposed.get((d, e["t"], e["obj"], e["dst"]), ("(unmatched)", "?", -1.0, -1.0))
             groups[f"source {src}"][cat] += 1
             groups[f"goal segments {_bin(seg, SEGMENT_BINS)}"][cat] += 1
@@ -121,7 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     if found is None:
         print(f"gap_placement_by_goal: the run kept no ledger of household {a.household}", file=sys.stderr)
         return 2
-    groups = group_placements({d: rec["ledger"]["entries"] for d, rec in found[1].items()}, proposed)
+    from initiative.data import load_households, resolve_data_root
+    from initiative.data.script_lines import load_script_lines
+
+    household = load_households([a.household], resolve_data_root(a.data))[0]
+    script, ticks = load_script_lines(household), churn.paper_ticks(household)
+    groups = group_placements({d: rec["ledger"]["entries"] for d, rec in found[1].items()},
+                              {d: churn.plan_lines(script[rec["ledger"]["day_name"]], ticks)
+                               for d, rec in found[1].items()}, proposed)
     if not groups:
         print(f"gap_placement_by_goal: no robot move on days {FIRST_DAY}-{LAST_DAY}", file=sys.stderr)
         return 2

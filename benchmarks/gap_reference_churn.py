@@ -18,12 +18,13 @@ and, for the reference, its own ``superseded`` / ``reverted`` flags beside the d
 agree where the two columns agree).
 
 A second table sets each robot move beside the person's script: the scripted person follows the same lines
-whatever the robot does, so the day's lines (from our ledger) judge the reference's placements too. For a robot
+whatever the robot does, so the day's script lines (``script_lines.json``) judge the reference's placements too. For a robot
 move of object o to d at tick t, the person's next tick with lines of o (at t or later: the robot acts first in a
-tick) decides: **final destination** (d is where that tick's lines of o end), **intermediate** (d is one of the
-tick's earlier lines of o, and the person moves it on: a skip that the next line turns into a correction),
-**elsewhere**, or none of these because the robot moves o again first or the person has **no more lines** of o that
-day. The reference's node indices are the data set's node order (``--data``, as for ``initiative run``).
+tick) decides: all of that tick's lines of o go to d (**only its destination**: the person finds it in place), d
+and other places (**its destination and others**), none go to d (**elsewhere**), or none of these because the
+robot moves o again first or the person has **no more lines** of o that day; and it counts the lines that take a
+robot-placed object somewhere else than the robot's destination (while the robot's move is pending, the paper
+protocol tags each such line a correction, unless the object is already there). The reference's node indices are the data set's node order (``--data``, as for ``initiative run``).
 
     initiative run --robot gap --robot-opt preset=harness --households B --out run-B
     PYTHONPATH=src python benchmarks/gap_reference_churn.py run-B --household B \\
@@ -35,11 +36,12 @@ It only reads files; nothing is run, and nothing is fetched.
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Iterable, NamedTuple
+from typing import Iterable, NamedTuple, Sequence
 
 COUNTS = ("robot moves", "superseded", "straight back", "reverted")
 
@@ -115,22 +117,32 @@ def count_day(moves: list[Move]) -> Counter:
     return c
 
 
-PLACEMENTS = ("final destination", "intermediate", "elsewhere", "robot moves it again first", "no more lines")
+PLACEMENTS = ("only its destination", "its destination and others", "elsewhere", "robot moves it again first",
+              "no more lines")
 
 
-def plan_lines(entries: Iterable[dict]) -> dict[tuple[int, float], list[int]]:
-    """{(object, tick): the destinations of the person's lines of it in that tick, in order} from a ledger day."""
-    out: dict[tuple[int, float], list[int]] = {}
-    for e in sorted(entries, key=lambda e: e["seq"]):
-        if e["actor"] == "user":
-            out.setdefault((e["obj"], e["t"]), []).append(e["dst"])
+def plan_lines(lines: Iterable, ticks: Sequence[int]) -> dict[tuple[int, int], list[int]]:
+    """{(object, tick): the destinations of the day's script lines of it that run in that tick, in script order}.
+    ``lines``: the day's script lines (``data.script_lines.ScriptLine``: ``t``, ``obj``, ``dst``); a line runs at
+    the first tick at or after its time, and one after the last tick never runs, as under the paper protocol."""
+    grid = list(ticks)
+    out: dict[tuple[int, int], list[int]] = {}
+    for ln in lines:
+        i = bisect.bisect_left(grid, ln.t)
+        if i < len(grid):
+            out.setdefault((ln.obj, grid[i]), []).append(ln.dst)
     return out
 
 
-def placements(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float], list[int]]) -> list[str]:
-    """The category (one of PLACEMENTS) of each robot move (tick, object, destination) of a day, in order, by the
-    person's next lines of the object."""
-    ticks: dict[int, list[float]] = {}
+def paper_ticks(household) -> range:
+    """The paper protocol's ticks (its last is 1430, the reference's)."""
+    return range(household.day_start, household.day_end, household.dt)
+
+
+def placements(robot: list[tuple[float, int, int]], lines: dict[tuple[int, int], list[int]]) -> list[tuple[str, int]]:
+    """Each robot move (tick, object, destination) of a day, in order, by the person's next lines of the object:
+    (one of PLACEMENTS, how many of those lines go somewhere else than the robot's destination)."""
+    ticks: dict[int, list[int]] = {}
     for o, t in lines:
         ticks.setdefault(o, []).append(t)
     out = []
@@ -138,19 +150,24 @@ def placements(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float
         nxt = min((u for u in ticks.get(o, ()) if u >= t), default=None)
         again = min((u for u, oo, _ in robot[i + 1:] if oo == o), default=None)
         if nxt is None:
-            out.append("no more lines")
+            out.append(("no more lines", 0))
         elif again is not None and again <= nxt:  # a robot move at the person's tick comes before its lines
-            out.append("robot moves it again first")
+            out.append(("robot moves it again first", 0))
         else:
             dsts = lines[(o, nxt)]
-            out.append("final destination" if dsts[-1] == d else "intermediate" if d in dsts else "elsewhere")
+            away = sum(1 for x in dsts if x != d)
+            out.append(("elsewhere" if away == len(dsts) else "only its destination" if not away
+                        else "its destination and others", away))
     return out
 
 
-def placement_counts(robot: list[tuple[float, int, int]], lines: dict[tuple[int, float], list[int]]) -> Counter:
-    """How many of a day's robot moves fall in each category of :func:`placements`, and ``robot moves``."""
-    c = Counter(placements(robot, lines))
+def placement_counts(robot: list[tuple[float, int, int]], lines: dict[tuple[int, int], list[int]]) -> Counter:
+    """How many of a day's robot moves fall in each category of :func:`placements`, ``robot moves``, and
+    ``lines elsewhere`` (the person's lines that take a robot-placed object somewhere else)."""
+    cats = placements(robot, lines)
+    c = Counter(cat for cat, _ in cats)
     c["robot moves"] = len(robot)
+    c["lines elsewhere"] = sum(n for _, n in cats)
     return c
 
 
@@ -160,6 +177,8 @@ def placement_table(ours: Counter, ref: Counter) -> list[str]:
     lines += [f"| {k} | {ours[k]} ({100 * ours[k] / n_o:.0f} %) | {ref[k]} ({100 * ref[k] / n_r:.0f} %) |"
               for k in PLACEMENTS]
     lines.append(f"| robot moves | {ours['robot moves']} | {ref['robot moves']} |")
+    lines.append(f"| the person's lines that take a robot-placed object elsewhere | {ours['lines elsewhere']} | "
+                 f"{ref['lines elsewhere']} |")
     return lines
 
 
@@ -241,14 +260,16 @@ def main() -> int:
     ap.add_argument("--data", default=None, help="the data set (default: INITIATIVE_DATA, as `initiative run`)")
     args = ap.parse_args()
     from initiative.data import load_households, resolve_data_root
+    from initiative.data.script_lines import load_script_lines
     from initiative.errors import InitiativeError
     from initiative.report.store import read_ledgers
 
     try:
         found = read_ledgers(args.run, args.household)
         ref_days = read_reference(args.reference)
-        # the reference's node indices are the data set's node order
-        node_ids = list(load_households([args.household], resolve_data_root(args.data))[0].nodes)
+        household = load_households([args.household], resolve_data_root(args.data))[0]
+        node_ids = list(household.nodes)  # the reference's node indices are the data set's node order
+        script = load_script_lines(household)
     except (InitiativeError, ValueError) as exc:
         print(f"gap_reference_churn: {exc}", file=sys.stderr)
         return 2
@@ -273,8 +294,9 @@ def main() -> int:
     print("\n".join(table(ours, ref)))
     place_o, place_r = Counter(), Counter()
     try:
+        ticks = paper_ticks(household)
         for d in common:
-            lines = plan_lines(found[1][d]["ledger"]["entries"])
+            lines = plan_lines(script[found[1][d]["ledger"]["day_name"]], ticks)
             place_o.update(placement_counts([(e["t"], e["obj"], e["dst"]) for e in sorted(
                 found[1][d]["ledger"]["entries"], key=lambda e: e["seq"]) if e["actor"] == "robot"], lines))
             place_r.update(placement_counts([(m.t, node_ids[m.obj], node_ids[m.dst]) for m in ref_days[d]
@@ -282,6 +304,10 @@ def main() -> int:
     except IndexError:
         print(f"gap_reference_churn: a reference node index is past household {args.household}'s "
               f"{len(node_ids)} nodes: is --reference that household's folder?", file=sys.stderr)
+        return 2
+    except KeyError as exc:
+        print(f"gap_reference_churn: the run's day {exc} has no script lines in household {args.household}'s "
+              "script_lines.json: is the run of that household and data set?", file=sys.stderr)
         return 2
     print()
     print("\n".join(placement_table(place_o, place_r)))

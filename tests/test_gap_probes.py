@@ -14,7 +14,8 @@ from initiative.robots import robot_factory
 from initiative.robots.base import RobotContext
 from initiative.robots.gap import robot as gap_robot
 from initiative.robots.gap.anticipation import AnticipationModel
-from initiative.robots.gap.probes import ReferenceTrainedAnticipation, heaviest_particle_segments
+from initiative.robots.gap.particle_filter import ParticleFilter
+from initiative.robots.gap.probes import ReferenceStampsFilter, ReferenceTrainedAnticipation, heaviest_particle_segments
 from initiative.sim.loop import LoopConfig, run_stream
 from initiative.sim.users import ScriptedUser
 
@@ -94,7 +95,7 @@ def test_reference_trained_transformer_is_pre_ln_also_when_warm_started_and_unpi
     assert np.allclose(back.predict(h)[0], ref.predict(h)[0]) and np.allclose(warm.predict(h)[0], ref.predict(h)[0])
 
 
-@pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer"])
+@pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer", "reference_stamps"])
 def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     h = routine_household(9)
     make = robot_factory(f"initiative.robots.gap.probes:{factory}")
@@ -104,8 +105,10 @@ def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     ledgers = run_stream(h, robot, ScriptedUser(), LoopConfig(protocol="net"))
     assert sum(len(led.robot_moves) for led in ledgers) > 0
     assert gap_robot.AnticipationModel is AnticipationModel  # the swap lasts the retraining only
-    if factory == "reference_transformer":
+    assert gap_robot.ParticleFilter is ParticleFilter
+    if factory != "heaviest_particle":
         assert isinstance(robot.model, ReferenceTrainedAnticipation)
+    assert isinstance(robot.pf, ReferenceStampsFilter) == (factory == "reference_stamps")
     with pytest.raises(UsageError, match="preset=harness"):
         make(RobotContext(h.info, options={}, seed=0, loop=LoopConfig(protocol="net"), embedder=FakeEmbedder()))
 
@@ -114,9 +117,10 @@ def test_probe_steps_follow_the_harness_step_cumulatively_and_run_their_own_robo
     from initiative.experiments.reproduce import Plan, ReproduceOptions
 
     probes = chain.probe_steps("gap")
-    assert [p.slug for p in probes] == ["history", "transformer"] and all(p.robot for p in probes)
+    assert [p.slug for p in probes] == ["history", "transformer", "stamps"] and all(p.robot for p in probes)
     assert probes[0].options == {"preset": "harness"} and probes[1].options["preset"] == "harness"
     assert probes[1].options["max_epochs"] == 400 and chain.probe_steps("nopa") == []
+    assert probes[2].options == probes[1].options  # cumulative: the transformer's training stays
     knobs = [st.slug for st in chain.chain_steps("gap")]
     assert knobs.index("done_from") == knobs.index("filter_rules") + 1  # it reads the sets filter_rules keeps
     assert chain.harness_sweep("gap") == "paper_chain_gap_harness"  # the knob chain's end is unchanged
@@ -137,11 +141,11 @@ def _rows(values):
 
 def test_cause_and_shipped_lines_with_probe_steps():
     knobs = len(chain.chain_steps("gap"))
-    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (32.0, 11.0), (33.0, 10.6)]
+    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (32.0, 11.0), (32.5, 10.8), (33.0, 10.6)]
     measured = chain.measured_chain("gap", _rows(vals))
-    assert [c["probe"] for c in measured[-3:]] == [False, True, True]
+    assert [c["probe"] for c in measured[-4:]] == [False, True, True, True]
     cause = chain.cause_line("gap", measured)
-    assert "to preset=harness and 2 diagnostic steps past it" in cause
+    assert "to preset=harness and 3 diagnostic steps past it" in cause
     assert "net saved -0.6" in cause  # the last probe (33.0) against the reference's 33.6
     assert "+11.0 net saved" in chain.shipped_line("gap", measured)  # shipped against preset=harness, not a probe
     md, _ = chain.chain_section(_rows(vals), ["gap"])
@@ -302,3 +306,27 @@ def test_the_next_tick_gate_reverts_a_placement_that_survived_its_tick_however_l
     acc.robot_move(1000, obj=3, src=10, dst=30)
     acc.resolve(1010, {3: 30})
     assert acc.user_move(3, 30, 40) is None and acc.placed[3][0]["status"] == "continued"  # moved on: no revert
+
+
+def test_reference_stamps_let_the_stale_closing_reach_a_goal_the_robot_advanced_in_the_same_tick():
+    """The reference stamps a person's move one tick late (when its frames see it) and the robot's at its own
+    tick, so a robot advance never shields a goal at the person's next move; ours, stamping both with the tick,
+    does."""
+    def filt(cls, touch):
+        f = object.__new__(cls)
+        f.dt, f.tau, f.stale, f.EMPTY = 10, 1e9, 1e-9, 9  # stale tiny: every eligible goal closes
+        f.goal = np.zeros((1, 2), dtype=int)  # one open goal in each of two particles
+        f.touch_t = np.array([touch], dtype=np.int32)
+        f.logw, f._w, f.rng, f._t_last_obs = np.zeros(2), np.ones(2), np.random.default_rng(0), 0
+        f.closed = []
+        f._close = lambda flat: f.closed.extend(int(x) for x in flat)
+        return f
+
+    # particle 0's goal was advanced by the robot at tick 10, particle 1's by the person at tick 0
+    ours, ref = filt(ParticleFilter, [10, 0]), filt(ReferenceStampsFilter, [10, 0 + 10])
+    ours._charge_time(10), ref._charge_time(10)  # the person's move of tick 10
+    assert ours.closed == [1] and ref.closed == [0, 1]
+    assert ref.touch_t.tolist() == [[10, 10]]  # put back after the comparison
+    ref.S, ref.done = 3, np.zeros((1, 2, 3), dtype=bool)
+    ref._step_done(np.array([1]), 2, 20)  # a person's move of tick 20 carries the reference's stamp, 30
+    assert ref.touch_t.tolist() == [[10, 30]] and ref.done[0, 1, 2]

@@ -7,6 +7,7 @@ import importlib.util
 import json
 from collections import Counter
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -118,21 +119,25 @@ def test_each_robot_move_is_judged_by_the_persons_next_lines_of_the_object():
     day = [
         _e(0, 10, "robot", 1, 100, 101), _e(1, 10, "user", 1, 100, 101, "skipped"),  # final destination, same tick
         _e(2, 10, "robot", 2, 200, 201), _e(3, 20, "user", 2, 200, 201, "skipped"),
-        _e(4, 20, "user", 2, 201, 202, "corrected"),  # intermediate: 201, then moved on within the tick
+        _e(4, 20, "user", 2, 201, 202, "corrected"),  # its destination 201, then 202 in the same tick
         _e(5, 10, "robot", 3, 300, 301), _e(6, 30, "user", 3, 301, 302, "corrected"),  # elsewhere
         _e(7, 10, "robot", 4, 400, 401), _e(8, 20, "robot", 4, 401, 400),  # moved again before the person's
         _e(9, 40, "user", 4, 400, 402),
         _e(10, 50, "robot", 5, 500, 501),  # the person never moves object 5 again that day
     ]
-    lines = churn.plan_lines(day)
-    assert lines[(2, 20)] == [201, 202] and lines[(1, 10)] == [101]
+    script = [SimpleNamespace(t=t, obj=o, dst=d) for t, o, d in
+              ((4.5, 1, 101), (12.0, 2, 201), (20.0, 2, 202), (21.0, 3, 302), (40.0, 4, 402), (95.0, 9, 900))]
+    lines = churn.plan_lines(script, range(0, 60, 10))
+    # a line runs at the first tick at or after its time; one past the last tick (50) never runs
+    assert lines == {(1, 10): [101], (2, 20): [201, 202], (3, 30): [302], (4, 40): [402]}
     robot = [(e["t"], e["obj"], e["dst"]) for e in day if e["actor"] == "robot"]
     got = churn.placement_counts(robot, lines)
-    assert got == Counter({"robot moves": 6, "final destination": 1, "intermediate": 1, "elsewhere": 2,
-                           "robot moves it again first": 1, "no more lines": 1})
+    assert got == Counter({"robot moves": 6, "only its destination": 1, "its destination and others": 1,
+                           "elsewhere": 2, "robot moves it again first": 1, "no more lines": 1, "lines elsewhere": 3})
     # the second move of object 4 (back to 400 at tick 20) is judged by the tick-40 lines: elsewhere (402)
-    table = churn.placement_table(got, Counter({"robot moves": 2, "final destination": 2}))
-    assert "| final destination | 1 (17 %) | 2 (100 %) |" in table and table[-1] == "| robot moves | 6 | 2 |"
+    assert [c for c, _ in churn.placements(robot, lines)][3:5] == ["robot moves it again first", "elsewhere"]
+    table = churn.placement_table(got, Counter({"robot moves": 2, "only its destination": 2}))
+    assert "| only its destination | 1 (17 %) | 2 (100 %) |" in table and table[-2] == "| robot moves | 6 | 2 |"
 
 
 def _load(name):
@@ -149,10 +154,12 @@ def test_placements_are_grouped_by_the_candidate_that_proposed_each_move():
                 _e(4, 20, "user", 2, 201, 202, "corrected")],
             80: [_e(0, 10, "robot", 1, 100, 101)]}  # past day 73: not counted
     proposed = {(6, 10, 1, 101): ("current", "tea", 30.0, 0.7), (6, 10, 2, 201): ("future", "tea", 30.0, 0.2)}
-    g = by_goal.group_placements(days, proposed)
-    assert g["goal tea"] == Counter({"final destination": 1, "intermediate": 1})
-    assert g["source future"] == Counter({"intermediate": 1}) and g["P(node | goal) 0.1-0.3"]["intermediate"] == 1
-    assert g["goal segments 20-50"] == Counter({"final destination": 1, "intermediate": 1})
+    lines = {6: {(1, 10): [101], (2, 20): [201, 202]}, 80: {}}
+    g = by_goal.group_placements(days, lines, proposed)
+    both = Counter({"only its destination": 1, "its destination and others": 1})
+    assert g["goal tea"] == both and g["goal segments 20-50"] == both
+    assert g["source future"] == Counter({"its destination and others": 1})
+    assert g["P(node | goal) 0.1-0.3"]["its destination and others"] == 1
     lines = by_goal.table(g, min_goal_moves=1)
     assert any(line.startswith("| goal tea | 1 (50 %) | 1 (50 %) |") for line in lines)
 
@@ -165,3 +172,22 @@ def test_the_placement_diagnostic_runs_gap_and_puts_the_planner_back(data_root, 
     import initiative.robots.gap.planner as planner_mod
 
     assert planner_mod.Planner.select.__name__ == "select"
+
+
+def test_the_ledger_breakdown_reads_a_ticks_lines_in_script_order():
+    """A tick's skips are recorded as they are tagged, its executed lines after the whole tick: the ledger's order
+    is not the script's, and a skip of the tick's last line is not at an intermediate destination."""
+    breakdown = _load("gap_ledger_breakdown").breakdown
+
+    def u(seq, plan, obj, dst, kind):
+        return {**_e(seq, 10, "user", obj, 0, dst, kind), "plan_index": plan}
+
+    entries = [u(0, 0, 1, 101, "skipped"), u(1, 2, 2, 241, "skipped"),  # skips first, as they are tagged
+               u(2, 1, 2, 271, "corrected"), u(3, 3, 1, 102, "as_is")]  # then the executed lines
+    rec = {"evaluated": True, "ledger": {"entries": entries, "robot_moves": [],
+                                         "outcomes": ["skipped", "corrected", "skipped", "done_as_is"]}}
+    skips = breakdown({6: rec})["skips"]
+    # object 1: skipped at 101, then moved on to 102 (intermediate); object 2: corrected to 271, then its last
+    # line to 241 skipped (the tick's last line: not intermediate, though the ledger lists it before the correction)
+    assert skips["skipped lines"] == 2 and skips["at an intermediate destination"] == 1
+    assert skips["  next line of the object: done_as_is"] == 1

@@ -101,6 +101,10 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
          "copies of each day, full batch, cosine lr, 400 epochs, patience 50; a diagnostic variant, not a knob)",
          "initiative.robots.gap.probes:reference_transformer",
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
+        ("stamps", "the filter's time stamps as the reference's (a person's move seen one tick late, so a robot "
+         "advance never keeps a goal from its stale closing; a diagnostic variant, not a knob)",
+         "initiative.robots.gap.probes:reference_stamps",
+         {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
     ],
 }
 # Bounds beside a chain, not steps of it: ``preset=harness`` with one component handed privileged information no

@@ -4,7 +4,7 @@ Each is GAP under ``preset=harness`` with one component replaced by the referenc
 ``1e223a6``); the measured chain (``experiments/chain.py``) runs them as its steps after ``preset=harness``, so that
 what is left between our preset and the reference's cell is measured, not guessed. They are not options of the shipped robot: a robot option would change ``robot.py``, whose
 fingerprint every published GAP cell carries, and these variants are diagnostics, not methods. Load one with
-``--robot initiative.robots.gap.probes:heaviest_particle`` (or ``:reference_transformer``).
+``--robot initiative.robots.gap.probes:heaviest_particle`` (or ``:reference_transformer``, ``:reference_stamps``).
 
 - ``heaviest_particle``: the transformer's history of today is the goal segments of the single heaviest
   particle (the lowest index among equal weights, as the reference's ``map_segments`` takes it: after a
@@ -19,6 +19,8 @@ fingerprint every published GAP cell carries, and these variants are diagnostics
   0.1, the start-time loss an unweighted mean, Adam with cosine annealing over ``max_epochs`` and early stopping
   after ``patience`` epochs without a gain of 1e-5 (warm-started retrainings too). The chain runs it with the
   reference's 400 epochs, full batch and patience 50 (``max_epochs``, ``batch_days``, ``warm_patience``).
+- ``reference_stamps``: the same, and the particle filter compares its stale closing in the reference's time
+  stamps (:class:`ReferenceStampsFilter`): a person's move one tick late, a robot move at its own tick.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np
 from ...errors import UsageError
 from . import robot as _robot
 from .anticipation import AnticipationModel, SegmentToken, TrainReport, _torch
+from .particle_filter import ParticleFilter
 
 
 def heaviest_particle_segments(pf) -> list[tuple[int, int, int]]:
@@ -197,6 +200,44 @@ class ReferenceTransformerGap(HeaviestParticleGap):
             _robot.AnticipationModel = AnticipationModel
 
 
+class ReferenceStampsFilter(ParticleFilter):
+    """The filter with the reference's time stamps (``filter_rules="reference"`` only): the reference's robot
+    sees a person's move in the next tick's frames and stamps it then, one tick after the move, while its own moves
+    carry the tick it makes them in. So a robot move never shields a goal from the stale closing charged at the
+    person's next move (``oa.last_t < t`` in its ``observe`` always holds), where ours, stamping both with the
+    tick, leaves a goal the robot advanced in a tick open through the person's moves of that tick."""
+
+    def _step_done(self, flat_slots: np.ndarray, v: int, t: int) -> None:
+        super()._step_done(flat_slots, v, t + self.dt)  # touch_t holds the reference's stamps
+
+    def _charge_time(self, t: int) -> None:
+        # compare in the reference's stamps: this move is seen at t + dt, a robot touch at its own tick
+        self.touch_t -= self.dt
+        try:
+            super()._charge_time(t)
+        finally:
+            self.touch_t += self.dt
+
+
+class ReferenceStampsGap(ReferenceTransformerGap):
+    """The reference transformer's robot, and its filter stamps the person's moves as the reference's does."""
+
+    name = "gap-probe-reference-stamps"
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        if self.cfg.filter_rules != "reference":
+            raise UsageError("the reference_stamps probe changes filter_rules=reference's stale closing: run it "
+                             "with preset=harness")
+
+    def retrain(self, day: int) -> None:
+        _robot.ParticleFilter = ReferenceStampsFilter  # as the transformer swap: this call only
+        try:
+            super().retrain(day)
+        finally:
+            _robot.ParticleFilter = ParticleFilter
+
+
 def heaviest_particle(ctx) -> HeaviestParticleGap:
     return HeaviestParticleGap(ctx)
 
@@ -205,5 +246,10 @@ def reference_transformer(ctx) -> ReferenceTransformerGap:
     return ReferenceTransformerGap(ctx)
 
 
-__all__ = ["heaviest_particle", "reference_transformer", "heaviest_particle_segments", "HeaviestParticleGap",
-           "ReferenceTransformerGap", "ReferenceTrainedAnticipation"]
+def reference_stamps(ctx) -> ReferenceStampsGap:
+    return ReferenceStampsGap(ctx)
+
+
+__all__ = ["heaviest_particle", "reference_transformer", "reference_stamps", "heaviest_particle_segments",
+           "HeaviestParticleGap", "ReferenceTransformerGap", "ReferenceTrainedAnticipation", "ReferenceStampsGap",
+           "ReferenceStampsFilter"]
