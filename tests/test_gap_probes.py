@@ -95,7 +95,8 @@ def test_reference_trained_transformer_is_pre_ln_also_when_warm_started_and_unpi
     assert np.allclose(back.predict(h)[0], ref.predict(h)[0]) and np.allclose(warm.predict(h)[0], ref.predict(h)[0])
 
 
-@pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer", "reference_stamps"])
+@pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer", "reference_stamps",
+                                     "reference_clock"])
 def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     h = routine_household(9)
     make = robot_factory(f"initiative.robots.gap.probes:{factory}")
@@ -108,7 +109,7 @@ def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     assert gap_robot.ParticleFilter is ParticleFilter
     if factory != "heaviest_particle":
         assert isinstance(robot.model, ReferenceTrainedAnticipation)
-    assert isinstance(robot.pf, ReferenceStampsFilter) == (factory == "reference_stamps")
+    assert isinstance(robot.pf, ReferenceStampsFilter) == (factory in ("reference_stamps", "reference_clock"))
     with pytest.raises(UsageError, match="preset=harness"):
         make(RobotContext(h.info, options={}, seed=0, loop=LoopConfig(protocol="net"), embedder=FakeEmbedder()))
 
@@ -330,3 +331,16 @@ def test_reference_stamps_let_the_stale_closing_reach_a_goal_the_robot_advanced_
     ref.S, ref.done = 3, np.zeros((1, 2, 3), dtype=bool)
     ref._step_done(np.array([1]), 2, 20)  # a person's move of tick 20 carries the reference's stamp, 30
     assert ref.touch_t.tolist() == [[10, 30]] and ref.done[0, 1, 2]
+
+
+def test_the_reference_clock_prior_is_one_at_the_mean_start_with_a_floored_sd_and_no_daily_rate():
+    from initiative.robots.gap.probes import reference_clock_prior
+
+    ticks = range(360, 1440, 10)
+    # goal 0: starts 480 and 500 (sd 14.1, floored at 20), weights ignored; goal 1: one start; goal 2: none
+    p = reference_clock_prior([[(480, 1.0), (500, 0.1)], [(900, 3.0)], []], ticks)
+    k = {t: i for i, t in enumerate(ticks)}
+    assert p.shape == (3, len(ticks)) and np.isclose(p[0, k[490]], 1.0) and np.isclose(p[1, k[900]], 1.0)
+    assert np.isclose(p[0, k[510]], np.exp(-0.5)) and np.isclose(p[1, k[920]], np.exp(-0.5))
+    assert not p[2].any()
+

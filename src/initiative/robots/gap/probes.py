@@ -21,6 +21,8 @@ fingerprint every published GAP cell carries, and these variants are diagnostics
   reference's 400 epochs, full batch and patience 50 (``max_epochs``, ``batch_days``, ``warm_patience``).
 - ``reference_stamps``: the same, and the particle filter compares its stale closing in the reference's time
   stamps (:class:`ReferenceStampsFilter`): a person's move one tick late, a robot move at its own tick.
+- ``reference_clock`` (outside the reproduce's chain): the same, and a new goal opens with the reference's clock
+  prior (:class:`ReferenceClockFilter`) instead of our rate-weighted start-time density.
 """
 
 from __future__ import annotations
@@ -219,10 +221,38 @@ class ReferenceStampsFilter(ParticleFilter):
             self.touch_t += self.dt
 
 
+class ReferenceClockFilter(ReferenceStampsFilter):
+    """The reference's stamps, and its opening credit: a new goal's path credit from START times the reference's
+    clock prior (``derive_priors``, ``_clock``), exp(-z²/2) around the mean of the goal's start times with their
+    sample sd floored at 20 minutes: 1 at the mean whatever the goal's daily rate. Ours multiplies by the goal's
+    rate times a kernel density of its starts times the tick (about 0.06-0.2 at the peak of a once-a-day goal), so
+    a person's move that could open a goal more often continues one already open."""
+
+    def __init__(self, graphs, ticks, *args, **kwargs):
+        super().__init__(graphs, ticks, *args, **kwargs)
+        self.prior[: len(graphs.starts)] = reference_clock_prior(graphs.starts, ticks)
+
+
+def reference_clock_prior(starts: Sequence[Sequence[tuple[float, float]]], ticks: Sequence[int],
+                          std_floor: float = 20.0) -> np.ndarray:
+    """[goal, tick]: the reference's clock prior of each goal from its (start, weight) segments, unweighted as its
+    ``derive_priors`` takes them (sample sd, floored at its ``STD_FLOOR_MIN`` of 20 minutes); 0 for a goal with
+    no segment."""
+    grid = np.asarray(list(ticks), dtype=float)
+    out = np.zeros((len(starts), len(grid)))
+    for g, st in enumerate(starts):
+        s = np.array([a for a, _ in st], dtype=float)
+        if len(s):
+            sd = max(float(s.std(ddof=1)) if len(s) > 1 else 0.0, std_floor)
+            out[g] = np.exp(-0.5 * ((grid - s.mean()) / sd) ** 2)
+    return out
+
+
 class ReferenceStampsGap(ReferenceTransformerGap):
     """The reference transformer's robot, and its filter stamps the person's moves as the reference's does."""
 
     name = "gap-probe-reference-stamps"
+    FILTER: type = ReferenceStampsFilter
 
     def __init__(self, ctx):
         super().__init__(ctx)
@@ -231,11 +261,18 @@ class ReferenceStampsGap(ReferenceTransformerGap):
                              "with preset=harness")
 
     def retrain(self, day: int) -> None:
-        _robot.ParticleFilter = ReferenceStampsFilter  # as the transformer swap: this call only
+        _robot.ParticleFilter = self.FILTER  # as the transformer swap: this call only
         try:
             super().retrain(day)
         finally:
             _robot.ParticleFilter = ParticleFilter
+
+
+class ReferenceClockGap(ReferenceStampsGap):
+    """The reference stamps' robot, and its filter opens goals with the reference's clock prior."""
+
+    name = "gap-probe-reference-clock"
+    FILTER = ReferenceClockFilter
 
 
 def heaviest_particle(ctx) -> HeaviestParticleGap:
@@ -250,6 +287,11 @@ def reference_stamps(ctx) -> ReferenceStampsGap:
     return ReferenceStampsGap(ctx)
 
 
-__all__ = ["heaviest_particle", "reference_transformer", "reference_stamps", "heaviest_particle_segments",
-           "HeaviestParticleGap", "ReferenceTransformerGap", "ReferenceTrainedAnticipation", "ReferenceStampsGap",
-           "ReferenceStampsFilter"]
+def reference_clock(ctx) -> ReferenceClockGap:
+    return ReferenceClockGap(ctx)
+
+
+__all__ = ["heaviest_particle", "reference_transformer", "reference_stamps", "reference_clock",
+           "heaviest_particle_segments", "HeaviestParticleGap", "ReferenceTransformerGap", "ReferenceTrainedAnticipation",
+           "ReferenceStampsGap", "ReferenceStampsFilter", "ReferenceClockGap", "ReferenceClockFilter",
+           "reference_clock_prior"]
