@@ -4,7 +4,8 @@ Each is GAP under ``preset=harness`` with one component replaced by the referenc
 ``1e223a6``); the measured chain (``experiments/chain.py``) runs them as its steps after ``preset=harness``, so that
 what is left between our preset and the reference's cell is measured, not guessed. They are not options of the shipped robot: a robot option would change ``robot.py``, whose
 fingerprint every published GAP cell carries, and these variants are diagnostics, not methods. Load one with
-``--robot initiative.robots.gap.probes:heaviest_particle`` (or ``:reference_transformer``, ``:reference_stamps``).
+``--robot initiative.robots.gap.probes:heaviest_particle`` (or ``:reference_transformer``, ``:reference_stamps``,
+``:reference_clock``).
 
 - ``heaviest_particle``: the transformer's history of today is the goal segments of the single heaviest
   particle (the lowest index among equal weights, as the reference's ``map_segments`` takes it: after a
