@@ -23,9 +23,14 @@ import tempfile
 from collections import Counter, defaultdict
 from pathlib import Path
 
-_spec = importlib.util.spec_from_file_location("gap_reference_churn", Path(__file__).with_name("gap_reference_churn.py"))
-churn = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(churn)
+def _sibling(name: str):
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+churn, patching = _sibling("gap_reference_churn"), _sibling("gap_patching")
 
 SEGMENT_BINS = ((5, "< 5"), (20, "5-20"), (50, "20-50"), (float("inf"), ">= 50"))
 SHARE_BINS = ((0.1, "< 0.1"), (0.3, "0.1-0.3"), (0.6, "0.3-0.6"), (float("inf"), ">= 0.6"))
@@ -87,37 +92,29 @@ def main(argv: list[str] | None = None) -> int:
     from initiative.report.store import read_ledgers
 
     proposed: dict[tuple, tuple] = {}
-    day = {"n": -1}
-    select, start_day = planner_mod.Planner.select, gap_robot.GapRobot.start_day
+    days = patching.DayCounter()
+    select = planner_mod.Planner.select
 
     def recording_select(self, candidates, t, *args, **kwargs):
         chosen = select(self, candidates, t, *args, **kwargs)
         for c in chosen:
             g = self.g
             known = 0 <= c.goal < len(g.goals)
-            proposed.setdefault((day["n"], t, c.obj, c.dst), (
+            proposed.setdefault((days.n, t, c.obj, c.dst), (
                 c.source, g.goals[c.goal] if known else "?", float(g.seg_weight[c.goal]) if known else -1.0,
                 float(g.p_node[c.goal, c.node]) if known and c.node >= 0 else -1.0))
         return chosen
 
-    def counting_start_day(self, *args, **kwargs):
-        day["n"] += 1
-        return start_day(self, *args, **kwargs)
-
-    opts = list(a.robot_opt)
-    if not any(o.startswith("preset=") for o in opts):
-        opts.insert(0, "preset=harness")
-    planner_mod.Planner.select, gap_robot.GapRobot.start_day = recording_select, counting_start_day
-    try:
-        with tempfile.TemporaryDirectory() as out:
-            argv_run = ["run", "--robot", "gap", "--households", a.household, "--quiet", "--out", out, "--overwrite",
-                        "--seed", str(a.seed), *[x for o in opts for x in ("--robot-opt", o)]]
-            argv_run += ["--days", str(a.days)] if a.days else []
-            argv_run += ["--data", a.data] if a.data else []
-            rc = cli(argv_run)
-            found = read_ledgers(out, a.household) if rc == 0 else None
-    finally:  # the robot's own methods back (a caller in the same process, e.g. a test, runs GAP unpatched)
-        planner_mod.Planner.select, gap_robot.GapRobot.start_day = select, start_day
+    opts = patching.harness_options(a.robot_opt)
+    with patching.patched(planner_mod.Planner, "select", recording_select), \
+            patching.patched(gap_robot.GapRobot, "start_day", days.wrap(gap_robot.GapRobot.start_day)), \
+            tempfile.TemporaryDirectory() as out:
+        argv_run = ["run", "--robot", "gap", "--households", a.household, "--quiet", "--out", out, "--overwrite",
+                    "--seed", str(a.seed), *[x for o in opts for x in ("--robot-opt", o)]]
+        argv_run += ["--days", str(a.days)] if a.days else []
+        argv_run += ["--data", a.data] if a.data else []
+        rc = cli(argv_run)
+        found = read_ledgers(out, a.household) if rc == 0 else None
     if rc:
         return rc
     if found is None:

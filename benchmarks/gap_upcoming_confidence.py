@@ -22,6 +22,7 @@ The reference logs the same quantity per tick in its cell's ``memory_KEY/policy_
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 import tempfile
@@ -29,6 +30,10 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+
+_spec = importlib.util.spec_from_file_location("gap_patching", Path(__file__).with_name("gap_patching.py"))
+patching = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(patching)
 
 
 REFERENCE_DAY_SHIFT = 4  # policy_diag's day_in_process N is run day N + 4 (as its attributed_days files)
@@ -90,35 +95,25 @@ def main() -> int:
     from initiative.cli import main as cli
 
     asked: dict[int, list[tuple[float, int]]] = defaultdict(list)
-    day = {"n": -1}
-    next_goals, start_day = anticipation.AnticipationModel.next_goals, gap_robot.GapRobot.start_day
+    days = patching.DayCounter()
+    next_goals = anticipation.AnticipationModel.next_goals
 
     def record(self, history, t, horizon, min_conf, exclude=frozenset()):
         out = next_goals(self, history, t, horizon, min_conf, exclude)
         p_goal = self.predict(list(history))[0]
         tot = float(p_goal.sum())
-        asked[day["n"]].append((float(p_goal.max()) / tot if tot > 0 else 0.0, len(out)))
+        asked[days.n].append((float(p_goal.max()) / tot if tot > 0 else 0.0, len(out)))
         return out
 
-    def count_day(self, *args, **kwargs):
-        day["n"] += 1
-        return start_day(self, *args, **kwargs)
-
-    opts = list(a.robot_opt)
-    if not any(o.startswith("preset=") for o in opts):
-        opts.insert(0, "preset=harness")
-    anticipation.AnticipationModel.next_goals = record
-    gap_robot.GapRobot.start_day = count_day
-    try:
-        with tempfile.TemporaryDirectory() as out:
-            argv = ["run", "--robot", a.robot, "--households", a.household, "--days", str(a.days), "--quiet",
-                    "--out", out, "--overwrite", "--seed", str(a.seed), *[x for o in opts for x in ("--robot-opt", o)]]
-            if a.data:
-                argv += ["--data", a.data]
-            rc = cli(argv)
-    finally:  # the robot's own methods back (a caller in the same process, e.g. a test, runs GAP unpatched)
-        anticipation.AnticipationModel.next_goals = next_goals
-        gap_robot.GapRobot.start_day = start_day
+    opts = patching.harness_options(a.robot_opt)
+    with patching.patched(anticipation.AnticipationModel, "next_goals", record), \
+            patching.patched(gap_robot.GapRobot, "start_day", days.wrap(gap_robot.GapRobot.start_day)), \
+            tempfile.TemporaryDirectory() as out:
+        argv = ["run", "--robot", a.robot, "--households", a.household, "--days", str(a.days), "--quiet",
+                "--out", out, "--overwrite", "--seed", str(a.seed), *[x for o in opts for x in ("--robot-opt", o)]]
+        if a.data:
+            argv += ["--data", a.data]
+        rc = cli(argv)
     if rc:
         return rc
     if not asked:

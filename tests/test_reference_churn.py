@@ -191,3 +191,18 @@ def test_the_ledger_breakdown_reads_a_ticks_lines_in_script_order():
     # line to 241 skipped (the tick's last line: not intermediate, though the ledger lists it before the correction)
     assert skips["skipped lines"] == 2 and skips["at an intermediate destination"] == 1
     assert skips["  next line of the object: done_as_is"] == 1
+
+
+def test_the_gap_diagnostics_patch_is_put_back_even_when_the_run_fails():
+    patching = _load("gap_patching")
+    owner = SimpleNamespace(f=1)
+    with pytest.raises(RuntimeError):
+        with patching.patched(owner, "f", 2) as old:
+            assert owner.f == 2 and old == 1
+            raise RuntimeError("the run failed")
+    assert owner.f == 1
+    assert patching.harness_options(["c_thresh=0.2"]) == ["preset=harness", "c_thresh=0.2"]
+    assert patching.harness_options(["preset=paper"]) == ["preset=paper"]
+    days = patching.DayCounter()
+    start = days.wrap(lambda robot, k: k)
+    assert days.n == -1 and start(None, 5) == 5 and start(None, 6) == 6 and days.n == 1
