@@ -176,10 +176,12 @@ def test_collected_cells_gathers_every_run_current_cells_record_nested_blocks_in
                                                                       for c in cells} | {"other": {}})
     assert closure._collected is None
     with closure.collected_cells() as outer:
-        closure.run_current_cells([{"id": "a"}], tmp_path)
+        closure.run_current_cells([{"id": "a"}], tmp_path / "x")
         with closure.collected_cells() as inner:
-            closure.run_current_cells([{"id": "b"}, {"id": "c"}], tmp_path)
-    assert sorted(inner) == ["b", "c"] and sorted(outer) == ["a", "b", "c"]  # "other" was not asked for
+            closure.run_current_cells([{"id": "b"}, {"id": "c"}], tmp_path / "x")
+        closure.run_current_cells([{"id": "a"}], tmp_path / "y")  # one id in another experiment's folder: kept
+    assert sorted(i for _, i in inner) == ["b", "c"]  # "other" was not asked for
+    assert sorted(i for _, i in outer) == ["a", "a", "b", "c"]
     assert closure._collected is None
     closure.run_current_cells([{"id": "d"}], tmp_path)  # outside a block nothing is kept
-    assert sorted(outer) == ["a", "b", "c"]
+    assert len(outer) == 4

@@ -230,16 +230,17 @@ def run_current_cells(cells: list[dict], out: str | Path, log=None, **kw) -> dic
     set_aside_stale(out, code, log, only={c["id"] for c in cells})
     recs = run_cells(cells, out, code=code, log=log, **kw)
     if _collected is not None:
-        _collected.update({c["id"]: recs[c["id"]] for c in cells if c["id"] in recs})
+        # by folder too: two experiments' folders may hold cells of one id (households named alike in other sets)
+        _collected.update({(str(out), c["id"]): recs[c["id"]] for c in cells if c["id"] in recs})
     return recs
 
 
-_collected: dict[str, dict] | None = None
+_collected: dict[tuple[str, str], dict] | None = None
 
 
 @contextmanager
-def collected_cells() -> Iterator[dict[str, dict]]:
-    """Every cell record :func:`run_current_cells` returns inside the block, by id: what a part of the reproduce
+def collected_cells() -> Iterator[dict[tuple[str, str], dict]]:
+    """Every cell record :func:`run_current_cells` returns inside the block, by (folder, id): what a part of the reproduce
     that runs its cells through several experiments (``--generated``) cost, for the report's header."""
     global _collected
     outer, _collected = _collected, {}
