@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import re
 import shutil
 import statistics
@@ -213,9 +214,11 @@ def generated_page(generated: str, report: str) -> str:
     if not command or not code or "--generated" not in command.group(1):
         raise PublishError("report.md's header names no `--generated` command and code version: "
                            "the generated part must come from the same reproduce as the report")
-    body = generated[len(GENERATED_HEADING):].lstrip("\n").replace("](figures/", "](../figures/")
+    # links from the page's folder (docs/results/generated) to the report and its figures (docs/results)
+    up = Path(os.path.relpath(DEST, DEST / "generated")).as_posix()
+    body = generated[len(GENERATED_HEADING):].lstrip("\n").replace("](figures/", f"]({up}/figures/")
     return (f"# Generated households (held-out seeds)\n\nFrom `{command.group(1)}` at code version "
-            f"{code.group(1)} (net protocol), the same reproduce as [the report](../report.md), whose last section "
+            f"{code.group(1)} (net protocol), the same reproduce as [the report]({up}/report.md), whose last section "
             f"this is.\n\n{body}")
 
 
