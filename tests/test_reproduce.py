@@ -172,6 +172,7 @@ def test_collected_cells_gathers_every_run_current_cells_record_nested_blocks_in
 
     monkeypatch.setattr(runner, "code_version", lambda: "v")
     monkeypatch.setattr(closure, "set_aside_stale", lambda *a, **k: [])
+    monkeypatch.setattr(closure, "cell_data_versions", lambda cells: {})
     monkeypatch.setattr(sweep, "run_cells", lambda cells, out, **k: {c["id"]: {"wall_seconds": 2.0, "extra": 1}
                                                                       for c in cells} | {"other": {}})
     assert closure._collected is None
@@ -185,3 +186,30 @@ def test_collected_cells_gathers_every_run_current_cells_record_nested_blocks_in
     assert closure._collected is None
     closure.run_current_cells([{"id": "d"}], tmp_path)  # outside a block nothing is kept
     assert len(outer) == 4
+
+
+def test_a_generated_set_regenerated_into_an_old_folder_does_not_reuse_the_old_sets_cells(tmp_path):
+    """A cell id leaves its data out, so the generated experiments' pools must check each cell's data version:
+    the same key (g0000) of another set is another household."""
+    from initiative.data.generator import generate
+    from initiative.experiments.closure import run_current_cells
+    from initiative.experiments.sweep import SweepConfig
+
+    root, out = tmp_path / "data", tmp_path / "exp"
+    cfg = SweepConfig(name="x", robots=["oracle"], users=["scripted"], households=["g0000"], days=7,
+                      loop={"protocol": "net"})
+
+    def run(seed: int) -> dict:
+        import shutil
+
+        shutil.rmtree(root, ignore_errors=True)
+        assert generate(root, households=1, days=7, seed=seed) == ["g0000"]
+        (cell,) = cfg.cells(str(root.resolve()))
+        return run_current_cells([cell], out, jobs=1, progress=False)[cell["id"]]
+
+    first = run(9000)
+    again = run(9000)
+    assert again["finished"] == first["finished"]  # the same set: reused, not recomputed
+    other = run(9001)
+    assert other["data_version"] != first["data_version"]  # recomputed on the new set's household
+    assert other["result"]["counts"]["baseline"] != first["result"]["counts"]["baseline"]

@@ -222,17 +222,34 @@ def widened(fp: Mapping[str, str]) -> dict[str, str]:
 
 def run_current_cells(cells: list[dict], out: str | Path, log=None, **kw) -> dict[str, dict]:
     """``sweep.run_cells`` that reuses only current cells: the code version and fingerprint checked
-    (``code=``), and the cells this module finds stale set aside first."""
+    (``code=``), the data version of each cell's household checked (``data_versions=``, read from the cells'
+    data unless given: a cell id leaves its data out, so a set regenerated into an old folder must not reuse
+    the old set's cells), and the cells this module finds stale set aside first."""
     from .runner import code_version
     from .sweep import run_cells
 
     code = code_version()
+    if "data_versions" not in kw:
+        kw["data_versions"] = cell_data_versions(cells)
     set_aside_stale(out, code, log, only={c["id"] for c in cells})
     recs = run_cells(cells, out, code=code, log=log, **kw)
     if _collected is not None:
         # by folder too: two experiments' folders may hold cells of one id (households named alike in other sets)
         _collected.update({(str(out), c["id"]): recs[c["id"]] for c in cells if c["id"] in recs})
     return recs
+
+
+def cell_data_versions(cells: list[dict]) -> dict[str, str]:
+    """Household key -> data version of the households the cells run on (one data root per pool: the
+    generated experiments each keep their own folder)."""
+    from ..data.paths import load_households
+
+    roots: dict[str, set[str]] = {}
+    for c in cells:
+        roots.setdefault(str(c["data"]), set()).add(str(c["household"]))
+    if len(roots) > 1:
+        raise ValueError(f"cells of one pool read {len(roots)} data roots: {sorted(roots)}")
+    return {h.key: h.data_version for root, keys in roots.items() for h in load_households(sorted(keys), Path(root))}
 
 
 _collected: dict[tuple[str, str], dict] | None = None
