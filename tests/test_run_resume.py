@@ -34,6 +34,15 @@ def tiny(tmp_path_factory) -> Path:
     return root
 
 
+@pytest.fixture(scope="module")
+def longer(tmp_path_factory) -> Path:
+    """Two generated households of 30 days: the kill must land inside the second household, and on a loaded
+    machine 8 days of Markov left the 5 ms poll too short a window to see it there."""
+    root = tmp_path_factory.mktemp("longer") / "data"
+    generate(root, households=2, days=30, seed=3)
+    return root
+
+
 def _argv(data: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "initiative", "run", "--robot", "markov", "--data", str(data), "--warmup-days", "2",
             "--out", str(out), "--quiet", *extra]
@@ -54,7 +63,8 @@ def _state(path: Path) -> dict | None:
         return None
 
 
-def test_a_run_killed_mid_household_resumes_to_the_uninterrupted_results(tiny, tmp_path):
+def test_a_run_killed_mid_household_resumes_to_the_uninterrupted_results(longer, tmp_path):
+    tiny = longer
     ref, out = tmp_path / "ref", tmp_path / "out"
     subprocess.run(_argv(tiny, ref), env=_env(), check=True, capture_output=True, timeout=300)
     keys = list(json.loads((ref / "results.json").read_text())["households"])
