@@ -256,11 +256,13 @@ def test_the_full_reproduce_runs_every_chain_step_and_the_core_none():
     full = Plan(ReproduceOptions(chain_full=True), ["A"], 75, have_llm=False)
     default = Plan(ReproduceOptions(), ["A"], 75, have_llm=False)
     steps = {st.slug: st for st in chain.chain_steps("streak")}
-    for slug in ("destinations", "model", "l2", "epochs"):  # hours to 16 CPU h a household each
-        assert chain.sweep_name("streak", steps[slug]) not in default.sweeps
-    assert chain.sweep_name("streak", steps["act"]) in default.sweeps
+    # 500 epochs at batch 1: about 16 CPU h a household; the steps before it, minutes a cell
+    assert chain.sweep_name("streak", steps["epochs"]) not in default.sweeps
+    for slug in ("act", "l2", "model", "destinations"):
+        assert chain.sweep_name("streak", steps[slug]) in default.sweeps
+    assert [st.slug for st in chain.chain_steps("streak")][-2:] == ["destinations", "epochs"]
     assert chain.harness_sweep("nopa") in default.sweeps
-    assert any("any node as a destination" in s for s in default.skipped)
+    assert any("500 epochs at batch 1" in s for s in default.skipped)
     for m in chain.METHODS:
         for st in chain.chain_steps(m)[1:]:
             name = chain.sweep_name(m, st)
@@ -317,7 +319,7 @@ def test_table2_has_a_harness_row_for_every_learned_method_under_both_users(data
     for m in ("slatepro", "streak", "nopa"):
         step, _left = chain.last_run_step(m)
         assert ids[chain.table_harness_sweep(m)] == ids[chain.sweep_name(m, step)]
-    assert "without: any node as a destination" in chain.table_harness_label("streak", "STREAK")
+    assert "without: 500 epochs at batch 1" in chain.table_harness_label("streak", "STREAK")
     assert chain.table_harness_label("nopa", "NOPA") == "NOPA (reference knobs, preset=harness)"
     assert chain.table_harness_label("streak", "STREAK", include_expensive=True).endswith("preset=harness)")
 

@@ -15,7 +15,10 @@ from initiative.robots.base import RobotContext
 from initiative.robots.gap import robot as gap_robot
 from initiative.robots.gap.anticipation import AnticipationModel
 from initiative.robots.gap.particle_filter import ParticleFilter
-from initiative.robots.gap.probes import ReferenceStampsFilter, ReferenceTrainedAnticipation, heaviest_particle_segments
+from initiative.robots.gap.observations import Habits, ObservedDay, helpful_only, placements
+from initiative.robots.gap.probes import (ReferenceStampsFilter, ReferenceTrainedAnticipation, heaviest_particle_segments,
+                                          one_move_per_tick)
+from initiative.sim.events import Event
 from initiative.sim.loop import LoopConfig, run_stream
 from initiative.sim.users import ScriptedUser
 
@@ -96,7 +99,7 @@ def test_reference_trained_transformer_is_pre_ln_also_when_warm_started_and_unpi
 
 
 @pytest.mark.parametrize("factory", ["heaviest_particle", "reference_transformer", "reference_stamps",
-                                     "reference_clock"])
+                                     "reference_rows", "reference_clock"])
 def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     h = routine_household(9)
     make = robot_factory(f"initiative.robots.gap.probes:{factory}")
@@ -109,7 +112,11 @@ def test_probes_run_in_the_closed_loop_and_restore_the_robot_module(factory):
     assert gap_robot.ParticleFilter is ParticleFilter
     if factory != "heaviest_particle":
         assert isinstance(robot.model, ReferenceTrainedAnticipation)
-    assert isinstance(robot.pf, ReferenceStampsFilter) == (factory in ("reference_stamps", "reference_clock"))
+    assert isinstance(robot.pf, ReferenceStampsFilter) == (factory in ("reference_stamps", "reference_rows",
+                                                                       "reference_clock"))
+    assert gap_robot.helpful_only is helpful_only
+    if factory == "reference_rows":
+        assert robot.report()["own_tick_placements_dropped"] >= 0
     with pytest.raises(UsageError, match="preset=harness"):
         make(RobotContext(h.info, options={}, seed=0, loop=LoopConfig(protocol="net"), embedder=FakeEmbedder()))
 
@@ -118,10 +125,10 @@ def test_probe_steps_follow_the_harness_step_cumulatively_and_run_their_own_robo
     from initiative.experiments.reproduce import Plan, ReproduceOptions
 
     probes = chain.probe_steps("gap")
-    assert [p.slug for p in probes] == ["history", "transformer", "stamps"] and all(p.robot for p in probes)
+    assert [p.slug for p in probes] == ["history", "transformer", "stamps", "rows"] and all(p.robot for p in probes)
     assert probes[0].options == {"preset": "harness"} and probes[1].options["preset"] == "harness"
     assert probes[1].options["max_epochs"] == 400 and chain.probe_steps("nopa") == []
-    assert probes[2].options == probes[1].options  # cumulative: the transformer's training stays
+    assert probes[2].options == probes[1].options == probes[3].options  # cumulative: the transformer's training stays
     knobs = [st.slug for st in chain.chain_steps("gap")]
     assert knobs.index("done_from") == knobs.index("filter_rules") + 1  # it reads the sets filter_rules keeps
     assert chain.harness_sweep("gap") == "paper_chain_gap_harness"  # the knob chain's end is unchanged
@@ -142,11 +149,12 @@ def _rows(values):
 
 def test_cause_and_shipped_lines_with_probe_steps():
     knobs = len(chain.chain_steps("gap"))
-    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (32.0, 11.0), (32.5, 10.8), (33.0, 10.6)]
+    vals = [(41.0, 12.0)] + [(40.0, 12.0)] * (knobs - 2) + [(30.0, 12.0), (32.0, 11.0), (32.5, 10.8), (32.8, 10.7),
+                                                             (33.0, 10.6)]
     measured = chain.measured_chain("gap", _rows(vals))
-    assert [c["probe"] for c in measured[-4:]] == [False, True, True, True]
+    assert [c["probe"] for c in measured[-5:]] == [False, True, True, True, True]
     cause = chain.cause_line("gap", measured)
-    assert "to preset=harness and 3 diagnostic steps past it" in cause
+    assert "to preset=harness and 4 diagnostic steps past it" in cause
     assert "net saved -0.6" in cause  # the last probe (33.0) against the reference's 33.6
     assert "+11.0 net saved" in chain.shipped_line("gap", measured)  # shipped against preset=harness, not a probe
     md, _ = chain.chain_section(_rows(vals), ["gap"])
@@ -344,3 +352,25 @@ def test_the_reference_clock_prior_is_one_at_the_mean_start_with_a_floored_sd_an
     assert np.isclose(p[0, k[510]], np.exp(-0.5)) and np.isclose(p[1, k[920]], np.exp(-0.5))
     assert not p[2].any()
 
+
+
+def test_reference_rows_keep_no_placement_the_person_answered_in_its_own_tick():
+    """Object 1 goes a -> d1 by the robot and on to d2 by the person in the same tick (t=600): ours (train_on=helpful)
+    learns the chain a -> d1 -> d2 (the person's net move a -> d2 is a habit, so the placement was built upon); the
+    reference's frame of that tick holds one move, so the probe's day has the person's a -> d2 alone. Object 2's
+    placement, built upon a tick later, stays in both."""
+    a, d1, d2, b, c = 10, 11, 12, 20, 21
+    R, U = "robot", "user"
+    habits = Habits()
+    habits.add_day(ObservedDay(0, (Event(600, 1, a, d2, U), Event(700, 2, b, c, U), Event(710, 2, c, b, U))))
+    day = ObservedDay(1, (Event(600, 1, a, d1, R), Event(600, 1, a, d2, U),
+                          Event(690, 2, b, c, R), Event(700, 2, c, b, U)))
+    fates = placements(day, habits, reject_window=0)
+    ours = helpful_only(day, fates, habits)
+    assert [(e.obj, e.src, e.dst, e.actor) for e in ours.moves] == [(1, a, d1, R), (1, d1, d2, U), (2, b, c, R),
+                                                                     (2, c, b, U)]
+    dropped: list = []
+    ref = one_move_per_tick(day, fates, habits, dropped)
+    assert [(e.obj, e.src, e.dst, e.actor) for e in ref.moves] == [(1, a, d2, U), (2, b, c, R), (2, c, b, U)]
+    assert [(p.obj, p.t) for p in dropped] == [(1, 600)]
+    assert [p.fate for p in fates] == [p.fate for p in placements(day, habits, reject_window=0)]  # fates untouched

@@ -35,11 +35,13 @@ GROUPS: dict[str, list[tuple[str, str, tuple[str, ...], bool]]] = {
     "streak": [
         ("act", "act at confidence >= 0 with a 3-tick look-ahead, uncapped", ("threshold", "horizon", "max_moves"),
          False),
-        ("destinations", "any node as a destination, with the containment ban", ("candidates", "guard_children"),
-         False),
-        ("model", "node-identity features, hidden size 20", ("features", "hidden"), False),
+        # the order puts the cheap groups first: any-node destinations cost hours per household on top of our
+        # 2,000-transition rehearsal buffer and minutes on the new 5-day window alone (docs/baselines-harness.md)
         ("l2", "L2 continual learning on the new 5-day window (no rehearsal)",
          ("cl", "ewc_lambda", "buffer", "round_days"), False),
+        ("model", "node-identity features, hidden size 20", ("features", "hidden"), False),
+        ("destinations", "any node as a destination, with the containment ban", ("candidates", "guard_children"),
+         False),
         ("epochs", "500 epochs at batch 1 each round, no early stopping",
          ("early_stop", "max_epochs", "warm_epochs", "batch"), False),
     ],
@@ -105,6 +107,10 @@ PROBES: dict[str, list[tuple[str, str, str, dict[str, Any]]]] = {
          "advance never keeps a goal from its stale closing; a diagnostic variant, not a knob)",
          "initiative.robots.gap.probes:reference_stamps",
          {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
+        ("rows", "the days it learns from as the reference's frames (one move per object and tick: no placement the "
+         "person moved on in its own tick; a diagnostic variant, not a knob)",
+         "initiative.robots.gap.probes:reference_rows",
+         {"max_epochs": 400, "batch_days": 100000, "warm_patience": 50}),
     ],
 }
 # Bounds beside a chain, not steps of it: ``preset=harness`` with one component handed privileged information no
@@ -129,10 +135,6 @@ UNMEASURED = {
 # Steps whose cells cost far beyond the reproduce's budget on 2 cores (measured on household A, this machine shared;
 # docs/baselines-harness.md "Cost"): the default reproduce lists them as not run; ``include_expensive`` runs them.
 EXPENSIVE = {
-    ("streak", "destinations"): "any node as a destination (A's 5,551 object-destination pairs against the few hundred "
-                                "seen ones): a 6-day cell (one fit on 5 days) took over 5 min and up to 13 min "
-                                "against 7 s for the step before it, on this shared 2-core host; 14 retrainings "
-                                "over 75 days make hours per household, and every later STREAK step keeps it",
     ("streak", "epochs"): "500 epochs at batch 1: ~15 ms per optimizer step, 540 steps an epoch, ~67 CPU min a "
                           "round, 14 rounds: ~16 CPU h per household",
     ("slatepro", "fresh"): "a fresh model each round with patience 40 on up to 75 days at batch 1: ~1 CPU h or more "

@@ -5,7 +5,7 @@ Each is GAP under ``preset=harness`` with one component replaced by the referenc
 what is left between our preset and the reference's cell is measured, not guessed. They are not options of the shipped robot: a robot option would change ``robot.py``, whose
 fingerprint every published GAP cell carries, and these variants are diagnostics, not methods. Load one with
 ``--robot initiative.robots.gap.probes:heaviest_particle`` (or ``:reference_transformer``, ``:reference_stamps``,
-``:reference_clock``).
+``:reference_rows``, ``:reference_clock``).
 
 - ``heaviest_particle``: the transformer's history of today is the goal segments of the single heaviest
   particle (the lowest index among equal weights, as the reference's ``map_segments`` takes it: after a
@@ -22,6 +22,10 @@ fingerprint every published GAP cell carries, and these variants are diagnostics
   reference's 400 epochs, full batch and patience 50 (``max_epochs``, ``batch_days``, ``warm_patience``).
 - ``reference_stamps``: the same, and the particle filter compares its stale closing in the reference's time
   stamps (:class:`ReferenceStampsFilter`): a person's move one tick late, a robot move at its own tick.
+- ``reference_rows``: the same, and the days it learns from keep no robot placement that the person answered in
+  the placement's own tick (:func:`one_move_per_tick`): the reference's per-tick frames hold one net move per object
+  and tick, so an intermediate placement the person moved on in its tick is never a training row there, where ours
+  (``train_on=helpful``) keeps it as built upon, and learns the placement's node and its edge to the person's.
 - ``reference_clock`` (outside the reproduce's chain): the same, and a new goal opens with the reference's clock
   prior (:class:`ReferenceClockFilter`) instead of our rate-weighted start-time density.
 """
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
@@ -37,6 +42,7 @@ import numpy as np
 from ...errors import UsageError
 from . import robot as _robot
 from .anticipation import AnticipationModel, SegmentToken, TrainReport, _torch
+from .observations import SUPERSEDED, helpful_only
 from .particle_filter import ParticleFilter
 
 
@@ -269,6 +275,50 @@ class ReferenceStampsGap(ReferenceTransformerGap):
             _robot.ParticleFilter = ParticleFilter
 
 
+def one_move_per_tick(day, fates, habits, dropped: list | None = None):
+    """``helpful_only`` with every placement the person answered in its own tick counted as not helpful: the
+    reference's training frame of a tick holds one move per object (``extract_events_from_pt``: each object's
+    argmax row), so the robot's intermediate placement and the person's move on from it are never a chain there.
+    The person's move then starts where the robot took the object from (``helpful_only``'s re-chaining).
+    ``dropped`` collects the placements so judged."""
+    own = [p for p in fates if p.answered_at is not None and p.answered_at == p.t and p.fate != SUPERSEDED]
+    if dropped is not None:
+        dropped.extend(own)
+    ids = {id(p) for p in own}
+    return helpful_only(day, [replace(p, fate=SUPERSEDED) if id(p) in ids else p for p in fates], habits)
+
+
+class ReferenceRowsGap(ReferenceStampsGap):
+    """The reference stamps' robot, and it learns from days that keep no placement answered in its own tick."""
+
+    name = "gap-probe-reference-rows"
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        if self.cfg.train_on != "helpful":
+            raise UsageError("the reference_rows probe changes train_on=helpful's judgement: run it with "
+                             "preset=harness")
+        self.own_tick_dropped = 0
+
+    def end_of_day(self, log) -> None:
+        dropped: list = []
+
+        def rows(day, fates, habits):
+            return one_move_per_tick(day, fates, habits, dropped)
+
+        _robot.helpful_only = rows  # this call only, as the filter and transformer swaps
+        try:
+            super().end_of_day(log)
+        finally:
+            _robot.helpful_only = helpful_only
+            self.own_tick_dropped += len(dropped)
+
+    def report(self):
+        rep = super().report()
+        rep["own_tick_placements_dropped"] = self.own_tick_dropped
+        return rep
+
+
 class ReferenceClockGap(ReferenceStampsGap):
     """The reference stamps' robot, and its filter opens goals with the reference's clock prior."""
 
@@ -288,11 +338,15 @@ def reference_stamps(ctx) -> ReferenceStampsGap:
     return ReferenceStampsGap(ctx)
 
 
+def reference_rows(ctx) -> ReferenceRowsGap:
+    return ReferenceRowsGap(ctx)
+
+
 def reference_clock(ctx) -> ReferenceClockGap:
     return ReferenceClockGap(ctx)
 
 
-__all__ = ["heaviest_particle", "reference_transformer", "reference_stamps", "reference_clock",
+__all__ = ["heaviest_particle", "reference_transformer", "reference_stamps", "reference_rows", "reference_clock",
            "heaviest_particle_segments", "HeaviestParticleGap", "ReferenceTransformerGap", "ReferenceTrainedAnticipation",
            "ReferenceStampsGap", "ReferenceStampsFilter", "ReferenceClockGap", "ReferenceClockFilter",
-           "reference_clock_prior"]
+           "reference_clock_prior", "ReferenceRowsGap", "one_move_per_tick"]
