@@ -69,7 +69,7 @@ PROTOCOL_ROWS = {
     "SLaTe-PRO (reference knobs except a fresh model per round; privileged)": ("paper_table2_slatepro_harness",
                                                                                "slatepro"),
     "STREAK": ("paper_table2_streak", "streak"),
-    "STREAK (reference knobs except any-node destinations and what follows)": ("paper_table2_streak_harness",
+    "STREAK (reference knobs except 500 epochs at batch 1)": ("paper_table2_streak_harness",
                                                                                "streak"),
     "NOPA": ("paper_table2", "nopa"),
     "NOPA (`preset=harness`; privileged)": ("paper_table2_nopa_harness", "nopa"),
