@@ -64,13 +64,12 @@ def _state(path: Path) -> dict | None:
 
 
 def test_a_run_killed_mid_household_resumes_to_the_uninterrupted_results(longer, tmp_path):
-    tiny = longer
     ref, out = tmp_path / "ref", tmp_path / "out"
-    subprocess.run(_argv(tiny, ref), env=_env(), check=True, capture_output=True, timeout=300)
+    subprocess.run(_argv(longer, ref), env=_env(), check=True, capture_output=True, timeout=300)
     keys = list(json.loads((ref / "results.json").read_text())["households"])
     assert len(keys) == 2 and not (ref / "checkpoint.pkl").exists()  # removed once results.json is written
 
-    p = subprocess.Popen(_argv(tiny, out), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    p = subprocess.Popen(_argv(longer, out), env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          start_new_session=True)
     killed_at = None
     deadline = time.monotonic() + 240
@@ -87,10 +86,10 @@ def test_a_run_killed_mid_household_resumes_to_the_uninterrupted_results(longer,
     assert killed_at[0] == keys[:1] and killed_at[1] == keys[1]
     assert not (out / "results.json").exists()
 
-    r = subprocess.run(_argv(tiny, out), env=_env(), capture_output=True, text=True, timeout=60)
+    r = subprocess.run(_argv(longer, out), env=_env(), capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "pass --resume to go on" in r.stderr  # never silently started again
 
-    r = subprocess.run(_argv(tiny, out, "--resume"), env=_env(), capture_output=True, text=True, timeout=300)
+    r = subprocess.run(_argv(longer, out, "--resume"), env=_env(), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     a = json.loads((ref / "results.json").read_text())
     b = json.loads((out / "results.json").read_text())
