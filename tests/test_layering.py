@@ -2,7 +2,7 @@
 
 Layers, low to high (docs/layers.md):
 
-    initiative (package root), errors, atomic, options, yamlio
+    initiative (package root), errors, atomic, malloc, options, yamlio
     data            the model, loader, importer, generator, fetch
     llm             the one LLM client (used by the LLM user in sim and by robots)
     sim             the world, the loop, the users
@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "initiative"
-LAYERS = [("", "errors", "atomic", "options", "yamlio", "__version__", "_version"), ("data",), ("llm",), ("sim",), ("metrics",),
+LAYERS = [("", "errors", "atomic", "malloc", "options", "yamlio", "__version__", "_version"), ("data",), ("llm",), ("sim",), ("metrics",),
           ("robots",), ("env",), ("experiments", "report"), ("cli", "__main__", "api")]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
 SHARED_ROBOT_PARTS = {"base", "models", "predict", "graphnet", "registry", "spec", "__init__"}

@@ -7,6 +7,7 @@ import importlib
 import os
 import sys
 
+from .. import malloc
 from .._version import __version__
 from ..atomic import release_output_locks
 from ..errors import InitiativeError, UsageError
@@ -78,6 +79,7 @@ def _configure_threads() -> None:
     # One torch thread by default: on a loaded 2-core machine two threads run several times slower.
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MKL_NUM_THREADS", "1")
+    malloc.tune()  # large tensors reuse freed heap memory instead of fresh pages (initiative/malloc.py)
 
 
 def _one_line(exc: BaseException) -> str:
