@@ -30,6 +30,17 @@ from same_figures_faster import _first_difference, _strip  # noqa: E402  (the sa
 SRC = Path(__file__).resolve().parent.parent / "src"
 
 
+# reports its one child's CPU time and peak memory: RUSAGE_CHILDREN's ru_maxrss is the largest child so far
+_WRAPPER = """
+import resource, subprocess, sys
+r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)
+if r.returncode:
+    sys.exit(r.returncode)
+u = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(u.ru_utime, u.ru_stime, u.ru_maxrss)
+"""
+
+
 def _run(robot: str, malloc: str, a: argparse.Namespace, opts: list[str], out: Path) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(SRC), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     for k in ("MALLOC_MMAP_MAX_", "MALLOC_TRIM_THRESHOLD_", "INITIATIVE_MALLOC"):
@@ -43,8 +54,6 @@ def _run(robot: str, malloc: str, a: argparse.Namespace, opts: list[str], out: P
     for kv in opts:
         cmd += ["--robot-opt", kv]
     t0 = time.perf_counter()
-    # RUSAGE_CHILDREN's ru_maxrss is the largest child so far: each run goes through a wrapper process that
-    # reports its own single child's usage
     done = subprocess.run([sys.executable, "-c", _WRAPPER, *cmd], env=env, stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
@@ -54,15 +63,6 @@ def _run(robot: str, malloc: str, a: argparse.Namespace, opts: list[str], out: P
     user, system, rss_kb = (float(x) for x in done.stdout.split())
     return {"wall": wall, "user": user, "sys": system, "rss_mb": rss_kb / 1024}
 
-
-_WRAPPER = """
-import resource, subprocess, sys
-r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)
-if r.returncode:
-    sys.exit(r.returncode)
-u = resource.getrusage(resource.RUSAGE_CHILDREN)
-print(u.ru_utime, u.ru_stime, u.ru_maxrss)
-"""
 
 
 def main() -> int:

@@ -75,7 +75,7 @@ def _unrecognized(parser: argparse.ArgumentParser, argv: list[str], extra: list[
     p.error(f"unrecognized arguments: {' '.join(extra)}{hints}")
 
 
-def _configure_threads() -> None:
+def _configure_runtime() -> None:
     # One torch thread by default: on a loaded 2-core machine two threads run several times slower.
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MKL_NUM_THREADS", "1")
@@ -88,7 +88,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    _configure_threads()
+    _configure_runtime()
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra:
