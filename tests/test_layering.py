@@ -15,7 +15,8 @@ Layers, low to high (docs/layers.md):
 The package root ``initiative/__init__.py`` is the facade: anyone may import it (``__version__``), and what
 it re-exports (the API, the Gymnasium registration) is not checked. Within ``robots`` a method does not
 import another method's module (GAP's routine prior once came from the markov baseline's module): the
-shared parts are ``base``, ``models``, ``predict``, ``graphnet`` and ``registry``.
+shared parts are ``base``, ``models``, ``predict``, ``graphnet`` and ``registry``. A method's diagnostic
+variants in a file of their own, ``robots/<method>_probes.py``, belong to that method.
 """
 
 from __future__ import annotations
@@ -89,7 +90,7 @@ def violations(root: Path = SRC) -> list[str]:
             m, t = mod.split("."), target.split(".")
             if len(t) > 2 and not ((root / "robots" / f"{t[2]}.py").exists() or (root / "robots" / t[2]).is_dir()):
                 t = t[:2]  # ``from initiative.robots import ROBOTS``: the package itself
-            if (here == there == "robots" and len(m) > 2 and len(t) > 2 and m[2] != t[2]
+            if (here == there == "robots" and len(m) > 2 and len(t) > 2 and m[2].removesuffix("_probes") != t[2]
                     and t[2] not in SHARED_ROBOT_PARTS and m[2] not in SHARED_ROBOT_PARTS):
                 bad.append(f"{path.relative_to(root.parent)}:{line}: robot {m[2]} imports another method's "
                            f"module {target}")

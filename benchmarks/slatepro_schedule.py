@@ -1,0 +1,147 @@
+"""SLaTe-PRO ``preset=harness`` on our training schedule against the reference's (issue 32's last SLaTe-PRO step).
+
+Runs, side by side and one process each, ``initiative run`` of SLaTe-PRO ``preset=harness`` (a fresh model every
+round, up to 450 epochs, patience 40, validated every epoch, the best epoch kept) and of the probe
+``initiative.robots.slatepro_probes:reference_schedule`` with the reference's whole schedule (validated every 5th
+epoch, patience 40 validations, the last epoch kept, learning rate 0.001, moved-object accuracy, no plateau), on
+the first ``--days`` days of each household (paper protocol, scripted user). Prints per 5-day window and pooled
+over the scored windows: net saved, perturbed and robot moves of both, beside the reference's cell's counts over
+the same windows (``experiments/data/reference_windows.json``), and the epochs each round trained:
+
+    PYTHONPATH=src python benchmarks/slatepro_schedule.py --households A --days 40 [--seed 0] [--out DIR]
+
+The probe reads the data set's activity labels (privileged, as ``activity_input``), which the runner hands only
+to a registered robot whose spec says so; so this script registers it as the plugin robot
+``slatepro-reference-schedule`` (``initiative.robots.spec.register``) in each run's process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parent.parent / "src"
+sys.path.insert(0, str(SRC))
+
+PROBE = "slatepro-reference-schedule"
+HARNESS = ["preset=harness"]
+REFERENCE_SCHEDULE = ["preset=harness", "lr=0.001", "es_metric=moved_accuracy", "lr_patience=0"]
+
+# run in a fresh process: register the probe as a plugin robot, then the CLI
+_CHILD = """
+import sys
+from initiative.robots.spec import RobotSpec, register
+register(RobotSpec({probe!r}, "initiative.robots.slatepro_probes:reference_schedule", "SLaTe-PRO (reference schedule)",
+                   "SLaTe-PRO preset=harness trained on the reference harness's Lightning schedule",
+                   config="initiative.robots.slatepro:SlateProConfig", learned=True,
+                   privileged="labels", privileged_when={{"activity_input": True}}))
+from initiative.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _command(robot: str, opts: list[str], a: argparse.Namespace, out: Path) -> list[str]:
+    cmd = [sys.executable, "-c", _CHILD.format(probe=PROBE), "run", "--robot", robot, "--user", "scripted",
+           "--households", a.households, "--days", str(a.days), "--protocol", "paper", "--seed", str(a.seed),
+           "--out", str(out), "--quiet"]
+    if a.data:
+        cmd += ["--data", a.data]
+    for kv in opts:
+        cmd += ["--robot-opt", kv]
+    return cmd
+
+
+def _pooled(counts: list[dict]) -> dict:
+    from initiative.metrics import paper_figures
+    from initiative.sim import ledger as L
+
+    c = {k: 0 for k in (*L.SOLO_OUTCOMES, L.P_NO_NEED, "undo", "redirected")}
+    moves = 0
+    for row in counts:
+        for k, v in row.items():
+            if k in c:
+                c[k] += int(v)
+        moves += int(row.get("robot_moves", 0))
+    f = paper_figures(c)
+    return {"net_saved_pct": f["net_saved_pct"], "perturbed_pct": f["perturbed_pct"], "robot_moves": moves}
+
+
+def _ours(result: dict, last_day: int) -> tuple[list[dict], dict]:
+    from initiative.experiments.windows import FIRST, our_series
+
+    days = [d for d in result.get("days", []) if d.get("evaluated", True) and FIRST <= d["day"] < last_day]
+    rows = [dict(d["counts"]) for d in days]
+    return our_series({"days": days}), _pooled(rows) if rows else {}
+
+
+def _reference(household: str, last_day: int) -> tuple[list[dict], dict]:
+    from initiative.experiments.windows import WINDOW, reference_series, reference_windows
+
+    ref = reference_windows()
+    windows = ref["methods"]["slatepro"][household]["windows"]
+    keep = sorted((int(s) for s in windows if int(s) + WINDOW <= last_day))
+    series = [r for r in reference_series("slatepro", household) if r["start"] in keep]
+    rows = [dict(zip(ref["fields"], windows[str(s)])) for s in keep]
+    return series, _pooled(rows)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--households", default="A")
+    ap.add_argument("--days", type=int, default=40,
+                    help="run the first N days (a fit every 5 days from the 5th; figures over whole 5-day windows)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--data", default=None)
+    ap.add_argument("--out", default=None, help="keep the two runs' folders here (default: a temporary folder)")
+    a = ap.parse_args()
+    base = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="slatepro_schedule_"))
+    runs = {"preset=harness": ("slatepro", HARNESS), "reference schedule": (PROBE, REFERENCE_SCHEDULE)}
+    procs, t0 = {}, time.perf_counter()
+    for name, (robot, opts) in runs.items():
+        out = base / name.replace(" ", "_").replace("=", "_")
+        procs[name] = (out, subprocess.Popen(_command(robot, opts, a, out), stdout=subprocess.DEVNULL,
+                                             stderr=subprocess.PIPE, text=True))
+    results = {}
+    for name, (out, p) in procs.items():
+        _, err = p.communicate()
+        if p.returncode:
+            print(f"{name}: failed (exit {p.returncode}): {err.strip()[-800:]}", file=sys.stderr)
+            return 1
+        results[name] = json.loads((out / "results.json").read_text())
+    print(f"both runs: {time.perf_counter() - t0:.0f} s wall, side by side; folders under {base}")
+    from initiative.experiments.windows import FIRST, WINDOW
+
+    last = FIRST + (a.days - FIRST) // WINDOW * WINDOW  # whole windows only: the reference's counts are per window
+    for hh in a.households.split(","):
+        print(f"\n## {hh}, days {FIRST}-{last - 1}, paper protocol, scripted user, seed {a.seed}\n")
+        series, pooled = {}, {}
+        for name, res in results.items():
+            series[name], pooled[name] = _ours(res["households"][hh], last)
+        series["reference"], pooled["reference"] = _reference(hh, last)
+        names = list(series)
+        print("| window | " + " | ".join(f"{n}: net / perturbed / moves" for n in names) + " |")
+        print("|---|" + "---|" * len(names))
+        for i, row in enumerate(series["reference"]):
+            cells = []
+            for n in names:
+                r = series[n][i] if i < len(series[n]) else None
+                cells.append("–" if r is None else
+                             f"{r['net_saved_pct']:.1f} / {r['perturbed_pct']:.1f} / {r['robot_moves']}")
+            print(f"| {row['start']}-{row['start'] + 4} | " + " | ".join(cells) + " |")
+        print("| pooled | " + " | ".join(f"**{pooled[n]['net_saved_pct']:.1f} / {pooled[n]['perturbed_pct']:.1f}"
+                                         f" / {pooled[n]['robot_moves']}**" for n in names) + " |")
+        for name, res in results.items():
+            report = res["households"][hh].get("robot_report") or {}
+            fits = [t for t in report.get("training", []) if isinstance(t, dict)]
+            print(f"\n{name}: epochs per round {[t.get('epochs') for t in fits]}, "
+                  f"best (or last validated) epoch {[t.get('best_epoch') for t in fits]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""A diagnostic variant of SLaTe-PRO: ``preset=harness`` trained on the reference harness's schedule.
+
+The reference trains a fresh SLaTe-PRO every round with PyTorch Lightning (``agents/robot_policy_slatepro.py``,
+``train``, in ``Maithili/GAP`` at commit ``1e223a6``): ``check_val_every_n_epoch=5``,
+``EarlyStopping(monitor="Val_ES_accuracy", patience=40, mode="max")`` and ``max_epochs=450``, and it saves the
+model as training left it. Lightning's patience counts validations, so a round lasts at least 5 + 40 x 5 = 205
+epochs, and the weights kept are the last epoch's, not the best validation's. Our ``early_stopping_fit``
+validates every epoch and restores the best, which with the moved-object accuracy stops within a few epochs of
+the first (docs/baselines-harness.md, *Cost*).
+
+It is a probe, not an option of the shipped robot: an option would change ``slatepro.py``, whose fingerprint
+every published SLaTe-PRO cell carries. Load it with ``--robot initiative.robots.slatepro_probes:reference_schedule``
+and the harness knobs it completes: ``--robot-opt preset=harness --robot-opt lr=0.001 --robot-opt
+es_metric=moved_accuracy --robot-opt lr_patience=0`` (``benchmarks/slatepro_schedule.py`` runs it beside
+``preset=harness``).
+"""
+
+from __future__ import annotations
+
+from ..errors import UsageError
+from . import slatepro as _slatepro
+
+VALIDATE_EVERY = 5  # check_val_every_n_epoch
+
+
+def lightning_schedule_fit(step_epoch, evaluate, state_dict, load_state_dict, max_epochs: int, patience: int,
+                           min_epochs: int = 1, optimizer=None, lr_patience: int = 0, lr_factor: float = 0.5,
+                           monitor=None, every: int = VALIDATE_EVERY) -> dict:
+    """Lightning's loop with ``EarlyStopping(mode="max")``: validate after every ``every``-th epoch, stop once
+    ``patience`` validations in a row brought no strictly larger score, keep the last epoch's weights.
+
+    Takes the arguments of :func:`initiative.robots.graphnet.early_stopping_fit` so that it can stand in for it.
+    Only the score's first element is compared (Lightning monitors one metric); ``state_dict``,
+    ``load_state_dict``, ``lr_factor`` and ``min_epochs`` go unused (the last weights are kept as they are), and a
+    learning-rate plateau or a monitor, which the reference's loop has neither of, is an error."""
+    if lr_patience > 0 or monitor is not None:
+        raise UsageError("slatepro reference_schedule: the reference's loop has no learning-rate plateau and no "
+                         "monitor; add lr_patience=0 and leave compare_raw off")
+    best, best_epoch, waited, history, epochs = None, 0, 0, [], 0
+    for epoch in range(1, max_epochs + 1):
+        loss = step_epoch()
+        epochs = epoch
+        if epoch % every:
+            continue
+        raw = evaluate()
+        score = float(raw[0] if isinstance(raw, tuple) else raw)
+        history.append((round(float(loss), 5), round(score, 6)))
+        if best is None or score > best:
+            best, best_epoch, waited = score, epoch, 0
+        else:
+            waited += 1
+            if waited >= patience:
+                break
+    return {"epochs": epochs, "best_epoch": best_epoch, "best_val": best, "lr_decays": 0, "history": history,
+            "kept": "last", "validate_every": every}
+
+
+class ReferenceScheduleSlatePro(_slatepro.SlateProRobot):
+    """SLaTe-PRO whose every training runs :func:`lightning_schedule_fit` in place of our early stopping."""
+
+    name = "slatepro-probe-reference-schedule"
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        if not self.cfg.fresh:
+            raise UsageError("the slatepro reference_schedule probe completes the reference harness's knobs: run it "
+                             "with preset=harness (a fresh model every round)")
+
+    def fit(self, traces, warm: bool) -> None:
+        # slatepro.fit calls its module's early_stopping_fit; this probe's fits call the reference's loop instead
+        ours = _slatepro.early_stopping_fit
+        _slatepro.early_stopping_fit = lightning_schedule_fit
+        try:
+            super().fit(traces, warm)
+        finally:
+            _slatepro.early_stopping_fit = ours
+
+
+def reference_schedule(ctx) -> ReferenceScheduleSlatePro:
+    return ReferenceScheduleSlatePro(ctx)
+
+
+__all__ = ["lightning_schedule_fit", "reference_schedule", "ReferenceScheduleSlatePro"]
