@@ -9,10 +9,11 @@ validates every epoch and restores the best, which with the moved-object accurac
 the first (docs/baselines-harness.md, *Cost*).
 
 It is a probe, not an option of the shipped robot: an option would change ``slatepro.py``, whose fingerprint
-every published SLaTe-PRO cell carries. Load it with ``--robot initiative.robots.slatepro_probes:reference_schedule``
-and the harness knobs it completes: ``--robot-opt preset=harness --robot-opt lr=0.001 --robot-opt
-es_metric=moved_accuracy --robot-opt lr_patience=0`` (``benchmarks/slatepro_schedule.py`` runs it beside
-``preset=harness``).
+every published SLaTe-PRO cell carries. Its factory is ``initiative.robots.slatepro_probes:reference_schedule``,
+run with the harness knobs it completes: ``preset=harness lr=0.001 es_metric=moved_accuracy lr_patience=0``.
+``preset=harness`` reads the data set's activity labels, which the runner hands only to a registered robot whose
+spec says so, so a bare ``--robot module:factory`` run stops with that error; ``benchmarks/slatepro_schedule.py``
+registers it as a plugin robot (``initiative.robots.spec.register``) and runs it beside ``preset=harness``.
 """
 
 from __future__ import annotations
