@@ -99,6 +99,8 @@ def main() -> int:
     ap.add_argument("--data", default=None)
     ap.add_argument("--out", default=None, help="keep the two runs' folders here (default: a temporary folder)")
     a = ap.parse_args()
+    if a.days < 10:
+        ap.error(f"--days {a.days}: the first scored 5-day window is days 5-9, so at least 10 days")
     base = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="slatepro_schedule_"))
     runs = {"preset=harness": ("slatepro", HARNESS), "reference schedule": (PROBE, REFERENCE_SCHEDULE)}
     procs, t0 = {}, time.perf_counter()
