@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -57,10 +58,10 @@ def _command(robot: str, opts: list[str], a: argparse.Namespace, out: Path) -> l
 
 
 def _pooled(counts: list[dict]) -> dict:
+    from initiative.experiments.windows import _zero
     from initiative.metrics import paper_figures
-    from initiative.sim import ledger as L
 
-    c = {k: 0 for k in (*L.SOLO_OUTCOMES, L.P_NO_NEED, "undo", "redirected")}
+    c = _zero()  # the counts the window series pool
     moves = 0
     for row in counts:
         for k, v in row.items():
@@ -104,10 +105,11 @@ def main() -> int:
     base = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="slatepro_schedule_"))
     runs = {"preset=harness": ("slatepro", HARNESS), "reference schedule": (PROBE, REFERENCE_SCHEDULE)}
     procs, t0 = {}, time.perf_counter()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(SRC), os.environ.get("PYTHONPATH")]))}
     for name, (robot, opts) in runs.items():
         out = base / name.replace(" ", "_").replace("=", "_")
         procs[name] = (out, subprocess.Popen(_command(robot, opts, a, out), stdout=subprocess.DEVNULL,
-                                             stderr=subprocess.PIPE, text=True))
+                                             stderr=subprocess.PIPE, text=True, env=env))
     results = {}
     for name, (out, p) in procs.items():
         _, err = p.communicate()
