@@ -20,7 +20,8 @@ def run_cli(capsys, *args):
 
 
 def test_oracle_and_do_nothing_with_the_adaptive_user_run_offline(data_root, tmp_path, capsys):
-    rc, out, _ = run_cli(capsys, "--robot", "oracle", "--user", "adaptive", "--households", "A,B,C",
+    # 15 days a household: the adaptive user's decisions are made from the first acting day on
+    rc, out, _ = run_cli(capsys, "--robot", "oracle", "--user", "adaptive", "--households", "A,B,C", "--days", "15",
                          "--protocol", "net", "--data", str(data_root), "--out", str(tmp_path / "o"))
     assert rc == 0 and re.search(r"user decisions: A: \d+ queries \(allow \d+, redirect \d+\)", out)
     res = json.loads((tmp_path / "o" / "results.json").read_text())
@@ -30,7 +31,7 @@ def test_oracle_and_do_nothing_with_the_adaptive_user_run_offline(data_root, tmp
         assert u["queries"] > 0 and sum(v for k, v in u["decisions"].items() if ":" not in k
                                         and k != "redirect_without_plan") == u["queries"]
         assert res["households"][key]["user_report"]["kind"] == "adaptive"
-    rc, out, _ = run_cli(capsys, "--robot", "nothing", "--user", "adaptive", "--user-opt", "noise=0.2",
+    rc, out, _ = run_cli(capsys, "--robot", "nothing", "--user", "adaptive", "--user-opt", "noise=0.2", "--days", "15",
                          "--data", str(data_root), "--out", str(tmp_path / "n"))
     res = json.loads((tmp_path / "n" / "results.json").read_text())
     assert rc == 0 and res["summary"]["net_saved_pct"]["mean"] == 0.0 and "A: 0 queries;" in out
