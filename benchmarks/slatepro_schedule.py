@@ -8,11 +8,19 @@ the first ``--days`` days of each household (paper protocol, scripted user). Pri
 over the scored windows: net saved, perturbed and robot moves of both, beside the reference's cell's counts over
 the same windows (``experiments/data/reference_windows.json``), and the epochs each round trained:
 
-    PYTHONPATH=src python benchmarks/slatepro_schedule.py --households A --days 40 [--seed 0] [--out DIR]
+    PYTHONPATH=src python benchmarks/slatepro_schedule.py --households A --days 40 [--seed 0] [--out DIR] \
+        [--runs harness,schedule,data]
 
-The probe reads the data set's activity labels (privileged, as ``activity_input``), which the runner hands only
-to a registered robot whose spec says so; so this script registers it as the plugin robot
-``slatepro-reference-schedule`` (``initiative.robots.spec.register``) in each run's process.
+``--runs`` picks the runs (default ``harness,schedule``): ``data`` is the probe
+``initiative.robots.slatepro_probes:reference_data``, the reference's schedule on the reference's days (validation
+on each round's last 5 days only, training on the days before them in day order, nothing trained in the first
+round: it makes no move until a round had a day to train on); ``data-literal`` acts on the first round's
+initial weights, as the reference's loop does.
+
+The probes read the data set's activity labels (privileged, as ``activity_input``), which the runner hands only
+to a registered robot whose spec says so; so this script registers them as the plugin robots
+``slatepro-reference-schedule`` and ``slatepro-reference-data`` (``initiative.robots.spec.register``) in each run's
+process.
 """
 
 from __future__ import annotations
@@ -29,25 +37,35 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parent.parent / "src"
 sys.path.insert(0, str(SRC))
 
-PROBE = "slatepro-reference-schedule"
 HARNESS = ["preset=harness"]
 REFERENCE_SCHEDULE = ["preset=harness", "lr=0.001", "es_metric=moved_accuracy", "lr_patience=0"]
+# --runs: name -> (table heading, robot, options)
+RUNS = {
+    "harness": ("preset=harness", "slatepro", HARNESS),
+    "schedule": ("reference schedule", "slatepro-reference-schedule", REFERENCE_SCHEDULE),
+    "data": ("reference schedule and days", "slatepro-reference-data", REFERENCE_SCHEDULE),
+    "data-literal": ("the same, acting untrained", "slatepro-reference-data-literal", REFERENCE_SCHEDULE),
+}
 
-# run in a fresh process: register the probe as a plugin robot, then the CLI
+# run in a fresh process: register the probes as plugin robots, then the CLI
 _CHILD = """
 import sys
 from initiative.robots.spec import RobotSpec, register
-register(RobotSpec({probe!r}, "initiative.robots.slatepro_probes:reference_schedule", "SLaTe-PRO (reference schedule)",
-                   "SLaTe-PRO preset=harness trained on the reference harness's Lightning schedule",
-                   config="initiative.robots.slatepro:SlateProConfig", learned=True,
-                   privileged="labels", privileged_when={{"activity_input": True}}))
+for name, factory, title in (("slatepro-reference-schedule", "reference_schedule", "SLaTe-PRO (reference schedule)"),
+                             ("slatepro-reference-data", "reference_data", "SLaTe-PRO (reference schedule and days)"),
+                             ("slatepro-reference-data-literal", "reference_data_literal",
+                              "SLaTe-PRO (reference schedule and days, acting untrained)")):
+    register(RobotSpec(name, "initiative.robots.slatepro_probes:" + factory, title,
+                       "SLaTe-PRO preset=harness trained as the reference harness trains it",
+                       config="initiative.robots.slatepro:SlateProConfig", learned=True,
+                       privileged="labels", privileged_when={"activity_input": True}))
 from initiative.cli import main
 sys.exit(main(sys.argv[1:]))
 """
 
 
 def _command(robot: str, opts: list[str], a: argparse.Namespace, out: Path) -> list[str]:
-    cmd = [sys.executable, "-c", _CHILD.format(probe=PROBE), "run", "--robot", robot, "--user", "scripted",
+    cmd = [sys.executable, "-c", _CHILD, "run", "--robot", robot, "--user", "scripted",
            "--households", a.households, "--days", str(a.days), "--protocol", "paper", "--seed", str(a.seed),
            "--out", str(out), "--quiet"]
     if a.data:
@@ -99,11 +117,16 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--data", default=None)
     ap.add_argument("--out", default=None, help="keep the two runs' folders here (default: a temporary folder)")
+    ap.add_argument("--runs", default="harness,schedule", help=f"comma-separated, of {', '.join(RUNS)}")
     a = ap.parse_args()
     if a.days < 10:
         ap.error(f"--days {a.days}: the first scored 5-day window is days 5-9, so at least 10 days")
+    picked = [r.strip() for r in a.runs.split(",") if r.strip()]
+    unknown = [r for r in picked if r not in RUNS]
+    if unknown or not picked:
+        ap.error(f"--runs {a.runs!r}: pick from {', '.join(RUNS)}")
     base = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="slatepro_schedule_"))
-    runs = {"preset=harness": ("slatepro", HARNESS), "reference schedule": (PROBE, REFERENCE_SCHEDULE)}
+    runs = {RUNS[r][0]: RUNS[r][1:] for r in picked}
     procs, t0 = {}, time.perf_counter()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(SRC), os.environ.get("PYTHONPATH")]))}
     for name, (robot, opts) in runs.items():
@@ -117,7 +140,7 @@ def main() -> int:
             print(f"{name}: failed (exit {p.returncode}): {err.strip()[-800:]}", file=sys.stderr)
             return 1
         results[name] = json.loads((out / "results.json").read_text())
-    print(f"both runs: {time.perf_counter() - t0:.0f} s wall, side by side; folders under {base}")
+    print(f"{len(runs)} run(s): {time.perf_counter() - t0:.0f} s wall, side by side; folders under {base}")
     from initiative.experiments.windows import FIRST, WINDOW
 
     last = FIRST + (a.days - FIRST) // WINDOW * WINDOW  # whole windows only: the reference's counts are per window

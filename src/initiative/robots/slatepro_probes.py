@@ -14,6 +14,15 @@ run with the harness knobs it completes: ``preset=harness lr=0.001 es_metric=mov
 ``preset=harness`` reads the data set's activity labels, which the runner hands only to a registered robot whose
 spec says so, so a bare ``--robot module:factory`` run stops with that error; ``benchmarks/slatepro_schedule.py``
 registers it as a plugin robot (``initiative.robots.spec.register``) and runs it beside ``preset=harness``.
+
+The second probe, ``reference_data``, also feeds the schedule the reference's days. Its ``RoutinesDataset``
+(``external/SLaTe-PRO/helpers/loader_sequential.py`` in ``Maithili/SLaTe-PRO``) sorts the round's day files,
+validates on the last 5 (``filerange=(-5, None)``), trains on the rest (``(None, -5)``), and its training
+``DataLoader`` does not shuffle (batch 1). So the 5 most recent days never enter training, and the first round
+(5 days) has no day to train on: Lightning fits nothing and the model keeps its initial weights. The reference's
+untrained model made 63 moves on A in days 5-9; ours at its initial weights floods (every object's most likely
+parent is a guess), so ``reference_data`` makes no move until a round had a day to train on, and
+``reference_data_literal`` acts on the initial weights as the reference's loop does.
 """
 
 from __future__ import annotations
@@ -77,8 +86,68 @@ class ReferenceScheduleSlatePro(_slatepro.SlateProRobot):
             _slatepro.early_stopping_fit = ours
 
 
+REFERENCE_VAL_DAYS = 5  # RoutinesDataset: the last 5 day files of train/ validate, the rest train
+
+
+class ReferenceDataSlatePro(ReferenceScheduleSlatePro):
+    """:class:`ReferenceScheduleSlatePro` on the reference's split and order: validation on the round's last 5
+    days only, training on the days before them, one day per step in day order; no training without such a day."""
+
+    name = "slatepro-probe-reference-data"
+    act_untrained = False  # act on the initial weights of a round that trained nothing (reference_data_literal)
+
+    def act(self, t, view):
+        last = self.train_log[-1] if self.train_log else None
+        if last is not None and last.get("kept") == "initial" and not self.act_untrained:
+            return ()
+        return super().act(t, view)
+
+    def fit(self, traces, warm: bool) -> None:
+        probe = self
+
+        def on_reference_days(step_epoch, evaluate, state_dict, load_state_dict, max_epochs, patience, **kw):
+            # slatepro.fit has split the days its own way; the closures it hands over take other days as
+            # arguments (step_epoch) or are replaced (evaluate): the reference's split, unshuffled
+            if probe.batch_days != 1:
+                raise UsageError("slatepro reference_data: the reference trains one day per step; run it with "
+                                 "preset=harness (activity input, batch_days 1)")
+            idx, acts = probe._tensors(traces)
+            n = max(idx.shape[0] - REFERENCE_VAL_DAYS, 0)
+            va_idx, va_act = idx[n:], acts[n:]
+            if n == 0:  # Lightning with an empty training loader fits nothing: the initial weights stay
+                return {"epochs": 0, "best_epoch": 0, "best_val": None, "lr_decays": 0, "history": [],
+                        "kept": "initial", "validate_every": VALIDATE_EVERY, "train_days": 0,
+                        "val_days_reference": int(idx.shape[0])}
+
+            def in_day_order() -> float:
+                return sum(step_epoch(idx[d:d + 1], acts[d:d + 1]) for d in range(n)) / n
+
+            log = lightning_schedule_fit(in_day_order, lambda: probe._validation_score(va_idx, va_act),
+                                         state_dict, load_state_dict, max_epochs, patience, **kw)
+            log.update({"train_days": n, "val_days_reference": int(idx.shape[0] - n)})
+            return log
+
+        ours = _slatepro.early_stopping_fit
+        _slatepro.early_stopping_fit = on_reference_days
+        try:
+            _slatepro.SlateProRobot.fit(self, traces, warm)
+        finally:
+            _slatepro.early_stopping_fit = ours
+
+
 def reference_schedule(ctx) -> ReferenceScheduleSlatePro:
     return ReferenceScheduleSlatePro(ctx)
 
 
-__all__ = ["lightning_schedule_fit", "reference_schedule", "ReferenceScheduleSlatePro"]
+def reference_data(ctx) -> ReferenceDataSlatePro:
+    return ReferenceDataSlatePro(ctx)
+
+
+def reference_data_literal(ctx) -> ReferenceDataSlatePro:
+    robot = ReferenceDataSlatePro(ctx)
+    robot.act_untrained = True
+    return robot
+
+
+__all__ = ["lightning_schedule_fit", "reference_schedule", "reference_data", "reference_data_literal",
+           "ReferenceScheduleSlatePro", "ReferenceDataSlatePro"]
