@@ -20,7 +20,7 @@ The second probe, ``reference_data``, also feeds the schedule the reference's da
 validates on the last 5 (``filerange=(-5, None)``), trains on the rest (``(None, -5)``), and its training
 ``DataLoader`` does not shuffle (batch 1). So the 5 most recent days never enter training, and the first round
 (5 days) has no day to train on: Lightning fits nothing and the model keeps its initial weights. The reference's
-untrained model made 63 moves on A in days 5-9; ours at its initial weights floods (every object's most likely
+first round made 63 moves on A in days 5-9; ours at its initial weights floods (every object's most likely
 parent is a guess), so ``reference_data`` makes no move until a round had a day to train on, and
 ``reference_data_literal`` acts on the initial weights as the reference's loop does.
 """
