@@ -116,7 +116,7 @@ def main() -> int:
                     help="run the first N days (a fit every 5 days from the 5th; figures over whole 5-day windows)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--data", default=None)
-    ap.add_argument("--out", default=None, help="keep the two runs' folders here (default: a temporary folder)")
+    ap.add_argument("--out", default=None, help="keep the runs' folders here (default: a temporary folder)")
     ap.add_argument("--runs", default="harness,schedule", help=f"comma-separated, of {', '.join(RUNS)}")
     a = ap.parse_args()
     if a.days < 10:

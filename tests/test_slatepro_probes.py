@@ -76,6 +76,10 @@ def test_the_probe_swaps_the_loop_back_when_a_fit_fails_and_needs_the_harness_pr
     with pytest.raises(UsageError, match="lr_patience=0"):
         robot.train_pending()
     assert sp.early_stopping_fit is not lightning_schedule_fit
+    first = reference_data(_ctx(h, lr_patience=8))  # refused on a first round that trains nothing, too
+    feed_training_days(first, h, h.days[:5])
+    with pytest.raises(UsageError, match="lr_patience=0"):
+        first.train_pending()
     with pytest.raises(UsageError, match="preset=harness"):
         reference_schedule(RobotContext(h.info, options={}, seed=0))
 

@@ -33,6 +33,12 @@ from . import slatepro as _slatepro
 VALIDATE_EVERY = 5  # check_val_every_n_epoch
 
 
+def _refuse_what_the_reference_loop_lacks(lr_patience: int, monitor) -> None:
+    if lr_patience > 0 or monitor is not None:
+        raise UsageError("slatepro reference_schedule: the reference's loop has no learning-rate plateau and no "
+                         "monitor; add lr_patience=0 and leave compare_raw off")
+
+
 def lightning_schedule_fit(step_epoch, evaluate, state_dict, load_state_dict, max_epochs: int, patience: int,
                            min_epochs: int = 1, optimizer=None, lr_patience: int = 0, lr_factor: float = 0.5,
                            monitor=None, every: int = VALIDATE_EVERY) -> dict:
@@ -43,9 +49,7 @@ def lightning_schedule_fit(step_epoch, evaluate, state_dict, load_state_dict, ma
     Only the score's first element is compared (Lightning monitors one metric); ``state_dict``,
     ``load_state_dict``, ``lr_factor`` and ``min_epochs`` go unused (the last weights are kept as they are), and a
     learning-rate plateau or a monitor, which the reference's loop has neither of, is an error."""
-    if lr_patience > 0 or monitor is not None:
-        raise UsageError("slatepro reference_schedule: the reference's loop has no learning-rate plateau and no "
-                         "monitor; add lr_patience=0 and leave compare_raw off")
+    _refuse_what_the_reference_loop_lacks(lr_patience, monitor)
     best, best_epoch, waited, history, epochs = None, 0, 0, [], 0
     for epoch in range(1, max_epochs + 1):
         loss = step_epoch()
@@ -108,6 +112,7 @@ class ReferenceDataSlatePro(ReferenceScheduleSlatePro):
         def on_reference_days(step_epoch, evaluate, state_dict, load_state_dict, max_epochs, patience, **kw):
             # slatepro.fit has split the days its own way; the closures it hands over take other days as
             # arguments (step_epoch) or are replaced (evaluate): the reference's split, unshuffled
+            _refuse_what_the_reference_loop_lacks(kw.get("lr_patience", 0), kw.get("monitor"))  # first round too
             if probe.batch_days != 1:
                 raise UsageError("slatepro reference_data: the reference trains one day per step; run it with "
                                  "preset=harness (activity input, batch_days 1)")
