@@ -2,7 +2,8 @@
 
 Replays a greedy schedule (each free worker takes the next cell) on the cells' recorded ``wall_seconds`` and
 prints, per pool, the minutes until the last worker finishes: in the order the reproduce hands them over, ordered
-by the robot specs' ``cost`` ranks, in random orders (mean of 200), and a perfect split (total / workers):
+by the robot specs' ``cost`` ranks, in random orders (mean of 200), and a perfect split (total / workers). Ordered by cost rank is the order
+``reproduce`` hands its own pool over in (``reproduce.run._order``):
 
     PYTHONPATH=src python benchmarks/schedule_order.py OUT [--jobs 2]
 
@@ -14,7 +15,6 @@ them (robots in Table II's order, then options, user, seed, household).
 from __future__ import annotations
 
 import argparse
-import gzip
 import heapq
 import json
 import random
@@ -25,9 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "src"))
 
 
 def _cells(folder: Path) -> list[dict]:
+    from cells_against import read  # a cell file, gzip-compressed (a store) or not (a reproduce's folder)
+
     out = []
     for f in sorted(folder.glob("*.json*")):
-        rec = json.loads((gzip.open(f, "rt") if f.suffix == ".gz" else f.open()).read())
+        rec = read(f)
         if isinstance(rec, dict) and "cell" in rec:
             out.append({**rec["cell"], "t": float(rec.get("wall_seconds") or 0.0)})
     return out
@@ -43,7 +45,6 @@ def makespan(seconds: list[float], workers: int) -> float:
 def main() -> int:
     from initiative.experiments.reproduce.plan import TABLE2_METHODS
     from initiative.experiments.reproduce.run import _order
-    from initiative.robots.spec import robot_spec
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("out")
@@ -55,10 +56,6 @@ def main() -> int:
     def sweep_order(cs):
         return sorted(cs, key=lambda c: (rank.get(c["robot"], 99), json.dumps(c["robot_options"], sort_keys=True),
                                          c["user"], c["seed"], c["household"]))
-
-    def cost_order(cs):
-        return sorted(cs, key=lambda c: ((robot_spec(c["robot"]).cost if robot_spec(c["robot"]) else 9),
-                                         c["user"], c["household"]))
 
     pools = [("default reproduce", out / "cells", _order)]
     pools += [(f"generated/{p.parent.name}", p, sweep_order) for p in sorted((out / "generated").glob("*/cells"))]
@@ -72,7 +69,7 @@ def main() -> int:
         t = [c["t"] for c in cs]
         rnd = sum(makespan(rng.sample(t, len(t)), a.jobs) for _ in range(200)) / 200
         print(f"| {name} | {len(cs)} | {makespan([c['t'] for c in order(cs)], a.jobs) / 60:.2f} | "
-              f"{makespan([c['t'] for c in cost_order(cs)], a.jobs) / 60:.2f} | {rnd / 60:.2f} | "
+              f"{makespan([c['t'] for c in _order(cs)], a.jobs) / 60:.2f} | {rnd / 60:.2f} | "
               f"{sum(t) / a.jobs / 60:.2f} |")
     return 0
 

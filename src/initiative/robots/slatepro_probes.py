@@ -80,10 +80,14 @@ class ReferenceScheduleSlatePro(_slatepro.SlateProRobot):
             raise UsageError("the slatepro reference_schedule probe completes the reference harness's knobs: run it "
                              "with preset=harness (a fresh model every round)")
 
+    def training_loop(self, traces):
+        """What stands in for ``early_stopping_fit`` in this probe's fits of ``traces``."""
+        return lightning_schedule_fit
+
     def fit(self, traces, warm: bool) -> None:
         # slatepro.fit calls its module's early_stopping_fit; this probe's fits call the reference's loop instead
         ours = _slatepro.early_stopping_fit
-        _slatepro.early_stopping_fit = lightning_schedule_fit
+        _slatepro.early_stopping_fit = self.training_loop(traces)
         try:
             super().fit(traces, warm)
         finally:
@@ -106,7 +110,7 @@ class ReferenceDataSlatePro(ReferenceScheduleSlatePro):
             return ()
         return super().act(t, view)
 
-    def fit(self, traces, warm: bool) -> None:
+    def training_loop(self, traces):
         probe = self
 
         def on_reference_days(step_epoch, evaluate, state_dict, load_state_dict, max_epochs, patience, **kw):
@@ -132,12 +136,7 @@ class ReferenceDataSlatePro(ReferenceScheduleSlatePro):
             log.update({"train_days": n, "val_days_reference": int(idx.shape[0] - n)})
             return log
 
-        ours = _slatepro.early_stopping_fit
-        _slatepro.early_stopping_fit = on_reference_days
-        try:
-            _slatepro.SlateProRobot.fit(self, traces, warm)
-        finally:
-            _slatepro.early_stopping_fit = ours
+        return on_reference_days
 
 
 def reference_schedule(ctx) -> ReferenceScheduleSlatePro:
